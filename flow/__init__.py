@@ -1,0 +1,1 @@
+"""macrodiff-flow: macro placement flow."""

@@ -1,0 +1,435 @@
+"""Vectorised Bookshelf reader (.aux .nodes .nets .wts .pl .scl, plain or .gz).
+
+Each file is split into tokens once (``str.split``); the structure is then recovered with numpy
+masks and cumulative sums, not a Python loop per line. Errors are located afterwards, on the slow
+path only, so a bad file still names its line.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from pathlib import Path
+
+import numpy as np
+
+from flow.bookshelf.text import header, line_of_token, read_text, resolve_file, strip_comments, to_float, to_int
+from flow.design import DIR_CODE, ORIENT_CODE, Design, Placement, Rows
+from flow.errors import BookshelfError
+
+log = logging.getLogger(__name__)
+
+TERMINAL_TOKENS = ("terminal", "terminal_NI")
+EXTENSIONS = ("nodes", "nets", "wts", "pl", "scl")
+
+
+def _tokens(path: Path, kind: str, keys: tuple[str, ...]) -> tuple[dict[str, int], np.ndarray, str]:
+    text = strip_comments(read_text(path))
+    toks = text.split()
+    counts, start = header(path, toks, kind, keys)
+    return counts, np.array(toks[start:], dtype=object), text
+
+
+def _nth_line(path: Path, pattern: str, n: int) -> int | None:
+    """1-based line of the n-th (0-based) line matching the regex `pattern`."""
+    rx = re.compile(pattern)
+    k = -1
+    for i, line in enumerate(read_text(path).splitlines(), 1):
+        if rx.match(line.split("#", 1)[0]):
+            k += 1
+            if k == n:
+                return i
+    return None
+
+
+# ----- .aux ------------------------------------------------------------------------------------
+
+
+def read_aux(path: Path) -> dict[str, Path | None]:
+    """The files an `.aux` names, by extension (None where the named file is missing)."""
+    path = Path(path)
+    text = strip_comments(read_text(path))
+    if ":" not in text:
+        raise BookshelfError(path, "expected 'RowBasedPlacement : <files>'", 1)
+    names = text.split(":", 1)[1].split()
+    files: dict[str, Path | None] = {}
+    for name in names:
+        ext = name[:-3] if name.endswith(".gz") else name
+        ext = ext.rsplit(".", 1)[-1]
+        if ext in EXTENSIONS:
+            files[ext] = resolve_file(path.parent, name)
+            files.setdefault(f"{ext}:name", path.parent / name)  # type: ignore[arg-type]
+    for ext in ("nodes", "nets", "pl", "scl"):
+        if ext not in files:
+            raise BookshelfError(path, f"names no .{ext} file", 1)
+    return files
+
+
+# ----- .nodes ----------------------------------------------------------------------------------
+
+
+def read_nodes(path: Path):
+    """(names, width, height, terminal, terminal_ni) from a `.nodes` file."""
+    counts, body, text = _tokens(path, "nodes", ("NumNodes", "NumTerminals"))
+    is_t = body == "terminal"
+    is_ni = body == "terminal_NI"
+    flag = is_t | is_ni
+    rest = body[~flag]
+    if len(rest) % 3 == 1:
+        last = [ln for ln in text.splitlines() if ln.strip()][-1].split()
+        if last == [rest[-1]]:
+            log.warning("%s: last line %r has no size: skipped", path, rest[-1])
+            rest = rest[:-1]
+            counts["NumNodes"] = counts.get("NumNodes", len(rest) // 3 + 1) - 1
+    if len(rest) % 3:
+        _locate_nodes_error(path)
+    pos = np.cumsum(~flag)[flag]  # rest-tokens up to and including each flag's predecessor
+    if (pos % 3).any():
+        _locate_nodes_error(path)
+    names = rest[0::3]
+    width = to_float(path, rest[1::3], "node width")
+    height = to_float(path, rest[2::3], "node height")
+    n = len(names)
+    terminal = np.zeros(n, dtype=bool)
+    terminal_ni = np.zeros(n, dtype=bool)
+    idx = pos // 3 - 1
+    terminal[idx] = True
+    terminal_ni[idx[is_ni[flag]]] = True
+    if "NumNodes" in counts and counts["NumNodes"] != n:
+        raise BookshelfError(path, f"NumNodes says {counts['NumNodes']} but the file lists {n} nodes (truncated?)")
+    if "NumTerminals" in counts and counts["NumTerminals"] != int(terminal.sum()):
+        raise BookshelfError(
+            path, f"NumTerminals says {counts['NumTerminals']} but the file marks {int(terminal.sum())} terminals"
+        )
+    if (width < 0).any() or (height < 0).any():
+        bad = names[(width < 0) | (height < 0)][0]
+        raise BookshelfError(path, f"node {bad} has a negative size", line_of_token(path, bad))
+    _check_unique(path, names, "node")
+    return names, width, height, terminal, terminal_ni
+
+
+def _check_unique(path: Path, names: np.ndarray, what: str) -> None:
+    import pandas as pd
+
+    dup = pd.Index(names).duplicated()
+    if dup.any():
+        bad = names[dup][0]
+        raise BookshelfError(path, f"duplicate {what} name {bad!r}", line_of_token(path, bad))
+
+
+def _locate_nodes_error(path: Path) -> None:
+    text = read_text(path)
+    seen_header = False
+    for i, raw in enumerate(text.splitlines(), 1):
+        line = raw.split("#", 1)[0].split()
+        if not line or line[0] == "UCLA" or (len(line) >= 2 and line[1] == ":"):
+            seen_header = True
+            continue
+        if not seen_header:
+            continue
+        if len(line) not in (3, 4) or (len(line) == 4 and line[3] not in TERMINAL_TOKENS):
+            raise BookshelfError(path, f"expected 'name width height [terminal]', got {raw.strip()!r}", i)
+    raise BookshelfError(path, "malformed node lines")
+
+
+# ----- .nets -----------------------------------------------------------------------------------
+
+
+def read_nets(path: Path, node_index):
+    """(net_names, net_start, pin_node, pin_dx, pin_dy, pin_dir) from a `.nets` file.
+
+    `node_index(names) -> indices` maps node names to indices (-1 if unknown).
+    """
+    counts, body, _ = _tokens(path, "nets", ("NumNets", "NumPins"))
+    nd = np.flatnonzero(body == "NetDegree")
+    if len(body) and (len(nd) == 0 or nd[0] != 0):
+        raise BookshelfError(path, f"expected 'NetDegree', got {body[0]!r}", line_of_token(path, body[0]))
+    num_nets = len(nd)
+    if num_nets and (nd[-1] + 2 >= len(body)):
+        raise BookshelfError(path, f"net {num_nets - 1}: truncated NetDegree line", _nth_line(path, r"\s*NetDegree", num_nets - 1))
+    if num_nets and (body[nd + 1] != ":").any():
+        k = int(np.flatnonzero(body[nd + 1] != ":")[0])
+        raise BookshelfError(path, "expected 'NetDegree : <degree>'", _nth_line(path, r"\s*NetDegree", k))
+    degree = to_int(path, body[nd + 2], "net degree") if num_nets else np.zeros(0, np.int64)
+    seg_start = nd + 3
+    seg_end = np.append(nd[1:], len(body))
+    colon = body == ":"
+    colon[nd + 1] = False
+    ccum = np.concatenate([[0], np.cumsum(colon)])
+    k = ccum[seg_end] - ccum[seg_start]
+    extra = (seg_end - seg_start) - 2 * degree - 3 * k
+    if num_nets and ((extra < 0) | (extra > 1)).any():
+        bad = int(np.flatnonzero((extra < 0) | (extra > 1))[0])
+        line = _nth_line(path, r"\s*NetDegree", bad)
+        nxt = "the end of the file" if bad == num_nets - 1 else "the next NetDegree"
+        raise BookshelfError(
+            path, f"net {bad}: NetDegree {degree[bad]} disagrees with the pin lines before {nxt} (truncated file?)", line
+        )
+    has_name = extra == 1
+    structural = np.zeros(len(body), dtype=bool)
+    structural[nd] = structural[nd + 1] = structural[nd + 2] = True
+    structural[seg_start[has_name]] = True
+    cpos = np.flatnonzero(colon)
+    structural[cpos] = True
+    if len(cpos) and (cpos[-1] + 2 >= len(body)):
+        raise BookshelfError(path, "truncated pin offset at the end of the file")
+    structural[cpos + 1] = structural[cpos + 2] = True
+    rest = body[~structural]
+    names_dirs_ok = len(rest) == 2 * int(degree.sum())
+    pin_names = rest[0::2]
+    dirs = rest[1::2]
+    pin_dir = np.full(len(dirs), -1, dtype=np.int8)
+    for name, code in DIR_CODE.items():
+        pin_dir[dirs == name] = code
+    # an offset colon must follow a direction: an even number of rest tokens before it
+    before = np.cumsum(~structural)[cpos]
+    if not names_dirs_ok or (before % 2).any() or (pin_dir < 0).any():
+        _locate_pin_error(path)
+    pin_dx = np.zeros(len(pin_names))
+    pin_dy = np.zeros(len(pin_names))
+    owner = before // 2 - 1
+    pin_dx[owner] = to_float(path, body[cpos + 1], "pin offset")
+    pin_dy[owner] = to_float(path, body[cpos + 2], "pin offset")
+    net_start = np.concatenate([[0], np.cumsum(degree)]).astype(np.int64)
+    pin_node = node_index(pin_names)
+    if (pin_node < 0).any():
+        p = int(np.flatnonzero(pin_node < 0)[0])
+        net = int(np.searchsorted(net_start, p, side="right") - 1)
+        raise BookshelfError(
+            path, f"net {net}: unknown node {pin_names[p]!r}", _nth_line(path, rf"\s*{re.escape(pin_names[p])}\s", 0)
+        )
+    net_names = np.empty(num_nets, dtype=object)
+    net_names[has_name] = body[seg_start[has_name]]
+    if (~has_name).any():
+        net_names[~has_name] = np.char.add("n", np.flatnonzero(~has_name).astype(str)).astype(object)
+    if "NumNets" in counts and counts["NumNets"] != num_nets:
+        raise BookshelfError(path, f"NumNets says {counts['NumNets']} but the file has {num_nets} nets (truncated?)")
+    if "NumPins" in counts and counts["NumPins"] != len(pin_node):
+        raise BookshelfError(path, f"NumPins says {counts['NumPins']} but the file has {len(pin_node)} pins (truncated?)")
+    return net_names, net_start, pin_node, pin_dx, pin_dy, pin_dir
+
+
+def _locate_pin_error(path: Path) -> None:
+    for i, raw in enumerate(read_text(path).splitlines(), 1):
+        line = raw.split("#", 1)[0].split()
+        if not line or line[0] in ("UCLA", "NetDegree") or (len(line) >= 2 and line[1] == ":" and line[0].startswith("Num")):
+            continue
+        ok = (len(line) == 2 or (len(line) == 5 and line[2] == ":")) and line[1] in DIR_CODE
+        if not ok:
+            raise BookshelfError(path, f"expected 'node I|O|B [: dx dy]', got {raw.strip()!r}", i)
+    raise BookshelfError(path, "malformed pin lines")
+
+
+# ----- .pl -------------------------------------------------------------------------------------
+
+
+def read_pl(path: Path):
+    """(names, x, y, orient, fixed) from a Bookshelf `.pl` (orientation and header optional)."""
+    text = strip_comments(read_text(path))
+    toks = text.split()
+    start = 3 if toks[:1] == ["UCLA"] else 0
+    body = np.array(toks[start:], dtype=object)
+    colon = np.flatnonzero(body == ":")
+    is_fixed = body == "/FIXED"
+    is_fixed_ni = body == "/FIXED_NI"
+    structural = is_fixed | is_fixed_ni
+    structural[colon] = True
+    if len(colon) and colon[-1] + 1 >= len(body):
+        raise BookshelfError(path, "truncated last line (orientation missing after ':')")
+    structural[colon + 1] = True
+    rest = body[~structural]
+    if len(rest) % 3:
+        _locate_pl_error(path)
+    before_colon = np.cumsum(~structural)[colon]
+    if (before_colon % 3).any():
+        _locate_pl_error(path)
+    names = rest[0::3]
+    x = to_float(path, rest[1::3], "x")
+    y = to_float(path, rest[2::3], "y")
+    orient = np.zeros(len(names), dtype=np.int8)
+    o = body[colon + 1]
+    codes = np.full(len(o), -1, dtype=np.int8)
+    for name, code in ORIENT_CODE.items():
+        codes[o == name] = code
+    if (codes < 0).any():
+        bad = o[codes < 0][0]
+        raise BookshelfError(path, f"unknown orientation {bad!r}", line_of_token(path, bad))
+    orient[before_colon // 3 - 1] = codes
+    fixed = np.zeros(len(names), dtype=bool)
+    fpos = np.flatnonzero(is_fixed | is_fixed_ni)
+    fixed[np.cumsum(~structural)[fpos] // 3 - 1] = True
+    _check_unique(path, names, "node")
+    return names, x, y, orient, fixed
+
+
+def _locate_pl_error(path: Path) -> None:
+    for i, raw in enumerate(read_text(path).splitlines(), 1):
+        line = raw.split("#", 1)[0].split()
+        if not line or line[0] == "UCLA":
+            continue
+        core = [t for t in line if t not in ("/FIXED", "/FIXED_NI")]
+        if len(core) not in (3, 5) or (len(core) == 5 and core[3] != ":"):
+            raise BookshelfError(path, f"expected 'name x y [: orient] [/FIXED]', got {raw.strip()!r}", i)
+    raise BookshelfError(path, "malformed placement lines")
+
+
+# ----- .scl ------------------------------------------------------------------------------------
+
+_ROW_KEYS = {
+    "coordinate": "y",
+    "height": "height",
+    "sitewidth": "site_width",
+    "sitespacing": "site_spacing",
+    "subroworigin": "x0",
+    "numsites": "num_sites",
+    "siteorient": "orient",
+    "sitesymmetry": "symmetry",
+}
+
+
+def read_scl(path: Path) -> Rows:
+    """Rows from a `.scl` file (a loop per row: rows number in the thousands, not millions)."""
+    counts, body, _ = _tokens(path, "scl", ("NumRows",))
+    starts = np.flatnonzero(body == "CoreRow")
+    ends = np.flatnonzero(body == "End")
+    if len(starts) != len(ends) or (len(starts) and (ends < starts).any()):
+        raise BookshelfError(path, "unbalanced CoreRow / End (truncated file?)")
+    vals: dict[str, list] = {v: [] for v in _ROW_KEYS.values()}
+    for r, (s, e) in enumerate(zip(starts, ends)):
+        toks = list(body[s + 2 : e])
+        row = {}
+        i = 0
+        while i + 2 < len(toks) + 1 and i < len(toks):
+            key = toks[i].lower()
+            if key in _ROW_KEYS and i + 2 < len(toks) + 1 and toks[i + 1] == ":":
+                row[_ROW_KEYS[key]] = toks[i + 2]
+                i += 3
+            else:
+                raise BookshelfError(path, f"row {r}: unexpected token {toks[i]!r}", _nth_line(path, r"\s*CoreRow", r))
+        for need in ("y", "height", "x0", "num_sites"):
+            if need not in row:
+                raise BookshelfError(path, f"row {r}: missing {need}", _nth_line(path, r"\s*CoreRow", r))
+        row.setdefault("site_width", "1")
+        row.setdefault("site_spacing", row["site_width"])
+        row.setdefault("orient", "N")
+        row.setdefault("symmetry", "Y")
+        for k, v in row.items():
+            vals[k].append(v)
+    if "NumRows" in counts and counts["NumRows"] != len(starts):
+        raise BookshelfError(path, f"NumRows says {counts['NumRows']} but the file has {len(starts)} rows (truncated?)")
+    arr = {k: np.array(v, dtype=object) for k, v in vals.items()}
+    orient = np.array([ORIENT_CODE.get(o, 0) for o in arr["orient"]], dtype=np.int8)
+    return Rows(
+        y=to_float(path, arr["y"], "row coordinate"),
+        height=to_float(path, arr["height"], "row height"),
+        site_width=to_float(path, arr["site_width"], "site width"),
+        site_spacing=to_float(path, arr["site_spacing"], "site spacing"),
+        x0=to_float(path, arr["x0"], "subrow origin"),
+        num_sites=to_int(path, arr["num_sites"], "number of sites"),
+        orient=orient,
+        symmetry=arr["symmetry"],
+    )
+
+
+# ----- .wts ------------------------------------------------------------------------------------
+
+
+def read_wts(path: Path, net_names: np.ndarray, node_index) -> tuple[np.ndarray, np.ndarray | None]:
+    """(net_weight, node_weight or None): a `.wts` names either nets or nodes (ISPD02/ICCAD04)."""
+    import pandas as pd
+
+    text = strip_comments(read_text(path))
+    toks = text.split()
+    if toks[:1] != ["UCLA"]:
+        raise BookshelfError(path, "not a Bookshelf .wts file (expected 'UCLA wts 1.0')", 1)
+    body = np.array(toks[3:], dtype=object)
+    net_weight = np.ones(len(net_names))
+    if len(body) == 0:
+        return net_weight, None
+    if len(body) % 2:
+        raise BookshelfError(path, "expected 'name weight' pairs (odd number of fields)")
+    names, w = body[0::2], to_float(path, body[1::2], "weight")
+    net_idx = pd.Index(net_names).get_indexer(names)
+    if (net_idx >= 0).all():
+        net_weight[net_idx] = w
+        return net_weight, None
+    node_idx = node_index(names)
+    if (node_idx >= 0).all():
+        n = int(node_idx.max()) + 1 if len(node_idx) else 0
+        node_weight = np.zeros(max(n, 0))
+        node_weight[node_idx] = w
+        return net_weight, node_weight
+    bad = names[(net_idx < 0) & (node_idx < 0)][0]
+    raise BookshelfError(path, f"weight for unknown net or node {bad!r}", line_of_token(path, bad))
+
+
+# ----- whole design ----------------------------------------------------------------------------
+
+
+def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
+    """Read an `.aux` and every file it names.
+
+    With `allow_missing`, a missing `.nets` gives an empty netlist and a missing `.pl` puts every
+    node at the origin (ISPD2005 partial copies); otherwise a missing file is an error.
+    """
+    aux = Path(aux)
+    files = read_aux(aux)
+    for ext in ("nodes", "scl", "nets", "pl"):
+        if files.get(ext) is None and not (allow_missing and ext in ("nets", "pl")):
+            raise BookshelfError(aux, f"the .{ext} file it names is missing: {files.get(ext + ':name')}", 1)
+    names, width, height, terminal, terminal_ni = read_nodes(files["nodes"])  # type: ignore[arg-type]
+    rows = read_scl(files["scl"])  # type: ignore[arg-type]
+    n = len(names)
+    design = Design(
+        name=aux.stem,
+        node_names=names,
+        width=width,
+        height=height,
+        terminal=terminal,
+        terminal_ni=terminal_ni,
+        net_names=np.zeros(0, dtype=object),
+        net_start=np.zeros(1, dtype=np.int64),
+        pin_node=np.zeros(0, dtype=np.int64),
+        pin_dx=np.zeros(0),
+        pin_dy=np.zeros(0),
+        pin_dir=np.zeros(0, dtype=np.int8),
+        net_weight=np.zeros(0),
+        rows=rows,
+        placement=Placement(np.zeros(n), np.zeros(n), np.zeros(n, np.int8), np.zeros(n, bool)),
+        source={k: v for k, v in files.items() if v is not None and ":" not in k},  # type: ignore[misc]
+    )
+    if files.get("nets") is not None:
+        nn, start, pnode, dx, dy, pdir = read_nets(files["nets"], design.node_index)  # type: ignore[arg-type]
+        design.net_names, design.net_start, design.pin_node = nn, start, pnode
+        design.pin_dx, design.pin_dy, design.pin_dir = dx, dy, pdir
+        design.net_weight = np.ones(len(nn))
+        if files.get("wts") is not None:
+            design.net_weight, node_w = read_wts(files["wts"], nn, design.node_index)  # type: ignore[arg-type]
+            if node_w is not None:
+                design.node_weight = np.pad(node_w, (0, max(0, n - len(node_w))))
+    if files.get("pl") is not None:
+        design.placement = read_placement(files["pl"], design)  # type: ignore[arg-type]
+    return design
+
+
+def read_placement(path: Path, design: Design, require_all: bool = True) -> Placement:
+    """A `.pl` mapped onto the design's nodes; with `require_all` every node must be listed."""
+    path = Path(path)
+    names, x, y, orient, fixed = read_pl(path)
+    idx = design.node_index(names)
+    if (idx < 0).any():
+        bad = names[idx < 0][0]
+        raise BookshelfError(path, f"unknown node {bad!r}", line_of_token(path, bad))
+    n = design.num_nodes
+    p = design.placement
+    if require_all and len(idx) != n:
+        missing = np.setdiff1d(np.arange(n), idx)
+        raise BookshelfError(
+            path, f"lists {len(idx)} of {n} nodes; node {design.node_names[missing[0]]!r} (and {len(missing) - 1} more) missing"
+        )
+    px = p.x.copy() if len(p.x) == n else np.zeros(n)
+    py = p.y.copy() if len(p.y) == n else np.zeros(n)
+    po = p.orient.copy() if len(p.orient) == n else np.zeros(n, np.int8)
+    pf = p.fixed_flag.copy() if len(p.fixed_flag) == n else np.zeros(n, bool)
+    px[idx], py[idx], po[idx], pf[idx] = x, y, orient, fixed
+    return Placement(px, py, po, pf)

@@ -1,0 +1,84 @@
+"""The `flow` command line. Subcommands are imported lazily so that `flow --help` and `flow info`
+start without importing torch; each lives in its own module under `flow/commands/`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import sys
+
+import click
+
+# name -> "module:attribute"; a module is imported only when its command runs
+COMMANDS = {
+    "info": "flow.commands.info:info",
+    "convert": "flow.commands.convert:convert",
+    "eval": "flow.commands.evaluate:eval_cmd",
+    "plot": "flow.commands.plot:plot",
+    "generate": "flow.commands.generate:generate",
+    "place": "flow.commands.place:place",
+    "legalize-macros": "flow.commands.legalize:legalize_macros",
+    "run": "flow.commands.run:run",
+    "methods": "flow.commands.run:methods",
+    "table": "flow.commands.table:table",
+    "bench": "flow.commands.bench:bench",
+}
+
+
+class LazyGroup(click.Group):
+    """A click group whose subcommands are imported on first use."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        target = COMMANDS.get(name)
+        if target is None:
+            return None
+        module, attr = target.split(":")
+        try:
+            return getattr(importlib.import_module(module), attr)
+        except ModuleNotFoundError as exc:
+            if exc.name and exc.name.startswith("flow."):
+                return click.Command(name, help="(not available in this build)", callback=_unavailable(name))
+            raise
+
+
+def _unavailable(name: str):
+    def cb() -> None:
+        raise click.ClickException(f"command {name!r} is not available in this build")
+
+    return cb
+
+
+@click.group(cls=LazyGroup)
+@click.option("-v", "--verbose", count=True, help="More log output (-vv for debug).")
+def cli(verbose: int) -> None:
+    """macrodiff-flow: place macros, place cells, evaluate exactly."""
+    level = logging.WARNING - 10 * min(verbose, 2)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+
+
+def main() -> None:
+    """Console entry point: FlowError becomes a one-line message and exit code 1."""
+    from flow.errors import FlowError
+
+    try:
+        cli.main(standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("aborted", err=True)
+        sys.exit(130)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except FlowError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        click.echo("interrupted", err=True)
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""One module per `flow` subcommand; each only parses arguments and calls the library."""
