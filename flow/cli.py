@@ -23,6 +23,7 @@ COMMANDS = {
     "methods": "flow.commands.run:methods",
     "table": "flow.commands.table:table",
     "bench": "flow.commands.bench:bench",
+    "demo": "flow.commands.demo:demo",
 }
 
 

@@ -185,7 +185,8 @@ class Design:
 def classify(design: Design) -> np.ndarray:
     """Kind of each node.
 
-    Pads: terminals (or /FIXED nodes) lying outside the core or of zero area. Macros: the other
+    Pads: terminals (or /FIXED nodes) lying outside the core or of zero area, and `terminal_NI`
+    nodes (they do not block). Macros: the other
     movable or fixed-in-core objects taller than a row. Std cells: the rest. A fixed object inside
     the core that is taller than a row (an ISPD2005 terminal macro) is a macro.
     """
@@ -199,7 +200,7 @@ def classify(design: Design) -> np.ndarray:
     row_h = d.rows.row_height
     tall = d.height > row_h + 1e-9
     kind = np.full(d.num_nodes, CELL, dtype=np.int8)
-    pad = fixed & (~inside | zero_area)
+    pad = (fixed & (~inside | zero_area)) | d.terminal_ni  # terminal_NI never blocks: a pin-like pad
     kind[tall & ~pad] = MACRO
     kind[pad] = PAD
     # a fixed non-tall object inside the core (rare) blocks like a macro

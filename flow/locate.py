@@ -40,7 +40,7 @@ def find_aux(design: str | Path, benchmarks: str | Path | None = None) -> Path:
         raise FlowError(f"design {design!r} not found under {root}")
 
     def rank(aux: Path) -> tuple[int, int, str]:
-        complete = (aux.with_suffix(".nets").exists() or aux.with_suffix(".nets.gz").exists())
+        complete = aux.with_suffix(".nets").exists() or aux.with_suffix(".nets.gz").exists()
         return (0 if complete else 1, 0 if "iccad04" in str(aux) else 1, str(aux))
 
     return sorted(hits, key=rank)[0]

@@ -80,7 +80,6 @@ def read_nodes(path: Path):
         if last == [rest[-1]]:
             log.warning("%s: last line %r has no size: skipped", path, rest[-1])
             rest = rest[:-1]
-            counts["NumNodes"] = counts.get("NumNodes", len(rest) // 3 + 1) - 1
     if len(rest) % 3:
         _locate_nodes_error(path)
     pos = np.cumsum(~flag)[flag]  # rest-tokens up to and including each flag's predecessor
@@ -146,7 +145,9 @@ def read_nets(path: Path, node_index):
         raise BookshelfError(path, f"expected 'NetDegree', got {body[0]!r}", line_of_token(path, body[0]))
     num_nets = len(nd)
     if num_nets and (nd[-1] + 2 >= len(body)):
-        raise BookshelfError(path, f"net {num_nets - 1}: truncated NetDegree line", _nth_line(path, r"\s*NetDegree", num_nets - 1))
+        raise BookshelfError(
+            path, f"net {num_nets - 1}: truncated NetDegree line", _nth_line(path, r"\s*NetDegree", num_nets - 1)
+        )
     if num_nets and (body[nd + 1] != ":").any():
         k = int(np.flatnonzero(body[nd + 1] != ":")[0])
         raise BookshelfError(path, "expected 'NetDegree : <degree>'", _nth_line(path, r"\s*NetDegree", k))
@@ -163,7 +164,9 @@ def read_nets(path: Path, node_index):
         line = _nth_line(path, r"\s*NetDegree", bad)
         nxt = "the end of the file" if bad == num_nets - 1 else "the next NetDegree"
         raise BookshelfError(
-            path, f"net {bad}: NetDegree {degree[bad]} disagrees with the pin lines before {nxt} (truncated file?)", line
+            path,
+            f"net {bad}: NetDegree {degree[bad]} disagrees with the pin lines before {nxt} (truncated file?)",
+            line,
         )
     has_name = extra == 1
     structural = np.zeros(len(body), dtype=bool)
@@ -205,14 +208,20 @@ def read_nets(path: Path, node_index):
     if "NumNets" in counts and counts["NumNets"] != num_nets:
         raise BookshelfError(path, f"NumNets says {counts['NumNets']} but the file has {num_nets} nets (truncated?)")
     if "NumPins" in counts and counts["NumPins"] != len(pin_node):
-        raise BookshelfError(path, f"NumPins says {counts['NumPins']} but the file has {len(pin_node)} pins (truncated?)")
+        raise BookshelfError(
+            path, f"NumPins says {counts['NumPins']} but the file has {len(pin_node)} pins (truncated?)"
+        )
     return net_names, net_start, pin_node, pin_dx, pin_dy, pin_dir
 
 
 def _locate_pin_error(path: Path) -> None:
     for i, raw in enumerate(read_text(path).splitlines(), 1):
         line = raw.split("#", 1)[0].split()
-        if not line or line[0] in ("UCLA", "NetDegree") or (len(line) >= 2 and line[1] == ":" and line[0].startswith("Num")):
+        if (
+            not line
+            or line[0] in ("UCLA", "NetDegree")
+            or (len(line) >= 2 and line[1] == ":" and line[0].startswith("Num"))
+        ):
             continue
         ok = (len(line) == 2 or (len(line) == 5 and line[2] == ":")) and line[1] in DIR_CODE
         if not ok:
@@ -295,7 +304,7 @@ def read_scl(path: Path) -> Rows:
     if len(starts) != len(ends) or (len(starts) and (ends < starts).any()):
         raise BookshelfError(path, "unbalanced CoreRow / End (truncated file?)")
     vals: dict[str, list] = {v: [] for v in _ROW_KEYS.values()}
-    for r, (s, e) in enumerate(zip(starts, ends)):
+    for r, (s, e) in enumerate(zip(starts, ends, strict=True)):
         toks = list(body[s + 2 : e])
         row = {}
         i = 0
@@ -425,7 +434,9 @@ def read_placement(path: Path, design: Design, require_all: bool = True) -> Plac
     if require_all and len(idx) != n:
         missing = np.setdiff1d(np.arange(n), idx)
         raise BookshelfError(
-            path, f"lists {len(idx)} of {n} nodes; node {design.node_names[missing[0]]!r} (and {len(missing) - 1} more) missing"
+            path,
+            f"lists {len(idx)} of {n} nodes; node {design.node_names[missing[0]]!r} "
+            f"(and {len(missing) - 1} more) missing",
         )
     px = p.x.copy() if len(p.x) == n else np.zeros(n)
     py = p.y.copy() if len(p.y) == n else np.zeros(n)

@@ -61,7 +61,9 @@ def header(path: Path, tokens: list[str], kind: str, keys: tuple[str, ...]) -> t
         try:
             counts[key] = int(tokens[i + 2])
         except ValueError:
-            raise BookshelfError(path, f"{key} is not an integer: {tokens[i + 2]!r}", line_of_token(path, key)) from None
+            raise BookshelfError(
+                path, f"{key} is not an integer: {tokens[i + 2]!r}", line_of_token(path, key)
+            ) from None
         i += 3
     return counts, i
 

@@ -52,7 +52,9 @@ def nets_text(design: Design) -> str:
     is_head[head_pos] = True
     lines = np.empty(total, dtype=np.dtypes.StringDType())
     lines[head_pos] = join_columns("NetDegree :", deg.astype(str), d.net_names, sep=" ")
-    pins = join_columns(d.node_names[d.pin_node], _DIRS[d.pin_dir], ":", fmt_numbers(d.pin_dx), fmt_numbers(d.pin_dy), sep=" ")
+    pins = join_columns(
+        d.node_names[d.pin_node], _DIRS[d.pin_dir], ":", fmt_numbers(d.pin_dx), fmt_numbers(d.pin_dy), sep=" "
+    )
     lines[~is_head] = np.strings.add("\t", pins)
     return f"UCLA nets 1.0\n\nNumNets : {d.num_nets}\nNumPins : {d.num_pins}\n" + _lines(lines)
 

@@ -12,7 +12,9 @@ from flow.commands.common import benchmarks_option
 @click.command()
 @click.argument("design")
 @benchmarks_option
-@click.option("--json", "as_json", is_flag=True, help="Print JSON (keys: nodes terminals macros pads cells nets pins rows ...).")
+@click.option(
+    "--json", "as_json", is_flag=True, help="Print JSON (keys: nodes terminals macros pads cells nets pins rows ...)."
+)
 @click.option("--allow-missing", is_flag=True, help="Accept a design without .nets / .pl (ISPD2005 partial copies).")
 def info(design: str, benchmarks: str | None, as_json: bool, allow_missing: bool) -> None:
     """Print a design's node, net, pin and row counts, core box and utilization."""

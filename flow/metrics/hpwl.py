@@ -19,8 +19,13 @@ def oriented_offsets(dx: np.ndarray, dy: np.ndarray, orient: np.ndarray) -> tupl
     """
     ox, oy = dx.copy(), dy.copy()
     table = {
-        "S": (-dx, -dy), "E": (dy, -dx), "W": (-dy, dx),
-        "FN": (-dx, dy), "FS": (dx, -dy), "FE": (-dy, -dx), "FW": (dy, dx),
+        "S": (-dx, -dy),
+        "E": (dy, -dx),
+        "W": (-dy, dx),
+        "FN": (-dx, dy),
+        "FS": (dx, -dy),
+        "FE": (-dy, -dx),
+        "FW": (dy, dx),
     }
     for name, (tx, ty) in table.items():
         sel = orient == ORIENT_CODE[name]
@@ -49,7 +54,10 @@ def net_hpwl(design: Design, placement: Placement | None = None, pins: tuple | N
         return out
     s = start[:-1][live]
     out[live] = (
-        np.maximum.reduceat(px, s) - np.minimum.reduceat(px, s) + np.maximum.reduceat(py, s) - np.minimum.reduceat(py, s)
+        np.maximum.reduceat(px, s)
+        - np.minimum.reduceat(px, s)
+        + np.maximum.reduceat(py, s)
+        - np.minimum.reduceat(py, s)
     )
     out[deg < 2] = 0.0
     return out
@@ -79,7 +87,9 @@ def macro_hpwl(design: Design, placement: Placement | None = None) -> float:
     nz = counts > 0
     s_all = start[:-1][nz]
     span = (
-        np.maximum.reduceat(x, s_all) - np.minimum.reduceat(x, s_all)
-        + np.maximum.reduceat(y, s_all) - np.minimum.reduceat(y, s_all)
+        np.maximum.reduceat(x, s_all)
+        - np.minimum.reduceat(x, s_all)
+        + np.maximum.reduceat(y, s_all)
+        - np.minimum.reduceat(y, s_all)
     )
     return float(span[live[nz]].sum())

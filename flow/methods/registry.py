@@ -1,0 +1,70 @@
+"""Method registry: built-in names resolved lazily, `pl:PATH` files, and `register()` for plug-ins."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from pathlib import Path
+
+from flow.errors import FlowError
+from flow.methods.base import MacroMethod
+
+# name -> ("module:attribute", one-line description); modules are imported only when the method is used.
+# This table is the ONE place where the flow refers to the macrodiff package.
+BUILTIN: dict[str, tuple[str, str]] = {
+    "initial": ("flow.methods.baselines:InitialMethod", "the design's own .pl macro positions (sanity baseline)"),
+    "random": ("flow.methods.baselines:RandomMethod", "seeded uniform macro positions inside the core (sanity baseline)"),
+    "dreamplace-mixed": (
+        "flow.methods.mixed:MixedMethod",
+        "analytical mixed-size placement: DREAMPlace when installed, the built-in placer otherwise",
+    ),
+    "macrodiff": ("macrodiff.method:MacroDiffMethod", "MacroDiff+ diffusion sampling with guidance (options: ckpt)"),
+}
+PL_DESCRIPTION = "pl:PATH  macros from a placement file (Bookshelf lower-left or MaskPlace/WireMask 'name x y' centres)"
+
+_registered: dict[str, tuple[Callable[[], MacroMethod], str]] = {}
+
+
+def register(name: str, factory: Callable[[], MacroMethod], description: str = "") -> None:
+    """Add (or replace) a method; `factory()` builds it."""
+    if not name or name.startswith("pl:") or "/" in name:
+        raise FlowError(f"invalid method name {name!r}")
+    _registered[name] = (factory, description)
+
+
+def _load(target: str, name: str) -> Callable[[], MacroMethod]:
+    module, attr = target.split(":")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except ImportError as exc:
+        raise FlowError(f"method {name!r} is not available: cannot import {target} ({exc})") from exc
+    except AttributeError as exc:
+        raise FlowError(f"method {name!r} is not available: {target} has no {attr!r}") from exc
+
+
+def get_method(name: str) -> MacroMethod:
+    """The method called `name` (`pl:PATH` for a placement file)."""
+    if name.startswith("pl:"):
+        from flow.methods.from_pl import FromPlMethod
+
+        return FromPlMethod(Path(name[3:]))
+    if name in _registered:
+        return _registered[name][0]()
+    if name in BUILTIN:
+        return _load(BUILTIN[name][0], name)()
+    known = ", ".join(sorted({*BUILTIN, *_registered})) + ", pl:PATH"
+    raise FlowError(f"unknown method {name!r} (known: {known})")
+
+
+def list_methods() -> list[tuple[str, str]]:
+    """(name, description) of every method, without importing any of them."""
+    rows = {k: v[1] for k, v in BUILTIN.items()}
+    rows.update({k: v[1] for k, v in _registered.items()})
+    return sorted(rows.items()) + [("pl:PATH", PL_DESCRIPTION.split("  ", 1)[1])]
+
+
+def method_slug(name: str) -> str:
+    """A folder name for a method (`pl:dir/res.pl` -> `pl-res`)."""
+    if name.startswith("pl:"):
+        return "pl-" + Path(name[3:]).stem
+    return name
