@@ -41,7 +41,6 @@ def pin_sites(
     """Pin sites of every node at lower-left (x, y): macros get 4..32 pins on a band inside their
     boundary, cells one pin inside their box, pads one pin at their centre. Offsets are multiples
     of 0.5 (exact in decimal)."""
-    n = len(x)
     cx, cy = x + 0.5 * width, y + 0.5 * height
     single = ~is_macro
     node1 = np.flatnonzero(single)
@@ -69,7 +68,6 @@ def pin_sites(
     dx = np.concatenate([dx1, dx2])
     dy = np.concatenate([dy1, dy2])
     prio = np.concatenate([is_pad[node1], np.ones(len(node2), dtype=bool)])
-    del n
     return PinSites(node, dx, dy, cx[node] + dx, cy[node] + dy, prio)
 
 
@@ -134,8 +132,8 @@ def build_nets(
 
     npts = len(sites.node)
     if max_degree is None:
-        max_degree = max(16, int(np.sqrt(max(pins, 1))))
-    max_degree = int(min(max_degree, npts, 1000 if max_degree is None else max_degree))
+        max_degree = min(1000, max(16, int(np.sqrt(max(pins, 1)))))
+    max_degree = int(min(max_degree, npts))
     deg = degree_sequence(rng, nets, pins, max_degree)
     drv = drivers(rng, sites, num_nodes, nets)
     deg = rng.permutation(deg)
@@ -150,7 +148,6 @@ def build_nets(
         kk = int(min(npts, m + (m + 1) // 2 + 2))
         _, nb = tree.query(pts[drv[idx]], k=kk)
         nb = np.asarray(nb, dtype=np.int64).reshape(len(idx), kk)
-        nb[nb >= npts] = drv[idx][:, None].repeat(kk, axis=1)[nb >= npts]  # missing neighbours
         keys = rng.random(nb.shape)
         keys[nb == drv[idx][:, None]] = np.inf  # never the driver itself
         pick = np.argsort(keys, axis=1)[:, :m]

@@ -1,0 +1,231 @@
+"""Generated mixed-size designs with a hidden legal reference placement.
+
+`generate_design` builds the geometry first (rows, macros without overlap, std cells packed into
+rows around them, pads just outside the core), then nets from spatial neighbourhoods of that
+reference placement, so the reference HPWL is a known, good upper bound on the optimum. The
+design's own placement keeps fixed objects where the reference has them and puts every movable
+object at the core centre (not legal), so a placer cannot start from the answer.
+
+`like=AUX` keeps a real design's nodes, sizes, rows, terminals and fixed positions and generates
+only the reference placement of its movable objects and its nets.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from flow.design import DIR_CODE, Design, Placement, Rows
+from flow.errors import FlowError
+from flow.generate_geometry import make_rows, pack_cells, place_macros, ring_pads
+from flow.generate_nets import build_nets, pin_sites
+
+ROW_HEIGHT = 12.0
+NETS_PER_NODE = 1.05  # ISPD2005: adaptec1 1.046, bigblue4 1.024
+PINS_PER_NET = 4.0  # ISPD2005: adaptec1 4.27, bigblue4 3.99
+# net / pin counts of real designs whose shared copies lack the .nets (../shared/benchmarks/README.md)
+KNOWN_COUNTS = {"adaptec1": (221_142, 944_053)}
+
+
+def _names(prefix: str, n: int, start: int = 0) -> np.ndarray:
+    return np.strings.add(prefix, np.arange(start, start + n).astype(str)).astype(object)
+
+
+def _synthetic_nodes(rng: np.random.Generator, cells: int, macros: int, pads: int, utilization: float):
+    """Sizes, rows and the reference placement of a synthetic design."""
+    if cells < 0 or macros < 0 or pads < 0:
+        raise FlowError("cells, macros and pads must be >= 0")
+    if not 0.05 <= utilization <= 0.95:
+        raise FlowError(f"utilization must lie in [0.05, 0.95], got {utilization}")
+    rh = ROW_HEIGHT
+    cw = np.minimum(2 + rng.geometric(0.35, size=cells) - 1, 16).astype(np.float64)  # sites, mean ~4.9
+    cell_area = float(cw.sum()) * rh
+    side0 = np.sqrt(max(cell_area, 100 * rh * rh) / utilization)
+    mw = np.maximum(np.round(rng.uniform(0.03, 0.12, macros) * side0), 2 * rh)
+    mh = np.maximum(np.round(rng.uniform(0.03, 0.12, macros) * side0), rh + 1 + rng.integers(0, int(rh), macros))
+    core_area = (cell_area + float((mw * mh).sum())) / utilization
+    num_rows = max(int(np.ceil(np.sqrt(core_area) / rh)), 2)
+    num_sites = max(int(np.ceil(core_area / (num_rows * rh))), 4)
+    rows = make_rows(num_rows, num_sites, rh, x0=rh, y0=rh)
+    core = (rh, rh, rh + num_sites, rh + num_rows * rh)
+    limit_w, limit_h = 0.5 * num_sites, max(0.5 * num_rows * rh, rh + 1)
+    mw, mh = np.minimum(mw, np.floor(limit_w)), np.minimum(mh, np.floor(limit_h))
+    mx, my = place_macros(rng, mw, mh, core, rh)
+    boxes = np.column_stack([mx, my, mx + mw, my + mh])
+    cx, cy = pack_cells(rows, cw.astype(np.int64), boxes, rng)
+    px, py = ring_pads(rng, pads, core, size=1.0)
+    n = cells + macros + pads
+    width = np.concatenate([cw, mw, np.ones(pads)])
+    height = np.concatenate([np.full(cells, rh), mh, np.ones(pads)])
+    terminal = np.zeros(n, dtype=bool)
+    terminal[cells + macros :] = True
+    names = np.concatenate([_names("c", cells), _names("m", macros), _names("p", pads)])
+    ref_x = np.concatenate([cx, mx, px])
+    ref_y = np.concatenate([cy, my, py])
+    return names, width, height, terminal, np.zeros(n, dtype=bool), rows, ref_x, ref_y
+
+
+def _like_nodes(rng: np.random.Generator, like: Path):
+    """A real design's nodes, rows and fixed positions; movable macros and cells placed legally."""
+    from flow.bookshelf import read_design
+
+    src = read_design(like, allow_missing=True)
+    if "pl" not in src.source and src.terminal.any():
+        raise FlowError(f"{like}: --like needs the design's .pl for the positions of its fixed objects")
+    rh = src.rows.row_height
+    fixed = src.fixed
+    p = src.placement
+    x, y = p.x.copy(), p.y.copy()
+    core = src.core
+    kind = src.kind
+    block = fixed & (kind != 2) & ~src.terminal_ni & (src.width * src.height > 0)
+    boxes = np.column_stack([x, y, x + src.width, y + src.height])[block]
+    tall = ~fixed & (src.height > rh + 1e-9)
+    if tall.any():
+        mx, my = place_macros(rng, src.width[tall], src.height[tall], core, rh, obstacles=boxes)
+        x[tall], y[tall] = mx, my
+        boxes = np.concatenate([boxes, np.column_stack([mx, my, mx + src.width[tall], my + src.height[tall]])])
+    cell = ~fixed & ~tall
+    sp = float(src.rows.site_spacing.max())
+    sites = np.ceil(src.width[cell] / sp - 1e-9).astype(np.int64)
+    cx, cy = pack_cells(src.rows, sites, boxes, rng)
+    x[cell], y[cell] = cx, cy
+    return src, x, y
+
+
+def generate_design(
+    cells: int = 2000,
+    macros: int = 10,
+    pads: int = 40,
+    utilization: float = 0.7,
+    seed: int = 0,
+    like: Path | str | None = None,
+    nets: int | None = None,
+    pins: int | None = None,
+    name: str | None = "gen",
+    max_degree: int | None = None,
+) -> tuple[Design, Placement]:
+    """A generated design and its hidden legal reference placement (deterministic for a seed).
+
+    Synthetic: `cells` std cells (one row high, 2-16 sites), `macros` movable macros, `pads` fixed
+    1x1 pads outside the core, rows sized for `utilization`. With `like`, the real design's nodes,
+    rows and fixed objects are kept (cells/macros/pads/utilization ignored). `nets` / `pins` default
+    to the real design's counts (like) or ~1.05 nets per node and 4 pins per net.
+    """
+    rng = np.random.default_rng(seed)
+    src = None
+    if like is not None:
+        src, ref_x, ref_y = _like_nodes(rng, Path(like))
+        names, width, height = src.node_names, src.width, src.height
+        terminal, terminal_ni, rows = src.terminal, src.terminal_ni, src.rows
+        fixed_flag = src.placement.fixed_flag | terminal
+        orient = src.placement.orient.copy()
+        orient[~fixed_flag] = 0
+        if name in (None, "gen"):
+            name = f"{Path(like).stem}_like"
+        if nets is None and src.num_nets:
+            nets = src.num_nets
+        if pins is None and src.num_pins:
+            pins = src.num_pins
+        known = KNOWN_COUNTS.get(Path(like).stem)
+        if known and nets is None and pins is None:
+            nets, pins = known
+    else:
+        names, width, height, terminal, terminal_ni, rows, ref_x, ref_y = _synthetic_nodes(
+            rng, int(cells), int(macros), int(pads), float(utilization)
+        )
+        fixed_flag = terminal.copy()
+        orient = np.zeros(len(names), dtype=np.int8)
+    n = len(names)
+    nets = int(round(NETS_PER_NODE * n)) if nets is None else int(nets)
+    pins = int(round(PINS_PER_NET * nets)) if pins is None else int(pins)
+    reference = Placement(ref_x.astype(np.float64), ref_y.astype(np.float64), orient, fixed_flag.copy())
+    design = _assemble(names, width, height, terminal, terminal_ni, rows, reference, name or "gen")
+    kind = design.kind
+    sites = pin_sites(rng, ref_x, ref_y, width, height, kind == 1, kind == 2, rows.row_height)
+    net_start, pin_site = build_nets(rng, sites, n, nets, pins, max_degree)
+    pin_dir = np.full(pins, DIR_CODE["I"], dtype=np.int8)
+    pin_dir[net_start[:-1]] = DIR_CODE["O"]
+    design.net_names = _names("n", nets)
+    design.net_start = net_start
+    design.pin_node = sites.node[pin_site]
+    design.pin_dx = sites.dx[pin_site]
+    design.pin_dy = sites.dy[pin_site]
+    design.pin_dir = pin_dir
+    design.net_weight = np.ones(nets)
+    start = _start_placement(design, reference)
+    if src is not None:
+        design.source = {"like": Path(like)}
+    return design.with_placement(start), reference
+
+
+def _assemble(names, width, height, terminal, terminal_ni, rows: Rows, placement: Placement, name: str) -> Design:
+    return Design(
+        name=name,
+        node_names=np.asarray(names, dtype=object),
+        width=np.asarray(width, dtype=np.float64),
+        height=np.asarray(height, dtype=np.float64),
+        terminal=np.asarray(terminal, dtype=bool),
+        terminal_ni=np.asarray(terminal_ni, dtype=bool),
+        net_names=np.zeros(0, dtype=object),
+        net_start=np.zeros(1, dtype=np.int64),
+        pin_node=np.zeros(0, dtype=np.int64),
+        pin_dx=np.zeros(0),
+        pin_dy=np.zeros(0),
+        pin_dir=np.zeros(0, dtype=np.int8),
+        net_weight=np.zeros(0),
+        rows=rows,
+        placement=placement,
+    )
+
+
+def _start_placement(design: Design, reference: Placement) -> Placement:
+    """Fixed objects as in the reference, movable ones centred on the core centre."""
+    xl, yl, xh, yh = design.core
+    mov = ~(design.terminal | reference.fixed_flag)
+    x, y = reference.x.copy(), reference.y.copy()
+    x[mov] = np.round(0.5 * (xl + xh) - 0.5 * design.width[mov])
+    y[mov] = np.round(0.5 * (yl + yh) - 0.5 * design.height[mov])
+    return Placement(x, y, reference.orient.copy(), reference.fixed_flag.copy())
+
+
+def write_generated(out_dir: Path | str, design: Design, reference: Placement, params: dict | None = None) -> Path:
+    """Write the Bookshelf design, `<name>.ref.pl` and `<name>.ref.json`; returns the `.aux` path.
+
+    The reference files are written first and the `.aux` last, so a folder whose `.aux` exists is
+    complete.
+    """
+    from flow.bookshelf import write_design, write_pl
+    from flow.bookshelf.text import atomic_write_text
+    from flow.metrics import hpwl
+
+    out_dir = Path(out_dir)
+    name = design.name
+    write_pl(out_dir / f"{name}.ref.pl", design, reference)
+    info = {
+        "design": name,
+        "hpwl": hpwl(design, reference),
+        "hpwl_weighted": hpwl(design, reference, weighted=True),
+        "nodes": int(design.num_nodes),
+        "nets": int(design.num_nets),
+        "pins": int(design.num_pins),
+        "reference_pl": f"{name}.ref.pl",
+    }
+    info.update(params or {})
+    atomic_write_text(out_dir / f"{name}.ref.json", json.dumps(info, indent=2) + "\n")
+    return write_design(design, out_dir, name)
+
+
+def generate_to(out_dir: Path | str, **params) -> tuple[Path, dict]:
+    """Generate with `params` (see `generate_design`) and write; returns (aux path, ref.json dict)."""
+    t0 = time.perf_counter()
+    design, reference = generate_design(**params)
+    t1 = time.perf_counter()
+    record = {k: (str(v) if isinstance(v, Path) else v) for k, v in params.items()}
+    record["generate_seconds"] = round(t1 - t0, 3)
+    aux = write_generated(out_dir, design, reference, {"params": record, "seed": params.get("seed", 0)})
+    info = json.loads((Path(out_dir) / f"{design.name}.ref.json").read_text())
+    return aux, info
