@@ -15,6 +15,7 @@ from flow.methods.base import MethodResult, macros_only
 
 class MixedMethod:
     name = "dreamplace-mixed"
+    uses_placer = True
 
     def sample(self, design: Design, *, seed: int, device: str, work_dir: Path, options: dict) -> MethodResult:
         from flow.stages.placers import place_mixed, resolve_placer

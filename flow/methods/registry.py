@@ -13,7 +13,7 @@ from flow.methods.base import MacroMethod
 # This table is the ONE place where the flow refers to the macrodiff package.
 BUILTIN: dict[str, tuple[str, str]] = {
     "initial": ("flow.methods.baselines:InitialMethod", "the design's own .pl macro positions (sanity baseline)"),
-    "random": ("flow.methods.baselines:RandomMethod", "seeded uniform macro positions inside the core (sanity baseline)"),
+    "random": ("flow.methods.baselines:RandomMethod", "seeded uniform macro positions inside the core (baseline)"),
     "dreamplace-mixed": (
         "flow.methods.mixed:MixedMethod",
         "analytical mixed-size placement: DREAMPlace when installed, the built-in placer otherwise",

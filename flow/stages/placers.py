@@ -77,7 +77,7 @@ def resolve_placer(choice: str | None) -> tuple[str, str]:
         root = dreamplace_root()
         if root is not None:
             return "dreamplace", f"auto: DREAMPlace found at {root}"
-        return "builtin", "auto: DREAMPlace not installed (DREAMPLACE_ROOT, third_party/dreamplace/install), built-in placer"
+        return "builtin", "auto: DREAMPlace not installed (DREAMPLACE_ROOT, third_party/dreamplace/install): built-in"
     if choice == "dreamplace":
         root = dreamplace_root()
         if root is None:

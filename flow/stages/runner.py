@@ -1,0 +1,346 @@
+"""A small declarative stage runner with manifests and resume (after SiliconCompiler's node manifests).
+
+Per seed, in `<out>/<design>/<method>/seed<k>/`: for each stage `NN-<stage>.pl` (or `metrics.json`),
+`NN-<stage>.json` (effective parameters, from `flow/templates/stage_<stage>.json.j2`), `NN-<stage>.png`
+and `NN-<stage>.manifest.json` (inputs + sha256, request parameters, outputs + sha256, seconds, info),
+and `run.log`. The manifest is written last, after every output was written then renamed, so an
+interrupted stage leaves nothing that looks finished. A stage whose manifest matches its current
+inputs and parameters and whose outputs are intact is skipped; otherwise the log says why it reruns.
+"""
+
+from __future__ import annotations
+
+import logging
+import platform
+import time
+import traceback
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from flow.bookshelf import read_placement, write_pl
+from flow.design import Design, Placement
+from flow.errors import FlowError
+from flow.stages.manifest import hash_files, jsonable, read_json, sha256_file, why_rerun, write_json
+from flow.stages.render import render_json
+
+Echo = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Stage:
+    index: int
+    name: str
+    output: str
+    run: Callable
+    request: Callable
+
+    @property
+    def tag(self) -> str:
+        return f"{self.index:02d}-{self.name}"
+
+
+@dataclass
+class RunConfig:
+    """Everything `flow run` takes besides the design."""
+
+    method: str
+    seeds: int = 1
+    seed_base: int = 0
+    placer: str = "auto"
+    device: str | None = None
+    out: Path = Path("runs")
+    force: bool = False
+    coords: str | None = None
+    pads: str | None = None
+    ckpt: str | None = None
+    placer_params: dict = field(default_factory=dict)
+    plots: bool = True
+    benchmarks: str | None = None
+    timeout: float = 3600.0
+    placer_reason: str = ""
+
+    def method_options(self) -> dict:
+        return {"coords": self.coords, "pads": self.pads, "ckpt": self.ckpt}
+
+    def seed_list(self) -> list[int]:
+        return list(range(self.seed_base, self.seed_base + self.seeds))
+
+
+@dataclass
+class SeedOutcome:
+    design: str
+    method: str
+    seed: int
+    folder: Path
+    status: str  # "ok" | "failed"
+    metrics: dict
+    ran: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    reason: str = ""
+    stage: str = "setup"
+
+
+@dataclass
+class SeedContext:
+    design: Design
+    cfg: RunConfig
+    seed: int
+    device: str
+    folder: Path
+    method: object
+    placer: str
+    placer_reason: str
+    log: logging.Logger
+    stage_info: dict = field(default_factory=dict)
+    stage_seconds: dict = field(default_factory=dict)
+    _hashes: dict | None = None
+
+    def design_files(self) -> dict[str, Path]:
+        return {f"design.{k}": Path(p) for k, p in self.design.source.items() if Path(p).is_file()}
+
+    def input_hashes(self) -> dict[str, str]:
+        if self._hashes is None:
+            files = self.design_files()
+            for p in getattr(self.method, "input_files", []):
+                files[f"method:{p}"] = Path(p)
+            if self.cfg.ckpt and Path(self.cfg.ckpt).is_file():
+                files[f"ckpt:{self.cfg.ckpt}"] = Path(self.cfg.ckpt)
+            self._hashes = hash_files(files)
+        return self._hashes
+
+    def versions(self) -> dict[str, str]:
+        from importlib import metadata
+
+        out = {"python": platform.python_version(), "numpy": np.__version__}
+        for key, dist in (("torch", "torch"), ("flow", "macrodiff-flow")):
+            try:
+                out[key] = metadata.version(dist)
+            except metadata.PackageNotFoundError:
+                out[key] = "not installed"
+        return out
+
+
+def default_device() -> str:
+    try:
+        import torch
+    except ImportError:
+        return "cpu"
+    return "cuda" if torch.cuda.is_available() else "cpu"
+
+
+def seed_dir(out: Path, design: str, method: str, seed: int) -> Path:
+    from flow.methods.registry import method_slug
+
+    return Path(out) / design / method_slug(method) / f"seed{seed}"
+
+
+def _seed_logger(folder: Path, key: str) -> tuple[logging.Logger, logging.Handler]:
+    folder.mkdir(parents=True, exist_ok=True)
+    log = logging.getLogger(f"flow.run.{key}")
+    log.setLevel(logging.INFO)
+    log.propagate = False
+    handler = logging.FileHandler(folder / "run.log")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+    log.addHandler(handler)
+    return log, handler
+
+
+_plot_warned = False
+
+
+def _plot(ctx: SeedContext, stage: Stage, placement: Placement) -> None:
+    global _plot_warned
+    try:
+        from flow.plot import plot_placement
+    except ImportError:
+        if not _plot_warned:
+            warnings.warn("flow.plot.plot_placement not available: no pictures (use --no-plots)", stacklevel=2)
+            _plot_warned = True
+        ctx.log.warning("%s: flow.plot not available, no picture", stage.name)
+        return
+    final = ctx.folder / f"{stage.tag}.png"
+    tmp = ctx.folder / f".{stage.tag}.tmp.png"
+    title = f"{ctx.design.name} {ctx.cfg.method} seed{ctx.seed}: {stage.name}"
+    try:
+        try:
+            plot_placement(ctx.design, placement, tmp, title=title)
+        except TypeError:
+            plot_placement(ctx.design, placement, tmp)
+        tmp.replace(final)
+    except Exception as exc:  # a picture never fails a seed
+        ctx.log.warning("%s: picture failed: %s", stage.name, exc)
+        tmp.unlink(missing_ok=True)
+
+
+def _read_back(design: Design, path: Path) -> Placement:
+    p = read_placement(path, design)
+    p.fixed_flag = design.placement.fixed_flag.copy()
+    return p
+
+
+def run_seed(design: Design, cfg: RunConfig, seed: int, *, echo: Echo | None = None, stages=None) -> SeedOutcome:
+    """Run (or resume) every stage of one seed; a FlowError fails the seed, recorded in metrics.json."""
+    from flow.methods.registry import get_method
+    from flow.stages.steps import default_stages
+
+    stages = stages or default_stages()
+    folder = seed_dir(cfg.out, design.name, cfg.method, seed)
+    log, handler = _seed_logger(folder, f"{design.name}.{folder.parent.name}.seed{seed}")
+    say = echo or (lambda s: None)
+    out = SeedOutcome(design.name, cfg.method, seed, folder, "ok", {})
+    try:
+        log.info("=== %s method=%s seed=%d placer=%s (%s) device=%s", design.name, cfg.method, seed, cfg.placer,
+                 cfg.placer_reason, cfg.device)
+        ctx = SeedContext(design, cfg, seed, cfg.device or "cpu", folder, get_method(cfg.method), cfg.placer,
+                          cfg.placer_reason, log)
+        placement: Placement | None = design.placement
+        prev: Path | None = None
+        for st in stages:
+            out.stage = st.name
+            placement = _run_stage(ctx, st, prev, placement, out, say)
+            prev = folder / st.output
+        out.metrics = read_json(folder / "metrics.json") or {}
+    except Exception as exc:  # a failed seed does not stop the others
+        kind = "error" if isinstance(exc, FlowError) else "internal error"
+        out.status, out.reason = "failed", f"{kind} in {out.stage}: {exc}"
+        log.error("seed failed: %s\n%s", out.reason, traceback.format_exc())
+        out.metrics = {"status": "failed", "reason": out.reason, "stage": out.stage, "error": type(exc).__name__,
+                       "design": design.name, "method": cfg.method, "seed": seed, "placer": cfg.placer}
+        write_json(folder / "metrics.json", out.metrics)
+        say(f"seed{seed}: FAILED ({out.reason})")
+    finally:
+        log.removeHandler(handler)
+        handler.close()
+    return out
+
+
+def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placement | None, out: SeedOutcome,
+               say: Echo) -> Placement | None:
+    """Run or skip one stage; returns its placement (None when skipped: read back lazily)."""
+    folder, design = ctx.folder, ctx.design
+    inputs = dict(ctx.input_hashes())
+    if prev is not None:
+        inputs[prev.name] = sha256_file(prev)
+    if st.name == "evaluate":
+        for m in sorted(folder.glob("0[1-4]-*.manifest.json")):
+            inputs[m.name] = sha256_file(m)
+    request = jsonable(st.request(ctx))
+    man_path = folder / f"{st.tag}.manifest.json"
+    reason = why_rerun(man_path, inputs, request, folder, ctx.cfg.force)
+    if reason is None:
+        man = read_json(man_path) or {}
+        ctx.stage_info[st.name] = man.get("info", {})
+        ctx.stage_seconds[st.name] = float(man.get("seconds", 0.0))
+        ctx.log.info("%s: skipped (outputs present, inputs and params unchanged)", st.name)
+        say(f"seed{ctx.seed}: {st.name:8s} skipped (unchanged)")
+        out.skipped.append(st.name)
+        return None
+    ctx.log.info("%s: running, because %s", st.name, reason)
+    if placement is None and prev is not None and prev.suffix == ".pl":
+        placement = _read_back(design, prev)
+    man_path.unlink(missing_ok=True)
+    t0 = time.perf_counter()
+    res = st.run(ctx, placement)
+    seconds = time.perf_counter() - t0
+    outputs = {}
+    target = folder / st.output
+    if res.placement is not None:
+        write_pl(target, design, res.placement)
+    else:
+        write_json(target, {**res.extra.get("metrics", {}), "stage_seconds": {**ctx.stage_seconds, st.name: seconds}})
+    outputs[target.name] = sha256_file(target)
+    params_file = folder / f"{st.tag}.json"
+    from flow.bookshelf.text import atomic_write_text
+
+    atomic_write_text(params_file, render_json(f"stage_{st.name}.json.j2", design=design.name, method=ctx.cfg.method,
+                                               seed=ctx.seed, device=ctx.device, request=request,
+                                               effective=jsonable(res.effective), info=jsonable(res.info)))
+    outputs[params_file.name] = sha256_file(params_file)
+    if ctx.cfg.plots and res.placement is not None:
+        _plot(ctx, st, res.placement)
+    write_json(man_path, {"stage": st.name, "status": "done", "inputs": inputs, "params": request,
+                          "outputs": outputs, "seconds": seconds, "info": jsonable(res.info),
+                          "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
+    ctx.stage_info[st.name] = jsonable(res.info)
+    ctx.stage_seconds[st.name] = seconds
+    ctx.log.info("%s: done in %.2f s %s", st.name, seconds, _brief(res.info))
+    say(f"seed{ctx.seed}: {st.name:8s} done in {seconds:.2f} s ({reason})")
+    out.ran.append(st.name)
+    return res.placement
+
+
+def _brief(info: dict) -> str:
+    keys = ("format", "macros_placed", "macros_missed", "displacement_total", "placer", "legal", "hpwl")
+    return " ".join(f"{k}={info[k]}" for k in keys if k in info)
+
+
+# ----- several seeds ---------------------------------------------------------------------------------
+_DESIGNS: dict[tuple[str, str | None], Design] = {}
+
+
+def load_cached(design_ref: str, benchmarks: str | None) -> Design:
+    from flow.locate import load_design
+
+    key = (str(design_ref), benchmarks)
+    if key not in _DESIGNS:
+        _DESIGNS[key] = load_design(design_ref, benchmarks)
+    return _DESIGNS[key]
+
+
+def resolve(cfg: RunConfig) -> RunConfig:
+    """Fill in the device and the placer (auto -> dreamplace or builtin, with the reason)."""
+    from flow.methods.registry import get_method
+    from flow.stages.placers import resolve_placer
+
+    get_method(cfg.method)  # fail fast on an unknown or unimportable method
+    placer, why = resolve_placer(cfg.placer) if not cfg.placer_reason else (cfg.placer, cfg.placer_reason)
+    return replace(cfg, device=cfg.device or default_device(), placer=placer, placer_reason=why)
+
+
+def _worker(design_ref: str, cfg: RunConfig, seed: int) -> SeedOutcome:
+    import torch
+
+    torch.set_num_threads(1)
+    try:
+        design = load_cached(design_ref, cfg.benchmarks)
+    except FlowError as exc:
+        return SeedOutcome(str(design_ref), cfg.method, seed, Path(), "failed", {"status": "failed",
+                           "reason": str(exc)}, reason=str(exc))
+    return run_seed(design, cfg, seed)
+
+
+def run_tasks(tasks: list[tuple[str, RunConfig, int]], jobs: int = 1, echo: Echo | None = None,
+              progress: bool = False) -> list[SeedOutcome]:
+    """Run (design_ref, resolved cfg, seed) tasks, in `jobs` processes when jobs > 1."""
+    from tqdm import tqdm
+
+    results: list[SeedOutcome] = []
+    bar = tqdm(total=len(tasks), disable=not progress, desc="seeds", unit="seed")
+    if jobs <= 1:
+        for ref, cfg, seed in tasks:
+            design = load_cached(ref, cfg.benchmarks)
+            results.append(run_seed(design, cfg, seed, echo=echo))
+            bar.update()
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            futs = [pool.submit(_worker, ref, cfg, seed) for ref, cfg, seed in tasks]
+            for f in as_completed(futs):
+                r = f.result()
+                results.append(r)
+                if echo:
+                    echo(f"{r.design} {r.method} seed{r.seed}: {r.status} {r.reason}")
+                bar.update()
+    bar.close()
+    return sorted(results, key=lambda r: (r.design, r.method, r.seed))
+
+
+def run_seeds(design_ref: str, cfg: RunConfig, jobs: int = 1, echo: Echo | None = None) -> list[SeedOutcome]:
+    cfg = resolve(cfg)
+    return run_tasks([(design_ref, cfg, s) for s in cfg.seed_list()], jobs=jobs, echo=echo)
