@@ -222,7 +222,7 @@ def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placem
                say: Echo) -> Placement | None:
     """Run or skip one stage; returns its placement (None when skipped: read back lazily)."""
     folder, design = ctx.folder, ctx.design
-    inputs = dict(ctx.input_hashes())
+    inputs = {k: v for k, v in ctx.input_hashes().items() if k.startswith("design.") or st.name == "sample"}
     if prev is not None:
         inputs[prev.name] = sha256_file(prev)
     if st.name == "evaluate":
@@ -256,9 +256,10 @@ def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placem
     params_file = folder / f"{st.tag}.json"
     from flow.bookshelf.text import atomic_write_text
 
-    atomic_write_text(params_file, render_json(f"stage_{st.name}.json.j2", design=design.name, method=ctx.cfg.method,
-                                               seed=ctx.seed, device=ctx.device, request=request,
-                                               effective=jsonable(res.effective), info=jsonable(res.info)))
+    text = render_json(f"stage_{st.name}.json.j2", design=design.name, method=ctx.cfg.method, seed=ctx.seed,
+                       device=ctx.device, request=request, placer_reason=ctx.placer_reason,
+                       effective=jsonable(res.effective), info=jsonable(res.info))
+    atomic_write_text(params_file, text)
     outputs[params_file.name] = sha256_file(params_file)
     if ctx.cfg.plots and res.placement is not None:
         _plot(ctx, st, res.placement)

@@ -1,0 +1,115 @@
+"""`flow run DESIGN --method M --seeds N ...` and `flow methods`."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import click
+
+from flow.commands.common import benchmarks_option
+
+
+def _placer_params(text: str | None) -> dict:
+    """--placer-params: a JSON object, or the path of a JSON file; default $FLOW_PLACER_PARAMS."""
+    from flow.errors import FlowError
+
+    text = text if text is not None else os.environ.get("FLOW_PLACER_PARAMS")
+    if not text:
+        return {}
+    src = "--placer-params"
+    if not text.lstrip().startswith("{"):
+        path = Path(text)
+        if not path.is_file():
+            raise FlowError(f"--placer-params: {text!r} is neither a JSON object nor a file")
+        text, src = path.read_text(), str(path)
+    try:
+        obj = json.loads(text)
+    except ValueError as exc:
+        raise FlowError(f"{src}: not valid JSON: {exc}") from None
+    if not isinstance(obj, dict):
+        raise FlowError(f"{src}: expected a JSON object")
+    return obj
+
+
+def run_options(f):
+    """The options shared by `flow run` and `flow table`."""
+    opts = [
+        click.option("--seeds", type=click.IntRange(min=1), default=1, show_default=True, help="Number of seeds."),
+        click.option("--seed-base", type=int, default=0, show_default=True, help="First seed."),
+        click.option("--placer", type=click.Choice(["auto", "dreamplace", "builtin"]), default="auto",
+                     show_default=True, help="Cell placer (auto: DREAMPlace when installed, else built-in)."),
+        click.option("--device", type=click.Choice(["cpu", "cuda"]), default=None,
+                     help="Default: cuda when available, else cpu."),
+        click.option("--out", "out", type=click.Path(file_okay=False), default="runs", show_default=True,
+                     help="Runs folder (runs/<design>/<method>/seed<k>/)."),
+        click.option("--force", is_flag=True, help="Redo every stage even if its outputs are up to date."),
+        click.option("--coords", type=click.Choice(["centre", "center", "lower-left"]), default=None,
+                     help="pl:PATH coordinates (default: detected)."),
+        click.option("--pads", type=click.Choice(["fixed", "as-given"]), default=None,
+                     help="pl:PATH pad rule (default fixed: pads stay where the design has them)."),
+        click.option("--ckpt", type=str, default=None, help="Checkpoint for model-based methods (macrodiff)."),
+        click.option("--placer-params", type=str, default=None,
+                     help="Placer parameters: JSON object or JSON file (default $FLOW_PLACER_PARAMS)."),
+        click.option("--timeout", type=float, default=3600.0, show_default=True, help="External placer timeout (s)."),
+        click.option("--no-plots", is_flag=True, help="Do not draw a picture per stage."),
+        click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+                     help="Seeds run in parallel processes."),
+        benchmarks_option,
+    ]
+    for o in reversed(opts):
+        f = o(f)
+    return f
+
+
+def make_config(method: str, kw: dict):
+    from flow.stages.runner import RunConfig
+
+    return RunConfig(
+        method=method, seeds=kw["seeds"], seed_base=kw["seed_base"], placer=kw["placer"], device=kw["device"],
+        out=Path(kw["out"]), force=kw["force"], coords=kw["coords"], pads=kw["pads"], ckpt=kw["ckpt"],
+        placer_params=_placer_params(kw["placer_params"]), plots=not kw["no_plots"], benchmarks=kw["benchmarks"],
+        timeout=kw["timeout"],
+    )
+
+
+def _fmt(v, spec: str = ".6g") -> str:
+    return "-" if v is None else format(v, spec) if isinstance(v, int | float) else str(v)
+
+
+@click.command()
+@click.argument("design")
+@click.option("--method", "-m", required=True, help="Method name (see `flow methods`) or pl:PATH.")
+@run_options
+@click.option("--quiet", "-q", is_flag=True, help="Only the summary.")
+def run(design: str, method: str, quiet: bool, **kw) -> None:
+    """Run sample -> legalize -> place -> finalize -> evaluate per seed (resumable)."""
+    from flow.stages.runner import resolve, run_tasks
+
+    cfg = resolve(make_config(method, kw))
+    click.echo(f"placer: {cfg.placer} ({cfg.placer_reason}); device: {cfg.device}")
+    echo = None if quiet else (lambda s: click.echo(s, err=True))
+    results = run_tasks([(design, cfg, s) for s in cfg.seed_list()], jobs=kw["jobs"], echo=echo)
+    click.echo(f"{'seed':>5} {'status':7} {'hpwl':>14} {'legal':6} {'macro_disp':>12} {'seconds':>8}  folder")
+    for r in results:
+        m = r.metrics
+        click.echo(f"{r.seed:>5} {r.status:7} {_fmt(m.get('hpwl')):>14} {_fmt(m.get('legal')):6} "
+                   f"{_fmt(m.get('macro_displacement_total')):>12} {_fmt(m.get('total_seconds'), '.1f'):>8}  "
+                   f"{r.folder}")
+        if r.status != "ok":
+            click.echo(f"      reason: {r.reason}")
+    failed = [r for r in results if r.status != "ok"]
+    if failed:
+        raise click.ClickException(f"{len(failed)} of {len(results)} seeds failed")
+
+
+@click.command()
+def methods() -> None:
+    """List the macro-placement methods."""
+    from flow.methods.registry import list_methods
+
+    rows = list_methods()
+    width = max(len(n) for n, _ in rows)
+    for name, desc in rows:
+        click.echo(f"{name:{width}s}  {desc}")
