@@ -30,6 +30,13 @@ def _tokens(path: Path, kind: str, keys: tuple[str, ...]) -> tuple[dict[str, int
     return counts, np.array(toks[start:], dtype=object), text
 
 
+def _codes(values: np.ndarray, table: dict[str, int]) -> np.ndarray:
+    """int8 codes of str tokens through one hash lookup (-1 where unknown)."""
+    import pandas as pd
+
+    return pd.Index(list(table)).get_indexer(values).astype(np.int8)
+
+
 def _nth_line(path: Path, pattern: str, n: int) -> int | None:
     """1-based line of the n-th (0-based) line matching the regex `pattern`."""
     rx = re.compile(pattern)
@@ -181,9 +188,7 @@ def read_nets(path: Path, node_index):
     names_dirs_ok = len(rest) == 2 * int(degree.sum())
     pin_names = rest[0::2]
     dirs = rest[1::2]
-    pin_dir = np.full(len(dirs), -1, dtype=np.int8)
-    for name, code in DIR_CODE.items():
-        pin_dir[dirs == name] = code
+    pin_dir = _codes(dirs, DIR_CODE)
     # an offset colon must follow a direction: an even number of rest tokens before it
     before = np.cumsum(~structural)[cpos]
     if not names_dirs_ok or (before % 2).any() or (pin_dir < 0).any():
@@ -257,9 +262,7 @@ def read_pl(path: Path):
     y = to_float(path, rest[2::3], "y")
     orient = np.zeros(len(names), dtype=np.int8)
     o = body[colon + 1]
-    codes = np.full(len(o), -1, dtype=np.int8)
-    for name, code in ORIENT_CODE.items():
-        codes[o == name] = code
+    codes = _codes(o, ORIENT_CODE)
     if (codes < 0).any():
         bad = o[codes < 0][0]
         raise BookshelfError(path, f"unknown orientation {bad!r}", line_of_token(path, bad))

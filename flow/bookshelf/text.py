@@ -82,13 +82,29 @@ def line_of_token(path: Path, needle: str) -> int | None:
 def to_float(path: Path, values: np.ndarray, what: str) -> np.ndarray:
     """Vectorised float conversion of an object array of str; a bad field names its line."""
     try:
-        out = values.astype(np.float64)
+        out = _parse_floats(values)
     except (ValueError, TypeError):
         bad = next(v for v in values if not _is_number(v))
         raise BookshelfError(path, f"non-numeric {what}: {bad!r}", line_of_token(path, bad)) from None
     if not np.isfinite(out).all():
         bad = values[~np.isfinite(out)][0]
         raise BookshelfError(path, f"non-finite {what}: {bad!r}", line_of_token(path, bad))
+    return out
+
+
+def _parse_floats(values: np.ndarray) -> np.ndarray:
+    """float64 of str tokens through pandas' C parser (about 2x numpy's per-object cast)."""
+    if len(values) < 10_000:
+        return values.astype(np.float64)
+    import io
+
+    import pandas as pd
+
+    text = "\n".join(values.tolist())
+    col = pd.read_csv(io.StringIO(text), header=None, sep="\x01", dtype=np.float64, engine="c", na_filter=False)
+    out = col[0].to_numpy()
+    if len(out) != len(values):
+        raise ValueError("field count changed while parsing")
     return out
 
 
