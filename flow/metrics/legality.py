@@ -26,7 +26,7 @@ from flow.errors import PlacementError
 
 TOL = 1e-6
 MAX_EXAMPLES = 20
-PAIR_BUDGET = 20_000_000  # candidate pairs examined per sweep before giving up (report is then a lower bound)
+PAIR_BUDGET = 4_000_000  # candidate pairs examined per sweep before giving up (report is then a lower bound)
 
 
 @dataclass
@@ -54,7 +54,7 @@ class LegalityReport:
     macro_displacement_total: float | None = None
     macro_displacement_max: float | None = None
     seconds: float = 0.0
-    examples: dict[str, list] = field(default_factory=dict)  # a few offending node names per type
+    examples: dict[str, list] = field(default_factory=dict)  # offending names per type ([a, b, area] for pairs)
 
     @property
     def macro_overlap_area(self) -> float:
@@ -251,6 +251,12 @@ def check_legality(
         if len(idx):
             ex[key] = [str(names[i]) for i in idx[:MAX_EXAMPLES]]
 
+    def pairs(key: str, a: np.ndarray, b: np.ndarray, ov: np.ndarray) -> None:
+        if len(a):
+            top = np.argpartition(-ov, MAX_EXAMPLES)[:MAX_EXAMPLES] if len(ov) > MAX_EXAMPLES else np.arange(len(ov))
+            top = top[np.argsort(-ov[top], kind="stable")]  # the largest overlaps first
+            ex[key] = [[str(names[a[i]]), str(names[b[i]]), float(ov[i])] for i in top]
+
     # fixed objects where the design has them
     d0 = d.placement
     dev = np.abs(x - d0.x) + np.abs(y - d0.y)
@@ -294,7 +300,7 @@ def check_legality(
     hit = ov > 0
     rep.cell_cell_overlaps = int(hit.sum())
     rep.cell_cell_overlap_area = float(ov.sum())
-    note("cell_cell_overlaps", np.stack([a[hit], b[hit]], 1).ravel())
+    pairs("cell_cell_overlaps", a[hit], b[hit], ov[hit])
 
     mi, mb, mblo = _expand_rows(y[macros], h[macros], yl, row_h)
     qa, tb, tr = _cross_pairs(cb, x[cells][ci], (x + w)[cells][ci], mb, x[macros][mi], (x + w)[macros][mi])
@@ -305,7 +311,7 @@ def check_legality(
     hit = ov > 0
     rep.cell_macro_overlaps = int(hit.sum())
     rep.cell_macro_overlap_area = float(ov.sum())
-    note("cell_macro_overlaps", np.stack([a[hit], b[hit]], 1).ravel())
+    pairs("cell_macro_overlaps", a[hit], b[hit], ov[hit])
 
     a, b, tr = _self_pairs(np.zeros(len(macros), np.int64), x[macros], (x + w)[macros])
     truncated |= tr
@@ -318,10 +324,7 @@ def check_legality(
     rep.macro_macro_overlap_area = float(ov[mm].sum())
     rep.fixed_fixed_overlaps = int((hit & both_fixed).sum())
     rep.fixed_fixed_overlap_area = float(ov[hit & both_fixed].sum())
-    if mm.any():
-        ex["macro_macro_overlaps"] = [
-            [str(names[i]), str(names[j]), float(o)] for i, j, o in zip(a[mm], b[mm], ov[mm], strict=True)
-        ][:MAX_EXAMPLES]
+    pairs("macro_macro_overlaps", a[mm], b[mm], ov[mm])
     rep.overlap_truncated = bool(truncated)
 
     # displacement against a reference
