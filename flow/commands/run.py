@@ -33,8 +33,10 @@ def _placer_params(text: str | None) -> dict:
     return obj
 
 
-def run_options(f):
-    """The options shared by `flow run` and `flow table`."""
+def run_options(f=None, *, with_out: bool = True):
+    """The options shared by `flow run` and `flow table` (`flow table` has its own --out)."""
+    if f is None:
+        return lambda g: run_options(g, with_out=with_out)
     opts = [
         click.option("--seeds", type=click.IntRange(min=1), default=1, show_default=True, help="Number of seeds."),
         click.option("--seed-base", type=int, default=0, show_default=True, help="First seed."),
@@ -42,8 +44,6 @@ def run_options(f):
                      show_default=True, help="Cell placer (auto: DREAMPlace when installed, else built-in)."),
         click.option("--device", type=click.Choice(["cpu", "cuda"]), default=None,
                      help="Default: cuda when available, else cpu."),
-        click.option("--out", "out", type=click.Path(file_okay=False), default="runs", show_default=True,
-                     help="Runs folder (runs/<design>/<method>/seed<k>/)."),
         click.option("--force", is_flag=True, help="Redo every stage even if its outputs are up to date."),
         click.option("--coords", type=click.Choice(["centre", "center", "lower-left"]), default=None,
                      help="pl:PATH coordinates (default: detected)."),
@@ -58,6 +58,9 @@ def run_options(f):
                      help="Seeds run in parallel processes."),
         benchmarks_option,
     ]
+    if with_out:
+        opts.insert(4, click.option("--out", "out", type=click.Path(file_okay=False), default="runs",
+                                    show_default=True, help="Runs folder (runs/<design>/<method>/seed<k>/)."))
     for o in reversed(opts):
         f = o(f)
     return f

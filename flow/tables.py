@@ -1,0 +1,198 @@
+"""Comparison tables: run what is missing, collect `metrics.json`, summarize, render CSV / Markdown / LaTeX.
+
+Statistics are over the successful seeds; `std` is the SAMPLE standard deviation (ddof=1), stated in
+the CSV (`std_ddof` column) and in the Markdown / LaTeX notes. The paper's Table 1 (x1e6, ISPD2005)
+ships as `flow/data/paper_table1_hpwl.csv` and is shown beside ours for the designs it covers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from importlib import resources
+from io import StringIO
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from flow.bookshelf.text import atomic_write_text
+from flow.stages.manifest import read_json
+from flow.stages.runner import RunConfig, SeedOutcome, resolve, run_tasks, seed_dir
+
+STAGE_NAMES = ("sample", "legalize", "place", "finalize", "evaluate")
+SUMMARY_COLUMNS = ["design", "method", "n", "mean", "std", "std_ddof", "best", "worst", "median", "failures",
+                   "missing", "placer", "legal_all", "ratio_to_best"]
+EXPONENT = 6
+
+
+def paper_table() -> pd.DataFrame:
+    """The paper's Table 1 (design, method, mean, std, best; x1e6; T/O -> NaN with `timeout` True)."""
+    text = resources.files("flow").joinpath("data", "paper_table1_hpwl.csv").read_text()
+    df = pd.read_csv(StringIO(text), dtype=str)
+    df["timeout"] = df["mean"].str.strip().eq("T/O")
+    for c in ("mean", "std", "best"):
+        df[c] = pd.to_numeric(df[c], errors="coerce")
+    return df
+
+
+def is_complete(folder: Path, placer: str) -> bool:
+    """A seed folder whose evaluate stage finished with status ok under the same placer."""
+    m = read_json(folder / "metrics.json")
+    return bool(m and m.get("status") == "ok" and m.get("placer") == placer
+                and (folder / "05-evaluate.manifest.json").exists())
+
+
+def run_missing(designs: list[str], methods: list[str], cfg: RunConfig, jobs: int = 1,
+                progress: bool = True) -> list[SeedOutcome]:
+    """Run every (design, method, seed) that has no finished metrics.json (all of them with --force)."""
+    from flow.locate import find_aux
+
+    tasks = []
+    for method in methods:
+        mcfg = resolve(replace(cfg, method=method))
+        for d in designs:
+            name = find_aux(d, cfg.benchmarks).stem
+            for s in mcfg.seed_list():
+                if cfg.force or not is_complete(seed_dir(cfg.out, name, method, s), mcfg.placer):
+                    tasks.append((d, mcfg, s))
+    return run_tasks(tasks, jobs=jobs, progress=progress) if tasks else []
+
+
+def collect(runs: Path, designs: list[str], methods: list[str], seeds: list[int]) -> pd.DataFrame:
+    """One row per (design, method, seed) from metrics.json (status `missing` where there is none)."""
+    rows = []
+    for d in designs:
+        for m in methods:
+            for s in seeds:
+                folder = seed_dir(runs, d, m, s)
+                met = read_json(folder / "metrics.json") or {"status": "missing", "reason": "no metrics.json"}
+                row = {"design": d, "method": m, "seed": s, "status": met.get("status"), "hpwl": met.get("hpwl"),
+                       "hpwl_weighted": met.get("hpwl_weighted"), "macro_hpwl": met.get("macro_hpwl"),
+                       "legal": met.get("legal"), "placer": met.get("placer"), "reason": met.get("reason", ""),
+                       "total_seconds": met.get("total_seconds")}
+                for st in STAGE_NAMES:
+                    row[f"time_{st}"] = (met.get("stage_seconds") or {}).get(st)
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def summarize(per_seed: pd.DataFrame) -> pd.DataFrame:
+    """design method n mean std (ddof=1) best worst median failures placer + mean stage times + ratio."""
+    out = []
+    for (d, m), g in per_seed.groupby(["design", "method"], sort=False):
+        ok = g[(g["status"] == "ok") & g["hpwl"].notna()]
+        h = ok["hpwl"].astype(float)
+        row = {"design": d, "method": m, "n": len(h), "mean": h.mean() if len(h) else np.nan,
+               "std": h.std(ddof=1) if len(h) > 1 else np.nan, "std_ddof": 1,
+               "best": h.min() if len(h) else np.nan, "worst": h.max() if len(h) else np.nan,
+               "median": h.median() if len(h) else np.nan, "failures": int((g["status"] == "failed").sum()),
+               "missing": int(g["status"].isin(["missing", None]).sum() + g["status"].isna().sum()),
+               "placer": ",".join(sorted({str(p) for p in ok["placer"].dropna()})) or "-",
+               "legal_all": bool(len(ok) and ok["legal"].eq(True).all())}
+        for st in STAGE_NAMES:
+            row[f"time_{st}_mean"] = pd.to_numeric(ok[f"time_{st}"], errors="coerce").mean()
+        row["total_seconds_mean"] = pd.to_numeric(ok["total_seconds"], errors="coerce").mean()
+        out.append(row)
+    df = pd.DataFrame(out)
+    if df.empty:
+        return pd.DataFrame(columns=SUMMARY_COLUMNS)
+    df["ratio_to_best"] = df["mean"] / df.groupby("design")["mean"].transform("min")
+    rest = [c for c in df.columns if c not in SUMMARY_COLUMNS]
+    return df[SUMMARY_COLUMNS + rest]
+
+
+# ----- rendering ---------------------------------------------------------------------------------------
+def _num(v, scale: float, digits: int = 2) -> str:
+    return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v / scale:.{digits}f}"
+
+
+def _cell(mean, std, best, scale: float, pm: str) -> str:
+    if mean is None or (isinstance(mean, float) and math.isnan(mean)):
+        return "-"
+    text = _num(mean, scale)
+    if not (std is None or (isinstance(std, float) and math.isnan(std))):
+        text += f" {pm} {_num(std, scale)}"
+    if not (best is None or (isinstance(best, float) and math.isnan(best))):
+        text += f" ({_num(best, scale)})"
+    return text
+
+
+def _context(summary: pd.DataFrame, latex: bool) -> dict:
+    scale = 10.0**EXPONENT
+    pm = r"$\pm$" if latex else "±"
+    esc = (lambda s: str(s).replace("_", r"\_").replace("%", r"\%").replace("&", r"\&")) if latex else str
+    designs = list(dict.fromkeys(summary["design"]))
+    methods = list(dict.fromkeys(summary["method"]))
+    paper = paper_table()
+    paper = paper[paper["design"].isin(designs)]
+    paper_methods = list(dict.fromkeys(paper["method"]))
+    columns = [esc(m) for m in methods] + [f"{esc(m)} (paper)" for m in paper_methods]
+    rows, ratio_rows = [], []
+    for d in designs:
+        s = summary[summary["design"] == d].set_index("method")
+        p = paper[paper["design"] == d].set_index("method")
+        cells = [_cell(*(s.loc[m, k] if m in s.index else np.nan for k in ("mean", "std", "best")), scale, pm)
+                 for m in methods]
+        ratios = [_num(s.loc[m, "ratio_to_best"], 1.0, 3) if m in s.index else "-" for m in methods]
+        pbest = p["mean"].min() if len(p) else np.nan
+        for m in paper_methods:
+            if m not in p.index:
+                cells.append("-")
+                ratios.append("-")
+            elif p.loc[m, "timeout"]:
+                cells.append("T/O")
+                ratios.append("-")
+            else:
+                cells.append(_cell(p.loc[m, "mean"] * scale, p.loc[m, "std"] * scale, p.loc[m, "best"] * scale,
+                                   scale, pm))
+                ratios.append(_num(p.loc[m, "mean"] / pbest, 1.0, 3))
+        rows.append({"design": esc(d), "cells": cells})
+        ratio_rows.append({"design": esc(d), "cells": ratios})
+    time_cols = [f"{st} s" for st in STAGE_NAMES]
+    detail = [{"design": esc(r.design), "method": esc(r.method), "n": r.n, "failures": r.failures,
+               "mean": _num(r.mean, scale, 3), "std": _num(r.std, scale, 3), "best": _num(r.best, scale, 3),
+               "worst": _num(r.worst, scale, 3), "median": _num(r.median, scale, 3), "placer": r.placer,
+               "times": [_num(getattr(r, f"time_{st}_mean"), 1.0, 2) for st in STAGE_NAMES]}
+              for r in summary.itertuples()]
+    placers = ", ".join(sorted({p for p in summary["placer"] if p and p != "-"})) or "-"
+    return {"title": "HPWL comparison (shaped like the MacroDiff+ paper's Table 1)", "exponent": EXPONENT,
+            "columns": columns, "rows": rows, "ratio_rows": ratio_rows, "paper_methods": paper_methods,
+            "detail": detail, "time_cols": time_cols, "placers": esc(placers),
+            "caption": f"HPWL ($\\times 10^{EXPONENT}$): mean $\\pm$ sample std (ddof=1) (best)"}
+
+
+def render_markdown(summary: pd.DataFrame) -> str:
+    from flow.stages.render import render
+
+    return render("table.md.j2", **_context(summary, latex=False))
+
+
+def render_latex(summary: pd.DataFrame) -> str:
+    from flow.stages.render import render
+
+    return render("table.tex.j2", **_context(summary, latex=True))
+
+
+def write_tables(summary: pd.DataFrame, per_seed: pd.DataFrame, out_csv: Path) -> dict[str, Path]:
+    """table.csv (summary), table.seeds.csv (per seed), table.md, table.tex; all written atomically."""
+    out_csv = Path(out_csv)
+    paths = {"csv": out_csv, "seeds": out_csv.with_suffix(".seeds.csv"), "md": out_csv.with_suffix(".md"),
+             "tex": out_csv.with_suffix(".tex")}
+    atomic_write_text(paths["csv"], summary.to_csv(index=False, float_format="%.6g"))
+    atomic_write_text(paths["seeds"], per_seed.to_csv(index=False, float_format="%.6g"))
+    atomic_write_text(paths["md"], render_markdown(summary))
+    atomic_write_text(paths["tex"], render_latex(summary))
+    return paths
+
+
+def build_table(designs: list[str], methods: list[str], cfg: RunConfig, out_csv: Path, jobs: int = 1,
+                progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, list[SeedOutcome], dict[str, Path]]:
+    """Run what is missing, collect everything, write the tables."""
+    from flow.locate import find_aux
+
+    ran = run_missing(designs, methods, cfg, jobs=jobs, progress=progress)
+    names = [find_aux(d, cfg.benchmarks).stem for d in designs]
+    per_seed = collect(cfg.out, names, methods, cfg.seed_list())
+    summary = summarize(per_seed)
+    return summary, per_seed, ran, write_tables(summary, per_seed, out_csv)
