@@ -27,6 +27,7 @@ ROW_HEIGHT = 12.0
 NETS_PER_NODE = 1.05  # ISPD2005: adaptec1 1.046, bigblue4 1.024
 PINS_PER_NET = 4.0  # ISPD2005: adaptec1 4.27, bigblue4 3.99
 # net / pin counts of real designs whose shared copies lack the .nets (../shared/benchmarks/README.md)
+MACRO_AREA_CAP = 0.35
 KNOWN_COUNTS = {"adaptec1": (221_142, 944_053)}
 
 
@@ -44,8 +45,11 @@ def _synthetic_nodes(rng: np.random.Generator, cells: int, macros: int, pads: in
     cw = np.minimum(2 + rng.geometric(0.35, size=cells) - 1, 16).astype(np.float64)  # sites, mean ~4.9
     cell_area = float(cw.sum()) * rh
     side0 = np.sqrt(max(cell_area, 100 * rh * rh) / utilization)
-    mw = np.maximum(np.round(rng.uniform(0.03, 0.12, macros) * side0), 2 * rh)
-    mh = np.maximum(np.round(rng.uniform(0.03, 0.12, macros) * side0), rh + 1 + rng.integers(0, int(rh), macros))
+    # macro sides 3-12% of the core side; many macros shrink so they cover at most ~35% of the core
+    scale = min(1.0, float(np.sqrt(MACRO_AREA_CAP / (max(macros, 1) * 0.0063))))
+    mw = np.maximum(np.round(rng.uniform(0.03, 0.12, macros) * side0 * scale), 2 * rh)
+    mh = np.round(rng.uniform(0.03, 0.12, macros) * side0 * scale)
+    mh = np.maximum(mh, rh + 1 + rng.integers(0, int(rh), macros))
     core_area = (cell_area + float((mw * mh).sum())) / utilization
     num_rows = max(int(np.ceil(np.sqrt(core_area) / rh)), 2)
     num_sites = max(int(np.ceil(core_area / (num_rows * rh))), 4)

@@ -1,0 +1,238 @@
+"""`flow bench --suite io`: Bookshelf I/O benchmark on generated ISPD2005-scale designs.
+
+For each design (adaptec1-like from the real adaptec1 nodes/rows/fixed objects; with `--large` a
+synthetic bigblue4-scale design of ~2.2M nodes and 8.9M pins), generated once and cached under
+`--work`: the time of `flow info` (read_design + summary) against a plain `str.split()` of the
+same files, the time of `flow.metrics.hpwl`, and peak memory. Each measurement runs in a fresh
+Python process so that its peak RSS is its own.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import click
+
+ADAPTEC1 = {"nets": 221_142, "pins": 944_053}
+BIGBLUE4 = {  # ISPD2005 bigblue4: 2,177,353 nodes, 8,170 terminals, 2,229,886 nets, 8,900,078 pins
+    "cells": 2_169_183,
+    "macros": 500,
+    "pads": 7_670,
+    "utilization": 0.7,
+    "nets": 2_229_886,
+    "pins": 8_900_078,
+}
+
+
+def _peak_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+
+
+def _child(code: str, timeout: float) -> dict:
+    """Run `code` in a fresh interpreter; it prints one JSON line last."""
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout, env=env, check=False
+    )
+    if proc.returncode != 0:
+        raise click.ClickException(f"benchmark step failed:\n{proc.stderr[-4000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def ensure_design(work: Path, name: str, params: dict, timeout: float = 3600) -> tuple[Path, dict]:
+    """The cached generated design `work/name/name.aux` (generated in a child process when missing
+    or made with other parameters); returns (aux, ref.json)."""
+    out = work / name
+    aux, ref = out / f"{name}.aux", out / f"{name}.ref.json"
+    want = {k: (str(v) if isinstance(v, Path) else v) for k, v in {**params, "name": name}.items()}
+    if aux.exists() and ref.exists():
+        info = json.loads(ref.read_text())
+        have = {k: v for k, v in info.get("params", {}).items() if k != "generate_seconds"}
+        if have == want:
+            info["cached"] = True
+            return aux, info
+    code = (
+        "import json, time, resource\n"
+        "from flow.generate import generate_to\n"
+        f"params = json.loads({json.dumps(json.dumps(want))})\n"
+        "t = time.perf_counter()\n"
+        f"aux, info = generate_to({str(out)!r}, **params)\n"
+        "info['generate_and_write_seconds'] = time.perf_counter() - t\n"
+        "info['generate_peak_mb'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0\n"
+        "print(json.dumps(info))\n"
+    )
+    info = _child(code, timeout)
+    # keep the generation figures with the cached design
+    from flow.bookshelf.text import atomic_write_text
+
+    atomic_write_text(ref, json.dumps(info, indent=2) + "\n")
+    info["cached"] = False
+    return aux, info
+
+
+def measure(aux: Path, repeat: int = 3) -> dict:
+    """In this process: split time, read+summary time, HPWL time (best of `repeat`), peak RSS."""
+    from flow.bookshelf.reader import read_aux
+    from flow.bookshelf.text import read_text
+
+    files = [p for k, p in read_aux(aux).items() if ":" not in k and p is not None]
+    size = sum(p.stat().st_size for p in files)
+    base_mb = _peak_mb()
+
+    def split_all() -> int:
+        return sum(len(read_text(p).split()) for p in files)
+
+    tokens = split_all()  # warms the page cache
+    split_s = min(_timed(split_all) for _ in range(repeat))
+    split_peak = _peak_mb()
+    from flow.bookshelf import read_design
+    from flow.metrics import hpwl
+    from flow.summary import summary
+
+    info_s = float("inf")
+    design = None
+    for _ in range(repeat):
+        design = None
+        t = time.perf_counter()
+        design = read_design(aux)
+        s = summary(design)
+        info_s = min(info_s, time.perf_counter() - t)
+    read_peak = _peak_mb()
+    hpwl_s = float("inf")
+    value = 0.0
+    for _ in range(repeat):
+        t = time.perf_counter()
+        value = hpwl(design)
+        hpwl_s = min(hpwl_s, time.perf_counter() - t)
+    return {
+        "aux": str(aux),
+        "bytes": size,
+        "tokens": tokens,
+        "nodes": s["nodes"],
+        "nets": s["nets"],
+        "pins": s["pins"],
+        "split_seconds": split_s,
+        "info_seconds": info_s,
+        "ratio": info_s / split_s if split_s > 0 else float("nan"),
+        "hpwl_seconds": hpwl_s,
+        "hpwl": value,
+        "baseline_mb": base_mb,
+        "split_peak_mb": split_peak,
+        "peak_mb": max(read_peak, _peak_mb()),
+        "repeat": repeat,
+    }
+
+
+def _timed(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
+def measure_child(aux: Path, repeat: int, timeout: float = 3600) -> dict:
+    code = (
+        "import json\nfrom pathlib import Path\nfrom flow.commands.bench import measure\n"
+        f"print(json.dumps(measure(Path({str(aux)!r}), {int(repeat)})))\n"
+    )
+    return _child(code, timeout)
+
+
+def run_io(work: Path, like: Path | None, large: bool, repeat: int, seed: int) -> dict:
+    """The whole I/O suite; returns the JSON-able result."""
+    cases = []
+    if like is not None:
+        cases.append(("adaptec1_like", {"like": like, "seed": seed, **ADAPTEC1}))
+    if large:
+        cases.append(("bigblue4_scale", {**BIGBLUE4, "seed": seed}))
+    if not cases:
+        raise click.ClickException("nothing to run: adaptec1 not found (give --like) and --large not set")
+    results = []
+    for name, params in cases:
+        aux, ref = ensure_design(work, name, params)
+        click.echo(f"[{name}] {'cached' if ref.get('cached') else 'generated'}: {aux}", err=True)
+        m = measure_child(aux, repeat if name != "bigblue4_scale" else max(1, min(repeat, 2)))
+        m.update(
+            design=name,
+            reference_hpwl=ref.get("hpwl"),
+            generate_seconds=ref.get("params", {}).get("generate_seconds"),
+            generate_and_write_seconds=ref.get("generate_and_write_seconds"),
+            generate_peak_mb=ref.get("generate_peak_mb"),
+        )
+        results.append(m)
+    import platform
+
+    return {
+        "suite": "io",
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
+        "limit_ratio": 3.0,
+        "results": results,
+    }
+
+
+def table(result: dict) -> str:
+    head = ("design", "nodes", "pins", "MB", "gen s", "split s", "info s", "ratio", "hpwl s", "peak MB", "gen MB")
+    lines = ["  ".join(f"{h:>10s}" if i else f"{h:<16s}" for i, h in enumerate(head))]
+    for r in result["results"]:
+
+        def f(v, fmt):
+            return format(v, fmt) if isinstance(v, int | float) else "-"
+
+        cells = [
+            f"{r['design']:<16s}",
+            f"{r['nodes']:>10d}",
+            f"{r['pins']:>10d}",
+            f"{r['bytes'] / 2**20:>10.1f}",
+            f"{f(r.get('generate_seconds'), '.2f'):>10s}",
+            f"{r['split_seconds']:>10.3f}",
+            f"{r['info_seconds']:>10.3f}",
+            f"{r['ratio']:>10.2f}",
+            f"{r['hpwl_seconds']:>10.3f}",
+            f"{r['peak_mb']:>10.0f}",
+            f"{f(r.get('generate_peak_mb'), '.0f'):>10s}",
+        ]
+        lines.append("  ".join(cells))
+    return "\n".join(lines)
+
+
+def default_like() -> Path | None:
+    from flow.locate import benchmarks_dir
+
+    root = benchmarks_dir()
+    candidates = [root / "ispd2005-partial" / "adaptec1" / "adaptec1.aux"] if root else []
+    candidates.append(Path(__file__).resolve().parents[3] / "shared/benchmarks/ispd2005-partial/adaptec1/adaptec1.aux")
+    return next((p for p in candidates if p.exists()), None)
+
+
+@click.command()
+@click.option("--suite", type=click.Choice(["io"]), default="io", show_default=True, help="Which benchmark.")
+@click.option("--large", is_flag=True, help="Also the bigblue4-scale design (~2.2M nodes, 8.9M pins; minutes, GBs).")
+@click.option("--no-adaptec1", is_flag=True, help="Skip the adaptec1-like design.")
+@click.option("--like", type=click.Path(dir_okay=False, exists=True), default=None,
+              help="adaptec1 .aux (default: found under $FLOW_BENCHMARKS).")
+@click.option("--work", type=click.Path(file_okay=False), default="runs/bench", show_default=True,
+              help="Cache folder for the generated designs.")
+@click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1), help="Best of N timings.")
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None,
+              help="Where to write the JSON result (default: WORK/bench_io.json).")
+def bench(suite, large, no_adaptec1, like, work, repeat, seed, json_path) -> None:
+    """Time `flow info` (read + summary) against str.split() of the same files, HPWL, peak memory."""
+    from flow.bookshelf.text import atomic_write_text
+
+    work_dir = Path(work)
+    like_path = None if no_adaptec1 else (Path(like) if like else default_like())
+    result = run_io(work_dir, like_path, large, repeat, seed)
+    out = Path(json_path) if json_path else work_dir / "bench_io.json"
+    atomic_write_text(out, json.dumps(result, indent=2) + "\n")
+    click.echo(table(result))
+    bad = [r["design"] for r in result["results"] if r["ratio"] > result["limit_ratio"]]
+    click.echo(f"json: {out}")
+    if bad:
+        click.echo(f"ratio above {result['limit_ratio']:g} on: {', '.join(bad)}")
