@@ -87,7 +87,7 @@ def summarize(per_seed: pd.DataFrame) -> pd.DataFrame:
                "std": h.std(ddof=1) if len(h) > 1 else np.nan, "std_ddof": 1,
                "best": h.min() if len(h) else np.nan, "worst": h.max() if len(h) else np.nan,
                "median": h.median() if len(h) else np.nan, "failures": int((g["status"] == "failed").sum()),
-               "missing": int(g["status"].isin(["missing", None]).sum() + g["status"].isna().sum()),
+               "missing": int((g["status"] == "missing").sum()),
                "placer": ",".join(sorted({str(p) for p in ok["placer"].dropna()})) or "-",
                "legal_all": bool(len(ok) and ok["legal"].eq(True).all())}
         for st in STAGE_NAMES:
