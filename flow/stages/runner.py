@@ -163,17 +163,13 @@ def _plot(ctx: SeedContext, stage: Stage, placement: Placement) -> None:
         ctx.log.warning("%s: flow.plot not available, no picture", stage.name)
         return
     final = ctx.folder / f"{stage.tag}.png"
-    tmp = ctx.folder / f".{stage.tag}.tmp.png"
     title = f"{ctx.design.name} {ctx.cfg.method} seed{ctx.seed}: {stage.name}"
     try:
-        try:
-            plot_placement(ctx.design, placement, tmp, title=title)
-        except TypeError:
-            plot_placement(ctx.design, placement, tmp)
-        tmp.replace(final)
+        from flow.metrics import hpwl
+
+        plot_placement(ctx.design, placement, final, title=title, hpwl=hpwl(ctx.design, placement))  # atomic
     except Exception as exc:  # a picture never fails a seed
         ctx.log.warning("%s: picture failed: %s", stage.name, exc)
-        tmp.unlink(missing_ok=True)
 
 
 def _read_back(design: Design, path: Path) -> Placement:
