@@ -95,6 +95,8 @@ REPAIR = "built-in cell legalizer + detailed placement (flow.placer)"
 
 def _violations(rep) -> dict:
     d = rep.to_dict() if hasattr(rep, "to_dict") else dict(vars(rep))
+    if isinstance(d.get("violations"), dict):
+        return {k: v for k, v in d["violations"].items() if v}
     return {k: v for k, v in d.items() if k != "legal" and isinstance(v, int | float) and v}
 
 
