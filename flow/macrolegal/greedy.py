@@ -28,7 +28,7 @@ def nearest_free(
     ry: np.ndarray,
     rw: np.ndarray,
     rh: np.ndarray,
-    chunk: int = 4096,
+    chunk: int = 1024,
 ) -> tuple[float, float] | None:
     """Grid indices (ix, iy) of the free spot closest (L1, approximately) to (tix, tiy); None if none."""
     top_x, top_y = float(g.max_ix(w)), float(g.max_iy(h))

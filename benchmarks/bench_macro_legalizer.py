@@ -1,0 +1,44 @@
+"""Time the macro legalizer on random overlapping macro sets (10, 100, 1000 macros).
+
+    python benchmarks/bench_macro_legalizer.py [--util 0.4] [--seeds 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from flow.macro_legalizer import legalize_macros
+from flow.macrolegal.geometry import overlap_pairs
+from flow.macrolegal.synth import random_macros
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--sizes", default="10,100,1000")
+    ap.add_argument("--util", type=float, default=0.4, help="macro area / core area")
+    ap.add_argument("--seeds", type=int, default=3)
+    args = ap.parse_args()
+    cols = ("macros", "util", "overlaps_in", "overlaps_out", "disp_total", "disp_max", "s_mean", "s_max")
+    print(" ".join(f"{c:>12}" for c in cols))
+    for n in (int(v) for v in args.sizes.split(",")):
+        times, ins, outs, tot, mx = [], [], [], [], []
+        for seed in range(args.seeds):
+            d = random_macros(n, seed, args.util)
+            p = d.placement
+            ins.append(len(overlap_pairs(p.x, p.y, d.width, d.height)[0]))
+            t = time.perf_counter()
+            r = legalize_macros(d, p)
+            times.append(time.perf_counter() - t)
+            q = r.placement
+            outs.append(len(overlap_pairs(q.x, q.y, d.width, d.height)[0]))
+            tot.append(r.displacement_total)
+            mx.append(r.displacement_max)
+        vals = (n, args.util, np.mean(ins), max(outs), np.mean(tot), max(mx), np.mean(times), max(times))
+        print(" ".join(f"{v:>12.4g}" if isinstance(v, float) else f"{v:>12}" for v in vals))
+
+
+if __name__ == "__main__":
+    main()

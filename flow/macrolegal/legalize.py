@@ -1,0 +1,452 @@
+"""`legalize_macros`: remove every macro-macro overlap with small displacement, exactly.
+
+1. Targets: the input positions, clamped into the core and snapped to the site/row grid.
+2. Constraint-graph LP (rounds): every pair that overlaps gets a left-of / below constraint chosen
+   from the geometry, every macro-obstacle overlap a side; the L1-displacement LP is re-solved until
+   the solution has no overlap (constraints accumulate; few rounds in practice).
+3. Fallback for whatever still overlaps (LP infeasible, round limit): keep a non-overlapping
+   subset, re-place the rest one by one (largest first) on the nearest free grid spot.
+4. Verify: inside the core, on the grid, no overlap with any macro or obstacle; else PlacementError.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from flow.design import Design, Placement
+from flow.errors import PlacementError
+from flow.macrolegal.geometry import EPS, Grid, grid_of, overlap_pairs
+from flow.macrolegal.greedy import nearest_free
+from flow.macrolegal.lp import Problem, bounds_of, obstacle_sides, pair_directions, solve
+
+log = logging.getLogger(__name__)
+
+MAX_ROUNDS = 12
+SMALL = 12  # at most this many macros: local search over separation directions
+ENUMERATE = 6  # at most this many overlapping pairs on a small set: try every direction choice
+BB_BUDGET = 300  # LP solves the branch and bound may spend
+
+
+@dataclass
+class MacroLegalization:
+    """The legalized placement and how far the macros moved (core units)."""
+
+    placement: Placement
+    displacement_total: float
+    displacement_max: float
+    moved: int
+    seconds: float
+
+    def to_dict(self) -> dict:
+        return {
+            "displacement_total": self.displacement_total,
+            "displacement_max": self.displacement_max,
+            "moved": self.moved,
+            "seconds": self.seconds,
+        }
+
+
+def obstacles_of(design: Design, placement: Placement, movable: np.ndarray) -> np.ndarray:
+    """Nodes that block the movable macros: every other macro, and fixed objects of positive area
+    that reach into the core (terminal_NI nodes do not block)."""
+    d = design.with_placement(placement)
+    w, h = d.oriented_size()
+    xl, yl, xh, yh = d.core
+    x, y = placement.x, placement.y
+    in_core = (x < xh - EPS) & (x + w > xl + EPS) & (y < yh - EPS) & (y + h > yl + EPS)
+    fixed = (d.fixed & ~d.terminal_ni & (w * h > 0) & in_core) | d.macro_mask
+    return fixed & ~movable
+
+
+def _check_input(design: Design, placement: Placement, idx: np.ndarray, w: np.ndarray, h: np.ndarray, g: Grid) -> None:
+    names = design.node_names
+    bad = ~(np.isfinite(placement.x[idx]) & np.isfinite(placement.y[idx]))
+    if bad.any():
+        raise PlacementError(f"macro {names[idx[bad][0]]!r} has a NaN/inf position ({int(bad.sum())} such nodes)")
+    too_wide = (g.max_ix(w) < 0) | (g.max_iy(h) < 0)
+    if too_wide.any():
+        k = np.flatnonzero(too_wide)[0]
+        raise PlacementError(
+            f"macro {names[idx[k]]!r} ({w[k]:g} x {h[k]:g}) does not fit in the core "
+            f"({g.xh - g.x0:g} x {g.yh - g.y0:g})"
+        )
+
+
+def legalize_macros(design: Design, placement: Placement, movable: np.ndarray | None = None) -> MacroLegalization:
+    """Legalize the `movable` macros (default: the design's movable macros) around the obstacles."""
+    t0 = time.perf_counter()
+    d = design.with_placement(placement)
+    n = d.num_nodes
+    movable = (d.macro_mask & d.movable) if movable is None else np.asarray(movable, dtype=bool)
+    if movable.shape != (n,):
+        raise PlacementError(f"movable mask has shape {movable.shape}, expected ({n},)")
+    g = grid_of(d)
+    W, H = d.oriented_size()
+    idx = np.flatnonzero(movable)
+    obs = np.flatnonzero(obstacles_of(d, placement, movable))
+    out = placement.copy()
+    if len(idx) == 0:
+        return MacroLegalization(out, 0.0, 0.0, 0, time.perf_counter() - t0)
+    w, h = W[idx], H[idx]
+    _check_input(d, placement, idx, w, h, g)
+    ox, oy, ow, oh = placement.x[obs], placement.y[obs], W[obs], H[obs]
+    if not (np.isfinite(ox).all() and np.isfinite(oy).all()):
+        raise PlacementError(f"obstacle {d.node_names[obs[~np.isfinite(ox + oy)][0]]!r} has a NaN/inf position")
+    _check_capacity(d, g, w, h, ox, oy, ow, oh)
+    _check_obstacles(d, obs, ox, oy, ow, oh)
+
+    tx = np.clip(np.round(g.to_ix(placement.x[idx])), 0, g.max_ix(w))
+    ty = np.clip(np.round(g.to_iy(placement.y[idx])), 0, g.max_iy(h))
+    prob = Problem(g, w, h, tx, ty, ox, oy, ow, oh)
+    ix, iy, rounds = _lp_rounds(prob)
+    bad = _conflicts(prob, ix, iy)
+    if bad.any():
+        log.info("macro legalizer: %d macros still overlap after %d LP rounds; greedy fallback", int(bad.sum()), rounds)
+        rx, ry = _greedy_repair(d, idx, prob, ix, iy, bad)
+        ix, iy = _refine(prob, rx, ry)
+    x, y = g.from_ix(ix), g.from_iy(iy)
+    _verify(d, idx, prob, x, y)
+    out.x[idx], out.y[idx] = x, y
+    disp = np.abs(x - placement.x[idx]) + np.abs(y - placement.y[idx])
+    res = MacroLegalization(
+        out, float(disp.sum()), float(disp.max()), int((disp > EPS).sum()), time.perf_counter() - t0
+    )
+    log.info(
+        "macro legalizer: %d macros, %d moved, displacement total %.6g max %.6g, %.2f s",
+        len(idx), res.moved, res.displacement_total, res.displacement_max, res.seconds,
+    )
+    return res
+
+
+def _check_capacity(d: Design, g: Grid, w, h, ox, oy, ow, oh) -> None:
+    core = (g.xh - g.x0) * (g.yh - g.y0)
+    cw = np.clip(np.minimum(ox + ow, g.xh) - np.maximum(ox, g.x0), 0, None)
+    chh = np.clip(np.minimum(oy + oh, g.yh) - np.maximum(oy, g.y0), 0, None)
+    need = float((np.ceil(w / g.sx - EPS) * g.sx * np.ceil(h / g.sy - EPS) * g.sy).sum())
+    blocked = float((cw * chh).sum())
+    if need + blocked > core * (1 + 1e-9):
+        raise PlacementError(
+            f"{d.name}: movable macro area {need:.6g} (on the grid) plus obstacle area {blocked:.6g} "
+            f"exceeds the core area {core:.6g}; no legal macro placement exists"
+        )
+
+
+def _check_obstacles(d: Design, obs: np.ndarray, ox, oy, ow, oh) -> None:
+    i, j = overlap_pairs(ox, oy, ow, oh)
+    macro = d.macro_mask[obs]
+    sel = macro[i] & macro[j]
+    if sel.any():
+        a, b = obs[i[sel][0]], obs[j[sel][0]]
+        raise PlacementError(
+            f"fixed macros {d.node_names[a]!r} and {d.node_names[b]!r} overlap ({int(sel.sum())} such pairs); "
+            "the legalizer cannot move fixed macros"
+        )
+
+
+def _all_rects(p: Problem, ix: np.ndarray, iy: np.ndarray):
+    g = p.grid
+    x = np.concatenate([g.from_ix(ix), p.ox])
+    y = np.concatenate([g.from_iy(iy), p.oy])
+    return x, y, np.concatenate([p.w, p.ow]), np.concatenate([p.h, p.oh])
+
+
+def _conflicts(p: Problem, ix: np.ndarray, iy: np.ndarray) -> np.ndarray:
+    """Movable macros overlapping another macro or an obstacle."""
+    i, j = overlap_pairs(*_all_rects(p, ix, iy))
+    bad = np.zeros(p.m + len(p.ox), dtype=bool)
+    keep = (i < p.m) | (j < p.m)
+    bad[i[keep]] = True
+    bad[j[keep]] = True
+    return bad[: p.m]
+
+
+Constraints = dict[tuple[int, int], int]
+"""(i, j) -> option: 0 i left of j, 1 j left of i, 2 i below j, 3 j below i (j >= m: an obstacle,
+and the option is the obstacle side macro i goes to)."""
+
+
+def _solve_constraints(p: Problem, cons: Constraints):
+    keys = np.array(list(cons), dtype=np.int64).reshape(-1, 2)
+    opt = np.array(list(cons.values()), dtype=np.int64)
+    i, j = keys[:, 0], keys[:, 1]
+    mm = j < p.m
+    a, b, o = i[mm], j[mm], opt[mm]
+    swap = (o == 1) | (o == 3)
+    first, second = np.where(swap, b, a), np.where(swap, a, b)
+    return solve(p, first, second, o < 2, bounds_of(p, i[~mm], j[~mm] - p.m, opt[~mm]))
+
+
+def _rounds_from(p: Problem, cons: Constraints, rounds: int = MAX_ROUNDS):
+    """Solve, add geometry-chosen constraints for the overlaps of the solution, repeat.
+    Returns (ix, iy, constraints, clean)."""
+    cons = dict(cons)
+    ix, iy = p.tx.copy(), p.ty.copy()
+    if cons:
+        sol = _solve_constraints(p, cons)
+        if sol is None:
+            return ix, iy, cons, False
+        ix, iy = sol
+    for _ in range(rounds):
+        i, j = overlap_pairs(*_all_rects(p, ix, iy))
+        sel = (i < p.m) & np.array([(a, b) not in cons for a, b in zip(i.tolist(), j.tolist(), strict=True)], bool)
+        i, j = i[sel], j[sel]
+        if len(i) == 0:
+            return ix, iy, cons, not _conflicts(p, ix, iy).any()
+        mm = j < p.m
+        f, s, hz = pair_directions(p, ix, iy, i[mm], j[mm])
+        opts = np.where(f == i[mm], 0, 1) + np.where(hz, 0, 2)
+        cons.update(zip(zip(i[mm].tolist(), j[mm].tolist(), strict=True), opts.tolist(), strict=True))
+        side = obstacle_sides(p, ix, iy, i[~mm], j[~mm] - p.m)
+        cons.update(zip(zip(i[~mm].tolist(), j[~mm].tolist(), strict=True), side.tolist(), strict=True))
+        sol = _solve_constraints(p, cons)
+        if sol is None:
+            return ix, iy, cons, False
+        ix, iy = sol
+    return ix, iy, cons, not _conflicts(p, ix, iy).any()
+
+
+def _cost(p: Problem, ix: np.ndarray, iy: np.ndarray) -> float:
+    return float((np.abs(ix - p.tx) * p.grid.sx + np.abs(iy - p.ty) * p.grid.sy).sum())
+
+
+def _lp_rounds(p: Problem) -> tuple[np.ndarray, np.ndarray, int]:
+    """Constraint-graph LP from the overlap geometry; on small sets, then a local search that
+    tries the other separation directions of each constraint and keeps any improvement."""
+    ix, iy, cons, clean = _rounds_from(p, {})
+    if p.m > SMALL or len(cons) > 3 * SMALL:
+        return ix, iy, len(cons)
+    best = _cost(p, ix, iy) if clean else np.inf
+    i, j = overlap_pairs(*_all_rects(p, p.tx, p.ty))
+    first = [(a, b) for a, b in zip(i.tolist(), j.tolist(), strict=True) if a < p.m]
+    if len(first) <= ENUMERATE:  # branch and bound over the directions of the input's overlapping pairs
+        sol = _branch_and_bound(p, first, best)
+        if sol is not None:
+            ix, iy, cons, best = sol
+        return ix, iy, len(cons)
+    if not np.isfinite(best):
+        return ix, iy, len(cons)
+    for _ in range(3):
+        improved = False
+        for key in list(cons):
+            for alt in range(4):
+                if alt == cons[key]:
+                    continue
+                trial = dict(cons)
+                trial[key] = alt
+                tx, ty, tcons, tclean = _rounds_from(p, trial, rounds=4)
+                c = _cost(p, tx, ty) if tclean else np.inf
+                if c < best - 1e-9:
+                    ix, iy, cons, best, improved = tx, ty, tcons, c, True
+                    break
+        if not improved:
+            break
+    return ix, iy, len(cons)
+
+
+def _branch_and_bound(p: Problem, pairs: list[tuple[int, int]], best: float):
+    """Depth-first over the 4 separation options of each pair; the LP of a partial choice bounds
+    every completion from below, so branches no better than the incumbent are cut. A leaf is
+    completed with geometry-chosen constraints for whatever else overlaps. At most BB_BUDGET nodes."""
+    found = None
+    budget = [BB_BUDGET]
+
+    def dfs(cons: Constraints, depth: int) -> None:
+        nonlocal best, found
+        if budget[0] <= 0:
+            return
+        budget[0] -= 1
+        if depth == len(pairs):
+            tx, ty, tcons, clean = _rounds_from(p, cons, rounds=4)
+            c = _cost(p, tx, ty) if clean else np.inf
+            if c < best - 1e-9:
+                best, found = c, (tx, ty, tcons, c)
+            return
+        for opt in range(4):
+            trial = {**cons, pairs[depth]: opt}
+            sol = _solve_constraints(p, trial)
+            if sol is None or _cost(p, *sol) >= best - 1e-9:
+                continue
+            dfs(trial, depth + 1)
+
+    dfs({}, 0)
+    return found
+
+
+def _refine(p: Problem, rx: np.ndarray, ry: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """LP rounds whose separation directions are read off the legal solution (rx, ry), so the LP
+    stays feasible (that solution satisfies it) and its optimum displaces no more than it does.
+    Small sets: first with constraints only where overlaps appear; then (large sets: only) with
+    every neighbouring pair of the legal solution constrained from the start (fewer rounds)."""
+    seeded = 0.5 * float(np.median(np.minimum(p.w, p.h)))
+    for grow in ((None, seeded) if p.m <= 200 else (seeded,)):
+        sol = _refine_rounds(p, rx, ry, grow)
+        if sol is not None:
+            return sol
+    return rx, ry
+
+
+def _refine_rounds(p: Problem, rx: np.ndarray, ry: np.ndarray, grow: float | None):
+    g = p.grid
+    x, y = g.from_ix(rx), g.from_iy(ry)
+    pairs: set[tuple[int, int]] = set()
+    if grow is not None:  # seed with the neighbours in the legal solution
+        ax, ay, aw, ah = _all_rects(p, rx, ry)
+        i, j = overlap_pairs(ax - grow, ay - grow, aw + 2 * grow, ah + 2 * grow)
+        sel = (i < p.m) | (j < p.m)
+        pairs = set(zip(i[sel].tolist(), j[sel].tolist(), strict=True))
+    ix, iy = p.tx.copy(), p.ty.copy()
+    for r in range(MAX_ROUNDS):
+        i, j = overlap_pairs(*_all_rects(p, ix, iy))
+        sel = (i < p.m) | (j < p.m)
+        new = {(a, b) for a, b in zip(i[sel].tolist(), j[sel].tolist(), strict=True)} - pairs
+        if not new and r:
+            return ix, iy
+        pairs |= new
+        arr = np.array(sorted(pairs), dtype=np.int64)
+        mm = arr[:, 1] < p.m
+        a, b = arr[mm, 0], arr[mm, 1]
+        first, second, horiz = _legal_directions(p, x, y, a, b)
+        k, o = arr[~mm, 0], arr[~mm, 1] - p.m
+        side = _legal_sides(p, x, y, k, o)
+        sol = solve(p, first, second, horiz, bounds_of(p, k, o, side))
+        if sol is None:  # cannot happen with consistent constraints
+            return None
+        ix, iy = sol
+    return None if _conflicts(p, ix, iy).any() else (ix, iy)
+
+
+def _legal_directions(p: Problem, x: np.ndarray, y: np.ndarray, a: np.ndarray, b: np.ndarray):
+    """Separation of each pair as it holds in the legal (x, y); where both axes hold, the one the
+    targets need less movement for."""
+    g = p.grid
+    sep = np.stack(
+        [
+            x[a] + p.w[a] <= x[b] + EPS,
+            x[b] + p.w[b] <= x[a] + EPS,
+            y[a] + p.h[a] <= y[b] + EPS,
+            y[b] + p.h[b] <= y[a] + EPS,
+        ],
+        axis=1,
+    )
+    tx, ty = g.from_ix(p.tx), g.from_iy(p.ty)
+    need = np.stack(
+        [
+            np.clip(tx[a] + p.w[a] - tx[b], 0, None),
+            np.clip(tx[b] + p.w[b] - tx[a], 0, None),
+            np.clip(ty[a] + p.h[a] - ty[b], 0, None),
+            np.clip(ty[b] + p.h[b] - ty[a], 0, None),
+        ],
+        axis=1,
+    )
+    need[~sep] = np.inf
+    c = np.argmin(need, axis=1)
+    first = np.where((c == 0) | (c == 2), a, b)
+    second = np.where((c == 0) | (c == 2), b, a)
+    return first, second, c < 2
+
+
+def _legal_sides(p: Problem, x: np.ndarray, y: np.ndarray, k: np.ndarray, o: np.ndarray) -> np.ndarray:
+    """Side of each obstacle that macro k lies on in the legal (x, y) (the cheapest if several)."""
+    g = p.grid
+    sep = np.stack(
+        [
+            x[k] + p.w[k] <= p.ox[o] + EPS,
+            p.ox[o] + p.ow[o] <= x[k] + EPS,
+            y[k] + p.h[k] <= p.oy[o] + EPS,
+            p.oy[o] + p.oh[o] <= y[k] + EPS,
+        ],
+        axis=1,
+    )
+    tx, ty = g.from_ix(p.tx[k]), g.from_iy(p.ty[k])
+    need = np.stack(
+        [
+            np.clip(tx + p.w[k] - p.ox[o], 0, None),
+            np.clip(p.ox[o] + p.ow[o] - tx, 0, None),
+            np.clip(ty + p.h[k] - p.oy[o], 0, None),
+            np.clip(p.oy[o] + p.oh[o] - ty, 0, None),
+        ],
+        axis=1,
+    )
+    need[~sep] = np.inf
+    return np.argmin(need, axis=1)
+
+
+def _greedy_repair(d: Design, idx: np.ndarray, p: Problem, ix, iy, bad: np.ndarray):
+    """Greedy repair, trying strategies in turn until one packs every macro:
+    re-place only a conflicting subset (largest first, then left to right), then every macro
+    (largest first, then bottom-left first)."""
+    area = p.w * p.h
+    dropped = _drop_set(p, ix, iy)
+    tries = [
+        ("conflicting, largest first", dropped, np.argsort(-area, kind="stable")),
+        ("conflicting, left to right", dropped, np.lexsort((p.ty, p.tx))),
+        ("all, largest first", np.ones(p.m, bool), np.argsort(-area, kind="stable")),
+        ("all, bottom-left first", np.ones(p.m, bool), np.lexsort((p.tx, p.ty))),
+    ]
+    for label, drop, order in tries:
+        sol = _replace(p, ix, iy, drop, order)
+        if sol is not None:
+            log.info("macro legalizer: greedy repair (%s) re-placed %d macros", label, int(drop.sum()))
+            return sol
+    raise PlacementError(
+        f"{d.name}: the greedy fallback found no free legal spot for some of the {p.m} macros "
+        f"(macro area {float(area.sum()):.6g} in a core of {(p.grid.xh - p.grid.x0) * (p.grid.yh - p.grid.y0):.6g}); "
+        "the macros do not pack into the core around the obstacles"
+    )
+
+
+def _drop_set(p: Problem, ix, iy) -> np.ndarray:
+    """A set of movable macros whose removal leaves no overlap: for every conflicting pair, the
+    movable one, or the smaller of two movable ones."""
+    i, j = overlap_pairs(*_all_rects(p, ix, iy))
+    area = p.w * p.h
+    dropped = np.zeros(p.m, dtype=bool)
+    for a, b in zip(i.tolist(), j.tolist(), strict=True):
+        if a >= p.m and b >= p.m:
+            continue
+        if (a < p.m and dropped[a]) or (b < p.m and dropped[b]):
+            continue
+        if b >= p.m:
+            dropped[a] = True
+        else:
+            dropped[a if area[a] < area[b] else b] = True
+    return dropped
+
+
+def _replace(p: Problem, ix, iy, drop: np.ndarray, order: np.ndarray):
+    """Place the dropped macros, in `order`, on the nearest free spot to their targets."""
+    g = p.grid
+    ix, iy = ix.copy(), iy.copy()
+    keep = ~drop
+    rx = np.concatenate([g.from_ix(ix[keep]), p.ox])
+    ry = np.concatenate([g.from_iy(iy[keep]), p.oy])
+    rw = np.concatenate([p.w[keep], p.ow])
+    rh = np.concatenate([p.h[keep], p.oh])
+    for k in order[drop[order]].tolist():
+        spot = nearest_free(g, p.w[k], p.h[k], p.tx[k], p.ty[k], rx, ry, rw, rh)
+        if spot is None:
+            return None
+        ix[k], iy[k] = spot
+        rx = np.append(rx, g.from_ix(spot[0]))
+        ry = np.append(ry, g.from_iy(spot[1]))
+        rw, rh = np.append(rw, p.w[k]), np.append(rh, p.h[k])
+    return ix, iy
+
+
+def _verify(d: Design, idx: np.ndarray, p: Problem, x: np.ndarray, y: np.ndarray) -> None:
+    g = p.grid
+    names = d.node_names
+    out = (x < g.x0 - EPS) | (y < g.y0 - EPS) | (x + p.w > g.xh + EPS) | (y + p.h > g.yh + EPS)
+    if out.any():
+        raise PlacementError(f"internal: macro {names[idx[out][0]]!r} left the core after legalization")
+    off = ~g.on_grid(x, y)
+    if off.any():
+        raise PlacementError(f"internal: macro {names[idx[off][0]]!r} is off the site/row grid after legalization")
+    gi, gj = g.to_ix(x), g.to_iy(y)
+    bad = _conflicts(p, gi, gj)
+    if bad.any():
+        raise PlacementError(f"internal: macro {names[idx[bad][0]]!r} still overlaps after legalization")
