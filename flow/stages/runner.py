@@ -247,7 +247,9 @@ def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placem
     if res.placement is not None:
         write_pl(target, design, res.placement)
     else:
-        write_json(target, {**res.extra.get("metrics", {}), "stage_seconds": {**ctx.stage_seconds, st.name: seconds}})
+        times = {**ctx.stage_seconds, st.name: seconds}
+        write_json(target, {**res.extra.get("metrics", {}), "stage_seconds": times,
+                            "total_seconds": float(sum(times.values()))})
     outputs[target.name] = sha256_file(target)
     params_file = folder / f"{st.tag}.json"
     from flow.bookshelf.text import atomic_write_text
