@@ -1,0 +1,185 @@
+"""ePlace-style global placement: WA wirelength + electrostatic density, Nesterov, fillers,
+density weight driven by the HPWL change and gamma driven by the overflow."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from flow.design import Design, Placement
+from flow.errors import PlacementError
+from flow.placer.density import ElectroDensity, auto_bins
+from flow.placer.nesterov import Nesterov
+from flow.placer.netlist import build_netlist
+from flow.placer.params import PlacerParams
+from flow.placer.wirelength import FlatNets, wirelength_grad
+
+log = logging.getLogger("flow.placer")
+
+
+@dataclass
+class GPResult:
+    x: np.ndarray  # lower-left of the movable nodes (order of `mov_idx`)
+    y: np.ndarray
+    mov_idx: np.ndarray
+    iterations: int
+    overflow: float
+    hpwl: float
+    seconds: float
+    history: list
+
+
+def fixed_boxes(design: Design, placement: Placement, movable: np.ndarray) -> np.ndarray:
+    """Boxes (xl, yl, xh, yh) of the blocking fixed nodes (terminal_NI excluded)."""
+    w, h = design.oriented_size(placement.orient)
+    sel = ~movable & ~design.terminal_ni & (w * h > 0)
+    x, y = placement.x[sel], placement.y[sel]
+    return np.stack([x, y, x + w[sel], y + h[sel]], 1) if sel.any() else np.zeros((0, 4))
+
+
+def _trimmed_mean(a: np.ndarray) -> float:
+    s = np.sort(a)
+    lo, hi = int(0.05 * len(s)), max(int(0.95 * len(s)), int(0.05 * len(s)) + 1)
+    return float(s[lo:hi].mean())
+
+
+def global_place(design: Design, placement: Placement, movable: np.ndarray, params: PlacerParams, *,
+                 seed: int, device: torch.device, logf=None, progress: bool = False,
+                 init: tuple[np.ndarray, np.ndarray] | None = None) -> GPResult:
+    """Place the nodes of the bool mask `movable` (centres start at the core centre unless `init`
+    gives lower-left positions); every other node is fixed."""
+    t0 = time.perf_counter()
+    p = params
+    dtype = torch.float64 if p.dtype == "float64" else torch.float32
+    gen = np.random.default_rng(seed)
+    torch.manual_seed(seed)
+    nl = build_netlist(design, placement, movable, ignore_degree=p.ignore_net_degree, device=device, dtype=dtype)
+    n_mov = nl.n_mov
+    fnets = FlatNets(nl)
+    if n_mov == 0:
+        return GPResult(np.zeros(0), np.zeros(0), nl.mov_idx, 0, 0.0, 0.0, 0.0, [])
+    xl, yl, xh, yh = design.core
+    nb = auto_bins(n_mov)
+    nbx, nby = p.bins_x or nb, p.bins_y or nb
+    dens = ElectroDensity(design.core, nbx, nby, p.target_density, fixed_boxes(design, placement, movable),
+                          device, dtype)
+    w_np, h_np = nl.mov_w.cpu().numpy().astype(float), nl.mov_h.cpu().numpy().astype(float)
+    mov_area = float((w_np * h_np).sum())
+    free = (xh - xl) * (yh - yl) - float(dens.fixed_map.sum())
+    if mov_area > p.target_density * free * 1.0001:
+        raise PlacementError(f"movable area {mov_area:.6g} exceeds target density x free area "
+                             f"{p.target_density * free:.6g}: no placement can meet the density target")
+    # fillers
+    n_fill, fw, fh = 0, 0.0, 0.0
+    if p.enable_fillers:
+        small = h_np <= design.rows.row_height + 1e-9
+        ref_w = w_np[small] if small.any() else w_np
+        fw, fh = _trimmed_mean(ref_w), design.rows.row_height
+        fill_area = max(0.0, p.target_density * free - mov_area)
+        n_fill = int(fill_area // (fw * fh)) if fw * fh > 0 else 0
+    n_all = n_mov + n_fill
+    w_all = torch.cat([nl.mov_w, torch.full((n_fill,), fw, dtype=dtype, device=device)])
+    h_all = torch.cat([nl.mov_h, torch.full((n_fill,), fh, dtype=dtype, device=device)])
+    dens.set_nodes(w_all, h_all, n_mov)
+    area_all = w_all * h_all
+    pins_all = torch.cat([nl.mov_pins, torch.zeros(n_fill, dtype=dtype, device=device)])
+    lo = torch.stack([xl + 0.5 * w_all, yl + 0.5 * h_all])
+    hi = torch.stack([xh - 0.5 * w_all, yh - 0.5 * h_all])
+    hi = torch.maximum(hi, lo)
+
+    # initial positions: centre + small noise (DREAMPlace's random centre init); fillers uniform
+    if init is None:
+        cx0 = 0.5 * (xl + xh) + gen.normal(0, p.init_noise * (xh - xl), n_mov)
+        cy0 = 0.5 * (yl + yh) + gen.normal(0, p.init_noise * (yh - yl), n_mov)
+    else:
+        cx0, cy0 = init[0] + 0.5 * w_np, init[1] + 0.5 * h_np
+    fx0 = gen.uniform(xl, xh, n_fill)
+    fy0 = gen.uniform(yl, yh, n_fill)
+    v0 = torch.as_tensor(np.stack([np.concatenate([cx0, fx0]), np.concatenate([cy0, fy0])]), dtype=dtype,
+                         device=device)
+
+    def project(v: torch.Tensor) -> torch.Tensor:
+        return torch.minimum(torch.maximum(v, lo), hi)
+
+    bin_size = 0.5 * (dens.bw + dens.bh)
+    state = {"gamma": p.gamma * bin_size * 10 ** (p.gamma_k * 1.0 + p.gamma_b), "lam": 0.0, "hpwl": 0.0,
+             "overflow": 1.0}
+
+    def grads(v: torch.Tensor):
+        wl, gwx, gwy, hp = wirelength_grad(fnets, v[0], v[1], state["gamma"])
+        e, gdx, gdy, mreal = dens.energy_grad(v[0], v[1])
+        return gwx, gwy, gdx, gdy, hp, mreal
+
+    def grad_fn(v: torch.Tensor) -> torch.Tensor:
+        gwx, gwy, gdx, gdy, hp, mreal = grads(v)
+        lam = state["lam"]
+        g = lam * torch.stack([gdx, gdy])
+        g[0, :n_mov] += gwx
+        g[1, :n_mov] += gwy
+        pre = (pins_all + lam * area_all).clamp(min=1.0)
+        state["hpwl"] = hp
+        state["overflow"] = dens.overflow(mreal, mov_area)
+        return g / pre
+
+    v0 = project(v0)
+    gwx, gwy, gdx, gdy, hp, mreal = grads(v0)
+    gw1 = float(gwx.abs().sum() + gwy.abs().sum())
+    gd1 = float(gdx[:n_mov].abs().sum() + gdy[:n_mov].abs().sum() + gdx[n_mov:].abs().sum() + gdy[n_mov:].abs().sum())
+    state["lam"] = p.density_weight * gw1 / max(gd1, 1e-30)
+    state["overflow"] = dens.overflow(mreal, mov_area)
+    state["gamma"] = p.gamma * bin_size * 10 ** (p.gamma_k * state["overflow"] + p.gamma_b)
+    opt = Nesterov(v0, grad_fn, project, init_step=0.1 * bin_size * math.sqrt(2 * n_all),
+                   max_backtracks=p.max_backtracks)
+    history = []
+    prev_hpwl = None
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=p.max_iterations, desc="global place", unit="it", leave=False)
+    it = 0
+    if logf:
+        logf.write(f"# GP: {n_mov} movable, {n_fill} fillers ({fw:.3g}x{fh:.3g}), bins {nbx}x{nby}, "
+                   f"lambda0 {state['lam']:.4g}, gamma0 {state['gamma']:.4g}\n")
+        logf.write("iter hpwl overflow lambda gamma alpha evals\n")
+    best = None
+    for it in range(1, p.max_iterations + 1):
+        opt.step()
+        hp, ov = state["hpwl"], state["overflow"]
+        if not math.isfinite(hp) or not math.isfinite(ov):
+            raise PlacementError(f"global placement diverged at iteration {it} (HPWL {hp}, overflow {ov})")
+        history.append((it, hp, ov))
+        if logf:
+            logf.write(f"{it} {hp:.6g} {ov:.4f} {state['lam']:.4g} {state['gamma']:.4g} {opt.alpha:.4g} "
+                       f"{opt.evaluations}\n")
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(hpwl=f"{hp:.4g}", overflow=f"{ov:.3f}")
+        if ov < 0.3 and (best is None or ov < best[0]):
+            best = (ov, opt.u.clone())
+        if ov <= p.stop_overflow and it >= p.min_iterations:
+            break
+        # density weight (ePlace mu rule) and gamma (overflow driven)
+        if prev_hpwl is not None:
+            dh = hp - prev_hpwl
+            if dh < 0:
+                mu = p.mu_upper * max(0.9999**it, 0.98)
+            else:
+                mu = max(p.mu_lower, p.mu_upper * 2.0 ** (-dh / p.ref_hpwl))
+            state["lam"] *= mu
+        prev_hpwl = hp
+        state["gamma"] = p.gamma * bin_size * 10 ** (p.gamma_k * ov + p.gamma_b)
+    if bar is not None:
+        bar.close()
+    final = opt.u if state["overflow"] <= p.stop_overflow or best is None else best[1]
+    c = final.detach().cpu().numpy().astype(float)
+    x = c[0, :n_mov] - 0.5 * w_np
+    y = c[1, :n_mov] - 0.5 * h_np
+    secs = time.perf_counter() - t0
+    log.info("GP: %d iterations, overflow %.4f, HPWL %.6g, %.2f s", it, state["overflow"], state["hpwl"], secs)
+    return GPResult(x, y, nl.mov_idx, it, float(state["overflow"]), float(state["hpwl"]), secs, history)

@@ -1,0 +1,209 @@
+"""Std-cell legalization: Abacus (Spindler et al.) into row segments around fixed objects.
+
+Rows are cut into segments by every blocking fixed node; segment ends are snapped to the site
+grid. Cells are taken in x order; each goes to the segment (nearest rows first) where the Abacus
+cluster collapse gives it the smallest displacement. Cluster positions are rounded to sites at
+the end, which keeps the order and cannot create overlaps (widths are whole sites).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from flow.design import Design, Placement
+from flow.errors import PlacementError
+
+
+@dataclass
+class Segments:
+    """Free row intervals: row index, y, left, right (site-snapped), site width, row height."""
+
+    row: np.ndarray
+    y: np.ndarray
+    xl: np.ndarray
+    xh: np.ndarray
+    site: np.ndarray
+    height: np.ndarray
+
+
+def row_segments(design: Design, placement: Placement, blocking: np.ndarray) -> Segments:
+    """Cut every row by the nodes of the bool mask `blocking` (at their placed footprints)."""
+    r = design.rows
+    w, h = design.oriented_size(placement.orient)
+    bx0, by0 = placement.x[blocking], placement.y[blocking]
+    bx1, by1 = bx0 + w[blocking], by0 + h[blocking]
+    keep = (bx1 > bx0) & (by1 > by0)
+    bx0, by0, bx1, by1 = bx0[keep], by0[keep], bx1[keep], by1[keep]
+    order = np.argsort(bx0, kind="stable")
+    bx0, by0, bx1, by1 = bx0[order], by0[order], bx1[order], by1[order]
+    rows, ys, xls, xhs, sites, hs = [], [], [], [], [], []
+    for i in range(len(r)):
+        y0, y1 = r.y[i], r.y[i] + r.height[i]
+        sw, x0, x1 = r.site_spacing[i], r.x0[i], r.x1[i]
+        hit = (by0 < y1 - 1e-9) & (by1 > y0 + 1e-9) & (bx1 > x0) & (bx0 < x1)
+        cur = x0
+        for a, b in zip(bx0[hit], bx1[hit], strict=True):
+            if a > cur:
+                rows.append(i), ys.append(y0), xls.append(cur), xhs.append(a), sites.append(sw), hs.append(r.height[i])
+            cur = max(cur, b)
+        if cur < x1:
+            rows.append(i), ys.append(y0), xls.append(cur), xhs.append(x1), sites.append(sw), hs.append(r.height[i])
+    seg = Segments(*(np.asarray(v, dtype=float) for v in (rows, ys, xls, xhs, sites, hs)))
+    seg.row = seg.row.astype(np.int64)
+    x0r = design.rows.x0[seg.row]
+    seg.xl = x0r + np.ceil((seg.xl - x0r) / seg.site - 1e-9) * seg.site
+    seg.xh = x0r + np.floor((seg.xh - x0r) / seg.site + 1e-9) * seg.site
+    ok = seg.xh - seg.xl >= seg.site - 1e-9
+    return Segments(seg.row[ok], seg.y[ok], seg.xl[ok], seg.xh[ok], seg.site[ok], seg.height[ok])
+
+
+class _Seg:
+    __slots__ = ("xl", "xh", "used", "cx", "ce", "cq", "cw", "cells")
+
+    def __init__(self, xl: float, xh: float):
+        self.xl, self.xh, self.used = xl, xh, 0.0
+        self.cx: list[float] = []
+        self.ce: list[float] = []
+        self.cq: list[float] = []
+        self.cw: list[float] = []
+        self.cells: list[list[int]] = []
+
+    def trial(self, x: float, w: float) -> float:
+        """Position the cell would get if appended now (no change made)."""
+        lo, hi = self.xl, self.xh
+        e, q, cw = 1.0, x, w
+        k = len(self.cx) - 1
+        pos = min(max(q / e, lo), hi - cw)
+        while k >= 0 and self.cx[k] + self.cw[k] > pos:
+            # merge cluster k in front of the trial cluster
+            q = self.cq[k] + q - e * self.cw[k]
+            e += self.ce[k]
+            cw += self.cw[k]
+            pos = min(max(q / e, lo), hi - cw)
+            k -= 1
+        return pos + cw - w
+
+    def add(self, cell: int, x: float, w: float) -> None:
+        lo, hi = self.xl, self.xh
+        self.used += w
+        self.cx.append(min(max(x, lo), hi - w))
+        self.ce.append(1.0)
+        self.cq.append(x)
+        self.cw.append(w)
+        self.cells.append([cell])
+        while len(self.cx) > 1 and self.cx[-2] + self.cw[-2] > self.cx[-1]:
+            e, q, cw, cells = self.ce.pop(), self.cq.pop(), self.cw.pop(), self.cells.pop()
+            self.cx.pop()
+            self.cq[-1] += q - e * self.cw[-1]
+            self.ce[-1] += e
+            self.cw[-1] += cw
+            self.cells[-1].extend(cells)
+            self.cx[-1] = min(max(self.cq[-1] / self.ce[-1], lo), hi - self.cw[-1])
+
+
+@dataclass
+class LegalizeResult:
+    x: np.ndarray
+    y: np.ndarray
+    displacement_total: float
+    displacement_max: float
+    seconds: float
+
+
+def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, row_search: int = 40) -> LegalizeResult:
+    """Legal lower-left positions for the node indices `cells` (std cells at `placement`); every
+    other node that blocks (not terminal_NI, positive area) is an obstacle."""
+    t0 = time.perf_counter()
+    d = design
+    n = d.num_nodes
+    is_cell = np.zeros(n, bool)
+    is_cell[cells] = True
+    w_all, h_all = d.oriented_size(placement.orient)
+    blocking = ~is_cell & ~d.terminal_ni & (w_all * h_all > 0)
+    seg = row_segments(d, placement, blocking)
+    if len(seg.row) == 0 and len(cells):
+        raise PlacementError("no free row segment: the rows are entirely covered by fixed objects")
+    x0, y0 = placement.x[cells].astype(float), placement.y[cells].astype(float)
+    if not (np.isfinite(x0).all() and np.isfinite(y0).all()):
+        raise PlacementError("cell positions contain NaN/inf before legalization")
+    site = float(np.median(seg.site)) if len(seg.site) else 1.0
+    wc = np.ceil(d.width[cells] / site - 1e-9) * site
+    hc = d.height[cells]
+    rh = float(np.max(seg.height)) if len(seg.height) else 0.0
+    if (hc > rh + 1e-9).any():
+        bad = cells[np.argmax(hc > rh + 1e-9)]
+        raise PlacementError(f"cell {d.node_names[bad]!r} is {d.height[bad]:g} tall, taller than a row "
+                             f"({rh:g}): multi-row cells are not supported by the cell legalizer")
+    cap = float((seg.xh - seg.xl).sum())
+    if wc.sum() > cap + 1e-6:
+        raise PlacementError(f"total cell width {wc.sum():.6g} exceeds the free row length {cap:.6g}")
+    # rows -> their segments (sorted by xl)
+    nrows = len(d.rows)
+    row_y = d.rows.y
+    by_row: list[list[int]] = [[] for _ in range(nrows)]
+    for k in np.argsort(seg.xl, kind="stable"):
+        by_row[int(seg.row[k])].append(int(k))
+    row_left = [[float(seg.xl[k]) for k in ks] for ks in by_row]
+    segs = [_Seg(float(a), float(b)) for a, b in zip(seg.xl, seg.xh, strict=True)]
+    row_of_y = np.argsort(row_y)
+    ys_sorted = row_y[row_of_y]
+    order = np.argsort(x0 + 0.5 * wc, kind="stable")
+    assign = np.full(len(cells), -1, np.int64)
+    for ci in order.tolist():
+        xc, yc, wi = float(x0[ci]), float(y0[ci]), float(wc[ci])
+        best, best_cost = -1, math.inf
+        r0 = int(np.clip(np.searchsorted(ys_sorted, yc), 0, nrows - 1))
+        # scan rows outward from the nearest
+        lo_i, hi_i = r0 - 1, r0
+        tried = 0
+        while lo_i >= 0 or hi_i < nrows:
+            dlo = abs(ys_sorted[lo_i] - yc) if lo_i >= 0 else math.inf
+            dhi = abs(ys_sorted[hi_i] - yc) if hi_i < nrows else math.inf
+            if dlo <= dhi:
+                ri, dy = int(row_of_y[lo_i]), dlo
+                lo_i -= 1
+            else:
+                ri, dy = int(row_of_y[hi_i]), dhi
+                hi_i += 1
+            if dy >= best_cost or (tried >= 2 * row_search and best >= 0):
+                break
+            tried += 1
+            ks = by_row[ri]
+            if not ks:
+                continue
+            j = bisect.bisect_right(row_left[ri], xc) - 1
+            for jj in (j, j + 1, j - 1, j + 2, j - 2):
+                if jj < 0 or jj >= len(ks):
+                    continue
+                s = segs[ks[jj]]
+                if s.used + wi > s.xh - s.xl + 1e-9:
+                    continue
+                gap = max(s.xl - xc, xc + wi - s.xh, 0.0)
+                if gap + dy >= best_cost:
+                    continue
+                pos = s.trial(xc, wi)
+                cost = abs(pos - xc) + dy
+                if cost < best_cost:
+                    best, best_cost = ks[jj], cost
+        if best < 0:
+            raise PlacementError(f"cell {d.node_names[cells[ci]]!r} (width {wi:g}) fits in no row segment: "
+                                 "the free row space near it is full")
+        segs[best].add(ci, xc, wi)
+        assign[ci] = best
+    x = np.empty(len(cells))
+    y = np.empty(len(cells))
+    for k, s in enumerate(segs):
+        st = seg.site[k]
+        for cx, cw, members in zip(s.cx, s.cw, s.cells, strict=True):
+            px = s.xl + round((cx - s.xl) / st) * st
+            px = min(max(px, s.xl), s.xh - cw)
+            ws = wc[members]
+            x[members] = px + np.concatenate([[0.0], np.cumsum(ws)[:-1]])
+            y[members] = seg.y[k]
+    disp = np.abs(x - x0) + np.abs(y - y0)
+    return LegalizeResult(x, y, float(disp.sum()), float(disp.max(initial=0.0)), time.perf_counter() - t0)

@@ -1,0 +1,55 @@
+"""Every knob of the built-in placer, with DREAMPlace-like defaults."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+from flow.errors import FlowError
+
+
+@dataclass
+class PlacerParams:
+    """Placer settings; `to_dict` / `from_dict` round-trip (unknown keys rejected)."""
+
+    # global placement
+    bins_x: int = 0  # 0: automatic (power of two near sqrt(#movable), 256 for ICCAD04-sized designs)
+    bins_y: int = 0
+    target_density: float = 1.0
+    stop_overflow: float = 0.07
+    max_iterations: int = 1000
+    min_iterations: int = 30
+    density_weight: float = 8e-5  # lambda0 = density_weight * |grad WL|_1 / |grad D|_1
+    gamma: float = 4.0  # base gamma in bins: gamma = gamma * bin * 10^(k*overflow + b)
+    gamma_k: float = 20.0 / 9.0
+    gamma_b: float = -11.0 / 9.0
+    mu_upper: float = 1.05
+    mu_lower: float = 0.95
+    ref_hpwl: float = 3.5e5
+    ignore_net_degree: int = 100
+    init_noise: float = 0.001  # std of the centre init, fraction of the core size
+    enable_fillers: bool = True
+    max_backtracks: int = 10
+    # legalization
+    lg_row_search: int = 40  # rows tried on each side of a cell's row at most
+    # detailed placement
+    detailed: bool = True
+    dp_rounds: int = 3
+    dp_ism_size: int = 64
+    dp_ism_passes: int = 4
+    dp_reorder_passes: int = 4
+    dp_shift_passes: int = 4
+    dp_swap_passes: int = 3
+    # mixed-size
+    mixed_cells_again: bool = True
+    dtype: str = "float32"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PlacerParams:
+        names = {f.name for f in fields(cls)}
+        bad = sorted(set(data) - names)
+        if bad:
+            raise FlowError(f"unknown placer parameter(s): {', '.join(bad)} (known: {', '.join(sorted(names))})")
+        return cls(**data)

@@ -1,0 +1,96 @@
+"""Weighted-average wirelength (ePlace / DREAMPlace) with its analytic gradient.
+
+WA_e = sum x e^{x/g} / sum e^{x/g} - sum x e^{-x/g} / sum e^{-x/g}, per net and direction,
+shifted by the net max/min for stability. x and y are one flat problem (y nets offset by the
+net count); everything is a scatter over pins (no loop per net).
+"""
+
+from __future__ import annotations
+
+import torch
+
+from flow.placer.netlist import PlaceNetlist
+
+
+def _seg_max(v: torch.Tensor, seg: torch.Tensor, n: int) -> torch.Tensor:
+    out = torch.full((n,), -torch.inf, dtype=v.dtype, device=v.device)
+    return out.scatter_reduce_(0, seg, v, "amax", include_self=True)
+
+
+def _seg_sum(v: torch.Tensor, seg: torch.Tensor, n: int) -> torch.Tensor:
+    return torch.zeros(n, dtype=v.dtype, device=v.device).index_add_(0, seg, v)
+
+
+def wa_flat(p: torch.Tensor, seg: torch.Tensor, n: int, gamma: float, weight: torch.Tensor | None = None):
+    """WA wirelength of flat pin coordinates `p` grouped by `seg` (n groups).
+
+    Returns (value, dWL/dp, exact HPWL of the same groups)."""
+    inv = 1.0 / gamma
+    pmax = _seg_max(p, seg, n)
+    pmin = -_seg_max(-p, seg, n)
+    ea = torch.exp((p - pmax[seg]) * inv)
+    eb = torch.exp((pmin[seg] - p) * inv)
+    sa = _seg_sum(ea, seg, n)
+    sb = _seg_sum(eb, seg, n)
+    wa_p = _seg_sum(p * ea, seg, n) / sa
+    wa_m = _seg_sum(p * eb, seg, n) / sb
+    val = wa_p - wa_m
+    span = pmax - pmin
+    ia, ib = (1.0 / sa)[seg], (1.0 / sb)[seg]
+    gp = ea * ia * (1.0 + (p - wa_p[seg]) * inv) - eb * ib * (1.0 - (p - wa_m[seg]) * inv)
+    if weight is not None:
+        val = val * weight
+        gp = gp * weight[seg]
+        span = span * weight
+    return val.sum(), gp, span.sum()
+
+
+def wa_wirelength_pins(p: torch.Tensor, seg: torch.Tensor, n: int, gamma: float,
+                       weight: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """WA wirelength of pin coordinates `p` (P x 2) grouped by net `seg`; returns (value, dWL/dp)."""
+    flat = torch.cat([p[:, 0], p[:, 1]])
+    seg2 = torch.cat([seg, seg + n])
+    w2 = None if weight is None else torch.cat([weight, weight])
+    val, g, _ = wa_flat(flat, seg2, 2 * n, gamma, w2)
+    return val, torch.stack([g[: len(seg)], g[len(seg) :]], 1)
+
+
+class FlatNets:
+    """Index tensors of a netlist for the flat x|y problem."""
+
+    def __init__(self, nl: PlaceNetlist):
+        n_slots = nl.n_mov + len(nl.fixed_cx)
+        self.n_slots = n_slots
+        self.seg = torch.cat([nl.pin_net, nl.pin_net + nl.num_nets])
+        self.slot = torch.cat([nl.pin_slot, nl.pin_slot + n_slots])
+        self.off = torch.cat([nl.pin_ox, nl.pin_oy])
+        self.weight = torch.cat([nl.net_weight, nl.net_weight])
+        self.unit = bool((nl.net_weight == 1).all())
+        self.n = 2 * nl.num_nets
+        self.n_mov = nl.n_mov
+        self.fixed_cx, self.fixed_cy = nl.fixed_cx, nl.fixed_cy
+
+
+def wirelength_grad(fn: FlatNets, cx: torch.Tensor, cy: torch.Tensor,
+                    gamma: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, float]:
+    """(WA value, dWL/dcx, dWL/dcy, HPWL of the kept nets) over the movable slots."""
+    allc = torch.cat([cx[: fn.n_mov], fn.fixed_cx, cy[: fn.n_mov], fn.fixed_cy])
+    p = allc[fn.slot] + fn.off
+    val, gp, hp = wa_flat(p, fn.seg, fn.n, gamma, None if fn.unit else fn.weight)
+    g = torch.zeros(2 * fn.n_slots, dtype=p.dtype, device=p.device).index_add_(0, fn.slot, gp)
+    return val, g[: fn.n_mov], g[fn.n_slots : fn.n_slots + fn.n_mov], float(hp)
+
+
+class WAWirelength(torch.autograd.Function):
+    """Autograd wrapper of :func:`wa_wirelength_pins` (the analytic gradient as backward)."""
+
+    @staticmethod
+    def forward(ctx, p, seg, n, gamma):  # noqa: D102
+        val, gp = wa_wirelength_pins(p, seg, n, gamma)
+        ctx.save_for_backward(gp)
+        return val
+
+    @staticmethod
+    def backward(ctx, grad_out):  # noqa: D102
+        (gp,) = ctx.saved_tensors
+        return grad_out * gp, None, None, None
