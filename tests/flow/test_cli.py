@@ -1,0 +1,55 @@
+"""The `run`, `methods` and `table` commands through the command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+
+def flow_cmd(*args, cwd, env=None, timeout=300):
+    env = {**os.environ, "OMP_NUM_THREADS": "1", **(env or {})}
+    return subprocess.run([sys.executable, "-m", "flow.cli", *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_methods_lists_registry(tmp_path):
+    r = flow_cmd("methods", cwd=tmp_path)
+    assert r.returncode == 0
+    for name in ("initial", "random", "dreamplace-mixed", "macrodiff", "pl:PATH"):
+        assert name in r.stdout
+
+
+def test_run_bad_input_is_a_clear_error(gen_aux, tmp_path):
+    r = flow_cmd("run", str(gen_aux), "--method", "nope", "--device", "cpu", cwd=tmp_path)
+    assert r.returncode == 1 and "unknown method 'nope'" in r.stderr
+    r = flow_cmd("run", str(gen_aux), "--method", "initial", "--device", "cpu", "--placer-params", "{bad",
+                 cwd=tmp_path)
+    assert r.returncode == 1 and "not valid JSON" in r.stderr
+
+
+def test_table_runs_missing_and_collects(gen_aux, tmp_path):
+    try:
+        from flow.placer import place  # noqa: F401
+    except ImportError:
+        pytest.skip("built-in placer not available")
+    fast = json.dumps({"max_iterations": 150, "min_iterations": 20, "dp_rounds": 1})
+    args = ["table", "--designs", str(gen_aux), "--methods", "initial,random,dreamplace-mixed", "--seeds", "2",
+            "--placer", "builtin", "--device", "cpu", "--no-plots", "--runs", "runs", "--out", "t/table.csv",
+            "--jobs", "2", "--no-progress", "--placer-params", fast]
+    r = flow_cmd(*args, cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "ran 6 seeds (0 failed)" in r.stdout
+    csv = pd.read_csv(tmp_path / "t" / "table.csv")
+    assert list(csv["method"]) == ["initial", "random", "dreamplace-mixed"]
+    assert (csv["n"] == 2).all() and (csv["failures"] == 0).all() and (csv["placer"] == "builtin").all()
+    assert csv["legal_all"].all() and (csv["ratio_to_best"] >= 1).all() and (csv["ratio_to_best"] == 1).any()
+    assert (tmp_path / "t" / "table.md").exists() and (tmp_path / "t" / "table.tex").exists()
+    # a second call runs nothing and collects the same numbers
+    r2 = flow_cmd(*args, cwd=tmp_path)
+    assert r2.returncode == 0 and "ran 0 seeds" in r2.stdout
+    assert pd.read_csv(tmp_path / "t" / "table.csv")["mean"].tolist() == csv["mean"].tolist()
