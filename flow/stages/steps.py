@@ -90,7 +90,7 @@ def run_place(ctx: SeedContext, placement: Placement) -> StageOut:
 
 
 # ----- finalize ----------------------------------------------------------------------------------
-REPAIR = "built-in cell legalizer + detailed placement (flow.placer)"
+REPAIR = "built-in Abacus cell legalizer (flow.placer.legalize.legalize_cells)"
 
 
 def _violations(rep) -> dict:
@@ -101,11 +101,18 @@ def _violations(rep) -> dict:
 
 
 def _repair(ctx: SeedContext, placement: Placement) -> Placement:
+    """The built-in Abacus cell legalizer on the std cells (macros and pads stay)."""
     try:
-        from flow.placer import repair as placer_repair
+        from flow.placer.legalize import legalize_cells
     except ImportError as exc:
         raise PlacementError(f"placement not legal after `place` and no cell legalizer to repair it ({exc})") from exc
-    return placer_repair(ctx.design, placement, seed=ctx.seed, device=ctx.device)
+    d = ctx.design
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    res = legalize_cells(d, placement, cells)
+    out = placement.copy()
+    out.x[cells], out.y[cells] = res.x, res.y
+    ctx.log.info("finalize: cell legalizer moved cells by %.6g in total", res.displacement_total)
+    return out
 
 
 def run_finalize(ctx: SeedContext, placement: Placement) -> StageOut:

@@ -45,7 +45,7 @@ def trivial_placer(gen_design, ref_pl) -> str:
         calls["n"] += 1
         out = placement.copy()
         c = design.cell_mask
-        out.x[c], out.y[c] = ref.x[c], ref.y[c]
+        out.x[c], out.y[c] = ref.x[c] + placer_params.get("jitter", 0.0), ref.y[c]
         return out, {"rule": "cells at the generator's reference", **placer_params}, {"calls": calls["n"]}
 
     register_placer("trivial", place)

@@ -86,3 +86,16 @@ def test_failed_seed_does_not_stop_others(gen_aux, cfg):
     # the failed stage reruns next time; the stages before it are kept
     again = run_tasks([(str(gen_aux), cfg, 0)])[0]
     assert again.status == "ok" and again.skipped == ["sample", "legalize"]
+
+
+def test_finalize_repairs_an_illegal_place(gen_design, cfg):
+    pytest.importorskip("flow.placer.legalize")
+    from flow.metrics import check_legality
+
+    jit = replace(cfg, placer_params={"jitter": 0.5})  # every cell off the site grid
+    r = run_seed(gen_design, jit, 0)
+    assert r.status == "ok", r.reason
+    assert r.metrics["legal"] is True and r.metrics["repaired_in_finalize"] is True
+    final = read_placement(r.folder / "04-final.pl", gen_design)
+    assert check_legality(gen_design, final).legal
+    assert "repairing" in (r.folder / "run.log").read_text()
