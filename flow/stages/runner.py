@@ -301,9 +301,12 @@ def resolve(cfg: RunConfig) -> RunConfig:
 
 
 def _worker(design_ref: str, cfg: RunConfig, seed: int) -> SeedOutcome:
-    import torch
+    try:
+        import torch
 
-    torch.set_num_threads(1)
+        torch.set_num_threads(1)  # seeds run in parallel processes: one thread each
+    except ImportError:
+        pass
     try:
         design = load_cached(design_ref, cfg.benchmarks)
     except FlowError as exc:
