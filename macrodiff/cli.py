@@ -1,0 +1,127 @@
+"""The ``macrodiff`` command line: ``dataset build``, ``train``, ``sample``. Only parses and calls the library."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from flow.errors import FlowError
+
+
+class _Group(click.Group):
+    """A group that turns FlowError into a one-line click error."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except FlowError as exc:
+            raise click.ClickException(str(exc)) from None
+
+
+def _threads(n: int | None) -> None:
+    import torch
+
+    if n:
+        torch.set_num_threads(n)
+
+
+@click.group(cls=_Group)
+def main() -> None:
+    """MacroDiff+: training data, training and physics-guided sampling of macro placements."""
+
+
+@main.group(cls=_Group)
+def dataset() -> None:
+    """Training data (rewired variants with reference placements)."""
+
+
+@dataset.command("build")
+@click.option("--designs", required=True, help="Comma-separated design names or .aux paths (e.g. ibm01,ibm02).")
+@click.option("--variants", default=8, show_default=True, help="Variants per design (variant 0 = the design).")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Dataset folder.")
+@click.option("--jobs", default=1, show_default=True, help="Parallel worker processes.")
+@click.option("--reference", type=click.Choice(["auto", "placer", "guided", "pl"]), default="auto", show_default=True,
+              help="Reference placement of each variant (auto: the flow placer when available, else guided).")
+@click.option("--benchmarks", default=None, type=click.Path(file_okay=False), help="Default: $FLOW_BENCHMARKS.")
+def dataset_build(designs: str, variants: int, out: str, jobs: int, reference: str, benchmarks: str | None) -> None:
+    """Build (or resume) a dataset."""
+    from macrodiff.dataset import build_dataset
+
+    names = [d.strip() for d in designs.split(",") if d.strip()]
+    res = build_dataset(names, variants, Path(out), jobs=jobs, reference=reference, benchmarks=benchmarks,
+                        log=click.echo)
+    built = sum(not r.get("skipped") for r in res)
+    click.echo(f"{len(res)} variants in {out} ({built} built, {len(res) - built} cached)")
+
+
+@main.command("train")
+@click.option("--data", required=True, type=click.Path(exists=True, file_okay=False), help="Dataset folder.")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Checkpoint (resumed if present).")
+@click.option("--steps", default=2000, show_default=True, help="Total optimizer steps.")
+@click.option("--batch-size", default=4, show_default=True)
+@click.option("--lr", default=1e-3, show_default=True)
+@click.option("--max-minutes", default=None, type=float, help="Stop (and save) after this wall time.")
+@click.option("--device", default=None, help="cpu | cuda (default: cuda when available).")
+@click.option("--noise", type=click.Choice(["full", "cell", "net"]), default="full", show_default=True)
+@click.option("--branches", type=click.Choice(["full", "gnn", "transformer"]), default="full", show_default=True)
+@click.option("--threads", default=None, type=int, help="torch CPU threads.")
+@click.option("--export", "export", default=None, type=click.Path(dir_okay=False),
+              help="Also write a small fp16 inference checkpoint here.")
+def train_cmd(data, out, steps, batch_size, lr, max_minutes, device, noise, branches, threads, export) -> None:
+    """Train the denoiser on a dataset."""
+    _threads(threads)
+    from macrodiff.model import ModelConfig
+    from macrodiff.train import TrainConfig, export_checkpoint, train
+
+    cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, max_minutes=max_minutes)
+    res = train(Path(data), Path(out), model_config=ModelConfig(noise=noise, branches=branches), config=cfg,
+                device=device, log=click.echo)
+    click.echo(f"trained to step {res['step']} (loss {res['final_loss']:.4f}) in {res['elapsed_s']} s -> {out}")
+    if export:
+        export_checkpoint(Path(out), Path(export))
+        click.echo(f"exported {export}")
+
+
+@main.command("sample")
+@click.argument("design")
+@click.option("--ckpt", default=None, type=click.Path(dir_okay=False), help="Default: the shipped checkpoint.")
+@click.option("--seed", default=0, show_default=True)
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output .pl.")
+@click.option("--gif", default=None, type=click.Path(dir_okay=False), help="GIF of the denoising path.")
+@click.option("--guidance", type=click.Choice(["full", "overlap", "none"]), default="full", show_default=True)
+@click.option("--guidance-steps", default=None, type=int, help="K (default: paper table or 300).")
+@click.option("--guidance-lr", default=None, type=float, help="eta (default: paper table or 0.01).")
+@click.option("--steps", default=20, show_default=True, help="DDIM steps.")
+@click.option("--device", default=None, help="cpu | cuda (default: cuda when available).")
+@click.option("--benchmarks", default=None, type=click.Path(file_okay=False))
+@click.option("--threads", default=None, type=int, help="torch CPU threads.")
+def sample_cmd(design, ckpt, seed, out, gif, guidance, guidance_steps, guidance_lr, steps, device, benchmarks,
+               threads) -> None:
+    """Sample macro positions of DESIGN (name or .aux) and write a .pl (pads and cells as in the design)."""
+    _threads(threads)
+    from flow.bookshelf import write_pl
+    from flow.locate import load_design
+    from flow.metrics import hpwl, macro_hpwl
+    from macrodiff.graph import build_graph
+    from macrodiff.guidance import PhysicsGuidance, config_for
+    from macrodiff.method import DEFAULT_CKPT, resolve_device
+    from macrodiff.physics import overlap_area
+    from macrodiff.sampler import MacroDiffPipeline, sample_design, save_gif
+    from macrodiff.train import default_device, load_checkpoint
+
+    d = load_design(design, benchmarks)
+    model, sched, _ = load_checkpoint(Path(ckpt or DEFAULT_CKPT), default_device(resolve_device(device)))
+    gcfg = config_for(d.name, guidance, steps=guidance_steps, lr=guidance_lr)
+    pipe = MacroDiffPipeline(model, sched, PhysicsGuidance(gcfg))
+    placed, res, graph = sample_design(d, pipe, seed=seed, num_inference_steps=steps)
+    write_pl(Path(out), d, placed)
+    g2 = build_graph(d, placed)
+    ov = float(overlap_area(g2, g2["cell"].pos)) / 4.0
+    t = res.times
+    click.echo(f"{d.name}: {int(graph['cell'].movable.sum())} macros, total {t['total_s']:.1f}s "
+               f"(model {t['model_s']:.1f}s, guidance {t['guidance_s']:.1f}s); HPWL {hpwl(d, placed):.4g}, "
+               f"macro HPWL {macro_hpwl(d, placed):.4g}, macro overlap {100 * ov:.2f}% of core -> {out}")
+    if gif:
+        save_gif(graph, res.path, Path(gif))
+        click.echo(f"GIF -> {gif}")

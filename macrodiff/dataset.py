@@ -1,0 +1,176 @@
+"""Training data: rewired variants of designs, each with a reference macro placement, cached on disk.
+
+One file per variant (``<out>/<design>/v0003.pt``: the graph with ``cell.pos`` = reference centres,
+plus metadata), written atomically; existing files are skipped (resumable); variants are built in
+parallel with a ProcessPoolExecutor. Variant 0 is the design itself, variants >= 1 are rewired.
+
+Reference placements (``reference``):
+- ``placer``: ``flow.placer.place(design, mixed=True, seed=...)``, the flow's mixed-size placer;
+- ``guided``: the design's own .pl macro positions refined for the rewired netlist by the physics
+  guidance (HPWL + overlap, Adam) -- a fast macro-level stand-in when the placer is absent or slow;
+- ``pl``: the design's own .pl macro positions unchanged;
+- ``auto``: ``placer`` when ``flow.placer`` imports, else ``guided``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+import zlib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import torch
+from torch_geometric.data import HeteroData
+
+from flow.design import Design, Placement
+from macrodiff.errors import MacroDiffError
+from macrodiff.graph import build_graph, placement_from_positions
+from macrodiff.rewire import rewire
+
+REFERENCES = ("auto", "placer", "guided", "pl")
+
+
+@dataclass
+class VariantTask:
+    design: str
+    index: int
+    out: Path
+    reference: str
+    benchmarks: str | None
+    placer_params: dict | None
+
+
+def variant_path(out: Path, design: str, index: int) -> Path:
+    return Path(out) / design / f"v{index:04d}.pt"
+
+
+def variant_seed(design: str, index: int) -> int:
+    return (zlib.crc32(design.encode()) + 7919 * index) % (2**31)
+
+
+def atomic_save(obj, path: Path) -> None:
+    """torch.save to a temporary file in the same folder, then rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def placer_available() -> bool:
+    try:
+        from flow.placer import place  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@lru_cache(maxsize=4)
+def _load(design: str, benchmarks: str | None) -> Design:
+    from flow.locate import load_design
+
+    return load_design(design, benchmarks)
+
+
+def guided_reference(design: Design, seed: int, steps: int = 400) -> Placement:
+    """The design's .pl macro positions refined by physics guidance on its (rewired) netlist."""
+    from macrodiff.guidance import GuidanceConfig, PhysicsGuidance
+
+    g = build_graph(design)
+    x0 = g["cell"].pos[g["cell"].movable]
+    gen = torch.Generator().manual_seed(seed)
+    x0 = x0 + 0.02 * torch.randn(x0.shape, generator=gen)
+    x, _ = PhysicsGuidance(GuidanceConfig(steps=steps, lr=0.005, threshold=0.05))(g, x0)
+    return placement_from_positions(design, g, x)
+
+
+def reference_placement(design: Design, seed: int, reference: str, placer_params: dict | None = None
+                        ) -> tuple[Placement, str]:
+    """(reference placement, name of the method that made it)."""
+    if reference == "auto":
+        reference = "placer" if placer_available() else "guided"
+    if reference == "placer":
+        from flow.placer import PlacerParams, place
+
+        params = PlacerParams.from_dict(placer_params) if placer_params else None
+        return place(design, mixed=True, seed=seed, params=params).placement, "placer"
+    if reference == "guided":
+        return guided_reference(design, seed), "guided"
+    if reference == "pl":
+        return design.placement.copy(), "pl"
+    raise MacroDiffError(f"reference must be one of {REFERENCES}, got {reference!r}")
+
+
+def build_variant(task: VariantTask) -> dict:
+    """Build and save one variant (skipped when its file exists); returns its metadata."""
+    torch.set_num_threads(1)
+    path = variant_path(task.out, task.design, task.index)
+    if path.exists():
+        return {"path": str(path), "skipped": True}
+    t0 = time.perf_counter()
+    base = _load(task.design, task.benchmarks)
+    seed = variant_seed(task.design, task.index)
+    d = base if task.index == 0 else rewire(base, seed=seed, name=f"{base.name}_rw{task.index}")
+    ref, used = reference_placement(d, seed, task.reference, task.placer_params)
+    from flow.metrics import hpwl
+
+    graph = build_graph(d, ref)
+    meta = {"design": task.design, "index": task.index, "seed": seed, "reference": used,
+            "hpwl": hpwl(d, ref), "seconds": round(time.perf_counter() - t0, 3)}
+    atomic_save({"graph": graph, "meta": meta}, path)
+    return {"path": str(path), "skipped": False, **meta}
+
+
+def build_dataset(designs: list[str], variants: int, out: Path, *, jobs: int = 1, reference: str = "auto",
+                  benchmarks: str | None = None, placer_params: dict | None = None, log=print) -> list[dict]:
+    """Build ``variants`` variants of each design under ``out`` (resumable); writes ``out/index.json``."""
+    if variants < 1:
+        raise MacroDiffError("variants must be >= 1")
+    if reference not in REFERENCES:
+        raise MacroDiffError(f"reference must be one of {REFERENCES}, got {reference!r}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tasks = [VariantTask(d, k, out, reference, benchmarks, placer_params) for d in designs for k in range(variants)]
+    results = []
+    if jobs <= 1:
+        for t in tasks:
+            results.append(build_variant(t))
+            log(f"{t.design} v{t.index}: {results[-1].get('seconds', 'cached')}")
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as ex:
+            futs = {ex.submit(build_variant, t): t for t in tasks}
+            for f in as_completed(futs):
+                t = futs[f]
+                results.append(f.result())
+                log(f"{t.design} v{t.index}: {results[-1].get('seconds', 'cached')}")
+    files = sorted(str(p.relative_to(out)) for p in out.glob("*/v*.pt"))
+    index = {"designs": designs, "variants": variants, "reference": reference, "files": files}
+    tmp = out / ".index.json.tmp"
+    tmp.write_text(json.dumps(index, indent=1))
+    os.replace(tmp, out / "index.json")
+    return results
+
+
+def load_dataset(root: Path) -> list[HeteroData]:
+    """Every cached variant graph under ``root`` (reference centres in ``cell.pos``)."""
+    root = Path(root)
+    files = sorted(root.glob("*/v*.pt"))
+    if not files:
+        raise MacroDiffError(f"{root}: no dataset files (*/v*.pt); run `macrodiff dataset build` first")
+    graphs = []
+    for f in files:
+        try:
+            obj = torch.load(f, weights_only=False)
+        except Exception as exc:  # a truncated or foreign file
+            raise MacroDiffError(f"{f}: cannot read dataset file: {exc}") from None
+        graphs.append(obj["graph"])
+    return graphs

@@ -1,0 +1,136 @@
+"""The MacroDiff+ sampling pipeline (paper Algorithm 1) and the denoising-path GIF.
+
+x_T ~ N(0, I) from a seeded generator; at every DDIM step: eps = model(G_t, t), x0-hat from eps,
+x0-hat refined by physics guidance, eps replaced by the guided noise, one DDIM step. Returns the
+final (guided) x0 of the movable macros in normalized centre units, and the recorded path.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch_geometric.data import HeteroData
+
+from flow.design import Design, Placement
+from macrodiff.errors import MacroDiffError
+from macrodiff.graph import build_graph, placement_from_positions
+from macrodiff.guidance import PhysicsGuidance
+from macrodiff.model import MacroDiffModel
+from macrodiff.physics import clamp_to_core
+from macrodiff.scheduler import DDIMScheduler
+
+
+@dataclass
+class SampleOutput:
+    positions: torch.Tensor  # [M, 2] normalized centres of the movable macros
+    path: list[np.ndarray] = field(default_factory=list)  # guided x0-hat after each step
+    times: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
+
+
+class MacroDiffPipeline:
+    """model + scheduler + guidance; ``__call__`` samples one placement of one graph."""
+
+    def __init__(self, model: MacroDiffModel, scheduler: DDIMScheduler, guidance: PhysicsGuidance | None = None):
+        self.model = model.eval()
+        self.scheduler = scheduler
+        self.guidance = guidance
+
+    @staticmethod
+    def check_inputs(data: HeteroData, num_inference_steps: int) -> None:
+        if not isinstance(data, HeteroData) or "cell" not in data.node_types:
+            raise MacroDiffError("sampler input must be a MacroDiff+ HeteroData graph (see macrodiff.graph)")
+        if int(data["cell"].movable.sum()) == 0:
+            raise MacroDiffError(f"{getattr(data, 'name', 'graph')}: no movable macros to sample")
+        if num_inference_steps < 1:
+            raise MacroDiffError("num_inference_steps must be >= 1")
+
+    @torch.no_grad()
+    def __call__(self, data: HeteroData, *, num_inference_steps: int = 20, generator: torch.Generator | None = None,
+                 eta: float = 0.0, record_path: bool = True) -> SampleOutput:
+        self.check_inputs(data, num_inference_steps)
+        dev = next(self.model.parameters()).device
+        data = data.to(dev)
+        sched = self.scheduler
+        sched.set_timesteps(num_inference_steps)
+        m = int(data["cell"].movable.sum())
+        x = torch.randn((m, 2), generator=generator).to(dev)
+        t_model = t_guide = 0.0
+        path: list[np.ndarray] = []
+        switches = []
+        x0 = x
+        for t in sched.timesteps.tolist():
+            t0 = time.perf_counter()
+            eps = self.model(data, x, torch.tensor([t], device=dev))
+            x0 = sched.pred_original(x, eps, t).clamp(-1.0, 1.0)
+            t1 = time.perf_counter()
+            if self.guidance is not None:
+                x0, gi = self.guidance(data, x0)
+                switches.append(gi.get("switch_step"))
+            else:
+                x0 = clamp_to_core(data, x0)
+            t_guide += time.perf_counter() - t1
+            t_model += t1 - t0
+            x, x0 = sched.step(eps, t, x, eta=eta, generator=generator, x0=x0)
+            if record_path:
+                path.append(x0.detach().cpu().numpy().copy())
+        return SampleOutput(x0.detach().cpu(), path, {"model_s": t_model, "guidance_s": t_guide},
+                            {"steps": num_inference_steps, "guidance_switch_steps": switches})
+
+
+def sample_design(design: Design, pipeline: MacroDiffPipeline, *, seed: int = 0, num_inference_steps: int = 20,
+                  placement: Placement | None = None) -> tuple[Placement, SampleOutput, HeteroData]:
+    """Sample the movable macros of ``design``; returns (placement, output, graph)."""
+    t0 = time.perf_counter()
+    graph = build_graph(design, placement)
+    gen = torch.Generator().manual_seed(int(seed))
+    out = pipeline(graph, num_inference_steps=num_inference_steps, generator=gen)
+    placed = placement_from_positions(design, graph, out.positions, placement)
+    out.times["total_s"] = time.perf_counter() - t0
+    return placed, out, graph
+
+
+def save_gif(graph: HeteroData, path_steps: list[np.ndarray], out: Path, fps: int = 4) -> Path:
+    """An animated GIF of the denoising path (macro boxes in the normalized core, pads as dots)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Rectangle
+
+    if not path_steps:
+        raise MacroDiffError("no recorded denoising path to animate")
+    c = graph["cell"]
+    mov = c.movable.numpy()
+    size = c.size.numpy()[mov]
+    pads = c.pos.numpy()[~c.is_macro.numpy()]
+    fig, ax = plt.subplots(figsize=(5, 5))
+
+    def draw(k: int):
+        ax.clear()
+        ax.set_xlim(-1.05, 1.05)
+        ax.set_ylim(-1.05, 1.05)
+        ax.set_aspect("equal")
+        ax.add_patch(Rectangle((-1, -1), 2, 2, fill=False, lw=1.0, color="k"))
+        p = path_steps[k]
+        boxes = [Rectangle((x - w / 2, y - h / 2), w, h) for (x, y), (w, h) in zip(p, size, strict=True)]
+        ax.add_collection(PatchCollection(boxes, facecolor="tab:blue", edgecolor="navy", alpha=0.45, lw=0.4))
+        if len(pads):
+            ax.scatter(pads[:, 0], pads[:, 1], s=2, c="tab:red")
+        ax.set_title(f"{getattr(graph, 'name', '')}  step {k + 1}/{len(path_steps)}")
+        return []
+
+    anim = FuncAnimation(fig, draw, frames=len(path_steps), blit=False)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp.gif")
+    anim.save(tmp, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    tmp.replace(out)
+    return out

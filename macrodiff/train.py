@@ -1,0 +1,208 @@
+"""Training: epsilon-prediction MSE on noised reference placements (AdamW, EMA), resumable checkpoints.
+
+A checkpoint is one ``.pt`` holding ``config`` (model + scheduler + training JSON-able dicts), the
+weights (``model`` and ``ema``), the optimizer state, the step and the loss history; a PNG of the
+loss curve is written beside it. ``load_checkpoint`` rebuilds model and scheduler from the config.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import random
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch_geometric.data import HeteroData
+
+from macrodiff.dataset import atomic_save, load_dataset
+from macrodiff.errors import CheckpointError, MacroDiffError
+from macrodiff.graph import C2N, N2C, collate, graph_index
+from macrodiff.model import MacroDiffModel, ModelConfig
+from macrodiff.scheduler import DDIMScheduler, SchedulerConfig
+
+FORMAT = "macrodiff-ckpt-1"
+
+
+@dataclass
+class TrainConfig:
+    steps: int = 2000
+    batch_size: int = 4
+    lr: float = 1e-3
+    weight_decay: float = 0.01
+    ema_decay: float = 0.995
+    grad_clip: float = 1.0
+    flip_augment: bool = True
+    save_every: int = 100
+    log_every: int = 20
+    seed: int = 0
+    max_minutes: float | None = None
+
+
+def default_device(device: str | None = None) -> torch.device:
+    if device in (None, "auto"):
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise MacroDiffError(f"device {device!r} requested but CUDA is not available")
+    return torch.device(device)
+
+
+def flip(g: HeteroData, fx: bool, fy: bool) -> HeteroData:
+    """A mirrored copy of a graph (positions and pin offsets), a free augmentation."""
+    if not (fx or fy):
+        return g
+    g = copy.copy(g)
+    s = torch.tensor([-1.0 if fx else 1.0, -1.0 if fy else 1.0])
+    g["cell"].pos = g["cell"].pos * s
+    g[C2N].edge_attr = g[C2N].edge_attr * s
+    g[N2C].edge_attr = g[N2C].edge_attr * s
+    return g
+
+
+def diffusion_loss(model: MacroDiffModel, sched: DDIMScheduler, batch: HeteroData,
+                   generator: torch.Generator | None = None) -> torch.Tensor:
+    """MSE between the true and predicted noise on the movable macros of a batch."""
+    c = batch["cell"]
+    mov = c.movable
+    x0 = c.pos[mov]
+    gb = graph_index(batch, "cell")[mov]
+    nb = int(gb.max()) + 1
+    dev = x0.device
+    t = torch.randint(0, sched.config.num_train_timesteps, (nb,), generator=generator).to(dev)
+    noise = torch.randn(x0.shape, generator=generator).to(dev)
+    x_t = sched.add_noise(x0, noise, t[gb])
+    eps = model(batch, x_t, t)
+    return torch.nn.functional.mse_loss(eps, noise)
+
+
+def ema_update(ema: MacroDiffModel, model: MacroDiffModel, decay: float) -> None:
+    with torch.no_grad():
+        for pe, pm in zip(ema.parameters(), model.parameters(), strict=True):
+            pe.lerp_(pm, 1.0 - decay)
+
+
+def save_loss_plot(losses: list[float], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    y = np.asarray(losses, dtype=float)
+    ax.plot(y, lw=0.5, alpha=0.4, label="batch loss")
+    if len(y) >= 20:
+        k = max(len(y) // 50, 10)
+        ax.plot(np.arange(k - 1, len(y)), np.convolve(y, np.ones(k) / k, mode="valid"), lw=1.5, label=f"mean of {k}")
+    ax.set_xlabel("step")
+    ax.set_ylabel("eps MSE")
+    ax.set_yscale("log")
+    ax.legend()
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def load_checkpoint(path: Path, device: str | torch.device = "cpu", use_ema: bool = True
+                    ) -> tuple[MacroDiffModel, DDIMScheduler, dict]:
+    """(model in eval mode, scheduler, the raw checkpoint dict) from a checkpoint file."""
+    path = Path(path)
+    if not path.exists():
+        raise CheckpointError(f"{path}: checkpoint not found")
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:
+        raise CheckpointError(f"{path}: cannot read checkpoint: {exc}") from None
+    if not isinstance(ck, dict) or ck.get("format") != FORMAT or "config" not in ck:
+        raise CheckpointError(f"{path}: not a {FORMAT} checkpoint (no config inside)")
+    model = MacroDiffModel.from_config(ck["config"]["model"])
+    state = ck.get("ema") if use_ema and ck.get("ema") is not None else ck["model"]
+    state = {k: v.float() for k, v in state.items()}
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as exc:
+        raise CheckpointError(f"{path}: weights do not match the config: {exc}") from None
+    sched = DDIMScheduler.from_config(ck["config"]["scheduler"])
+    return model.to(device).eval(), sched, ck
+
+
+def export_checkpoint(src: Path, dst: Path, half: bool = True) -> Path:
+    """A small inference checkpoint: config + EMA weights (fp16 if ``half``) + training summary."""
+    ck = torch.load(src, map_location="cpu", weights_only=False)
+    w = ck.get("ema") or ck["model"]
+    out = {"format": FORMAT, "config": ck["config"], "ema": {k: v.half() if half else v for k, v in w.items()},
+           "model": None, "step": ck["step"], "losses": ck["losses"], "info": ck.get("info", {})}
+    atomic_save(out, Path(dst))
+    return Path(dst)
+
+
+def train(data_dir: Path, out: Path, *, model_config: ModelConfig | None = None,
+          sched_config: SchedulerConfig | None = None, config: TrainConfig | None = None,
+          device: str | None = None, log=print) -> dict:
+    """Train (or resume when ``out`` exists) until ``config.steps``; returns a summary."""
+    cfg = config or TrainConfig()
+    out = Path(out)
+    dev = default_device(device)
+    graphs = load_dataset(Path(data_dir))
+    random.seed(cfg.seed)
+    torch.manual_seed(cfg.seed)
+    if out.exists():
+        model, sched, ck = load_checkpoint(out, dev, use_ema=False)
+        ema = MacroDiffModel.from_config(ck["config"]["model"]).to(dev)
+        ema.load_state_dict({k: v.float() for k, v in (ck.get("ema") or ck["model"]).items()})
+        step, losses, info = ck["step"], list(ck["losses"]), ck.get("info", {})
+        opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        if ck.get("optimizer"):
+            opt.load_state_dict(ck["optimizer"])
+        log(f"resuming {out} at step {step}")
+    else:
+        model = MacroDiffModel(model_config or ModelConfig()).to(dev)
+        sched = DDIMScheduler(sched_config or SchedulerConfig())
+        ema = copy.deepcopy(model)
+        opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        step, losses, info = 0, [], {"elapsed_s": 0.0}
+    model.train()
+    ema.eval()
+    info.update({"graphs": len(graphs), "designs": sorted({g.name.split("_rw")[0] for g in graphs}),
+                 "parameters": model.num_parameters(), "device": str(dev), "train": asdict(cfg)})
+    t_start = time.perf_counter()
+    elapsed0 = float(info.get("elapsed_s", 0.0))
+    gen = torch.Generator().manual_seed(cfg.seed + step)
+
+    def save() -> None:
+        info["elapsed_s"] = round(elapsed0 + time.perf_counter() - t_start, 1)
+        ck = {"format": FORMAT,
+              "config": {"model": model.config.to_dict(), "scheduler": sched.config.to_dict(), "train": asdict(cfg)},
+              "model": model.state_dict(), "ema": ema.state_dict(), "optimizer": opt.state_dict(),
+              "step": step, "losses": losses, "info": info}
+        atomic_save(ck, out)
+        save_loss_plot(losses, out.with_suffix(".loss.png"))
+        out.with_suffix(".json").write_text(json.dumps({k: v for k, v in info.items()}, indent=1, default=str))
+
+    while step < cfg.steps:
+        picks = random.sample(range(len(graphs)), min(cfg.batch_size, len(graphs)))
+        gs = [flip(graphs[i], cfg.flip_augment and random.random() < 0.5, cfg.flip_augment and random.random() < 0.5)
+              for i in picks]
+        batch = collate(gs).to(dev)
+        loss = diffusion_loss(model, sched, batch, gen)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+        opt.step()
+        ema_update(ema, model, cfg.ema_decay if step > 50 else 0.0)
+        losses.append(float(loss.detach()))
+        step += 1
+        if step % cfg.log_every == 0:
+            log(f"step {step} loss {np.mean(losses[-cfg.log_every:]):.4f} "
+                f"({time.perf_counter() - t_start:.0f}s)")
+        if step % cfg.save_every == 0:
+            save()
+        if cfg.max_minutes is not None and time.perf_counter() - t_start > 60 * cfg.max_minutes:
+            log(f"time limit {cfg.max_minutes} min reached at step {step}")
+            break
+    save()
+    return {"step": step, "final_loss": float(np.mean(losses[-50:])) if losses else None, **info}
