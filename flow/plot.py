@@ -20,7 +20,20 @@ MAX_FLYLINE_NETS = 2000
 MOVABLE_COLOUR = "#e8853a"
 FIXED_COLOUR = "#6b6b6b"
 PAD_COLOUR = "#2a9d4b"
-FLYLINE_COLOUR = "#c0392b"
+FLYLINE_COLOUR = "#c2185b"
+OVERLAP_COLOUR = "#e3001b"
+
+
+def _overlapping(x, y, w, h, fixed) -> np.ndarray:
+    """Mask of the rectangles that overlap another one (pairs of two fixed objects ignored)."""
+    from flow.metrics.legality import _rect_overlap, _self_pairs
+
+    a, b, _ = _self_pairs(np.zeros(len(x), np.int64), x, x + w)
+    hit = (_rect_overlap(x, y, w, h, a, b) > 0) & ~(fixed[a] & fixed[b])
+    out = np.zeros(len(x), bool)
+    out[a[hit]] = True
+    out[b[hit]] = True
+    return out
 
 
 def _macro_flylines(design: Design, placement: Placement, max_nets: int, seed: int = 0) -> np.ndarray:
@@ -111,6 +124,7 @@ def plot_placement(
 
     # macros (every non-cell object that is not a pad): one PolyCollection
     macros = np.flatnonzero(kind == 1)
+    n_bad = 0
     if len(macros):
         mx, my, mw, mh = x[macros], y[macros], w[macros], h[macros]
         verts = np.stack([np.stack([mx, my], 1), np.stack([mx + mw, my], 1),
@@ -119,6 +133,11 @@ def plot_placement(
         lw = 0.6 if len(macros) <= 2000 else 0.2
         ax.add_collection(PolyCollection(verts, facecolors=colours, edgecolors="#3d2410", linewidths=lw,
                                          alpha=0.85, zorder=3))
+        bad = _overlapping(mx, my, mw, mh, fixed[macros])
+        if bad.any():
+            ax.add_collection(PolyCollection(verts[bad], facecolors="none", edgecolors=OVERLAP_COLOUR,
+                                             linewidths=1.6, zorder=4))
+            n_bad = int(bad.sum())
         if len(macros) <= MAX_LABELS:
             for i in macros:
                 ax.text(x[i] + 0.5 * w[i], y[i] + 0.5 * h[i], str(d.node_names[i]), ha="center", va="center",
@@ -127,13 +146,15 @@ def plot_placement(
     # pads: small markers at their centres
     pads = kind == 2
     if pads.any():
-        ax.scatter(x[pads] + 0.5 * w[pads], y[pads] + 0.5 * h[pads], s=4 if pads.sum() < 2000 else 1,
+        ax.scatter(x[pads] + 0.5 * w[pads], y[pads] + 0.5 * h[pads], s=10 if pads.sum() < 2000 else 2,
                    marker="s", color=PAD_COLOUR, linewidths=0, zorder=4)
 
     if flylines:
         seg = _macro_flylines(d, p, MAX_FLYLINE_NETS)
         if len(seg):
-            ax.add_collection(LineCollection(seg, colors=FLYLINE_COLOUR, linewidths=0.4, alpha=0.35, zorder=5))
+            few = len(seg) < 1000
+            ax.add_collection(LineCollection(seg, colors=FLYLINE_COLOUR, linewidths=0.7 if few else 0.35,
+                                             alpha=0.75 if few else 0.35, zorder=5))
 
     ax.set_xlim(vx0, vx1)
     ax.set_ylim(vy0, vy1)
@@ -145,7 +166,10 @@ def plot_placement(
         Patch(facecolor=FIXED_COLOUR, edgecolor="#3d2410", label=f"fixed objects ({len(macros) - n_mov})"),
         Patch(facecolor=PAD_COLOUR, label=f"pads ({int(pads.sum())})"),
     ]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.0, -0.06), ncol=3, fontsize=7, frameon=False)
+    if n_bad:
+        handles.append(Patch(facecolor="none", edgecolor=OVERLAP_COLOUR, linewidth=1.6,
+                             label=f"overlapping macros ({n_bad})"))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.0, -0.06), ncol=4, fontsize=7, frameon=False)
     head = title or d.name
     status = "legal" if legal else "ILLEGAL"
     ax.set_title(f"{head}\nHPWL {hpwl:,.0f}   {status}   ({int(cells.sum())} cells, {len(macros)} macros)",
