@@ -50,29 +50,41 @@ def build_design(nodes, nets, *, rows=4, row_h=10.0, sites=100, site_w=1.0, x0=0
 
 
 def synthetic_design(cells: int, macros: int = 20, seed: int = 0) -> Design:
-    """A row-legal mixed-size placement: macros stacked in a left strip, cells packed in rows right of it."""
+    """A row-legal mixed-size placement: columns of stacked macros on the left, cells packed in rows beside."""
     rng = np.random.default_rng(seed)
     row_h = 12.0
     cw = rng.integers(2, 9, cells).astype(float)
     mw = rng.integers(40, 120, macros).astype(float)
     mh = row_h * rng.integers(4, 10, macros)
-    strip = float(mw.max())
+    # macros: columns of stacked macros left of the cell area, each column as tall as the cell rows
     n_rows = int(np.ceil(np.sqrt(cw.sum() * 1.6 / row_h))) + 2
-    width = strip + np.ceil(cw.sum() * 1.6 / n_rows)
-    n_rows = max(n_rows, int(np.ceil(mh.sum() / row_h)))
+    col_h = max(n_rows * row_h, float(mh.max()))
+    top = np.cumsum(mh)
+    col = np.zeros(macros, np.int64)
+    base = 0.0
+    for i in range(macros):  # macros are few
+        if top[i] - base > col_h:
+            base = top[i - 1]
+            col[i:] += 1
+    my = np.concatenate([[0.0], top[:-1]])
+    my = my - np.array([my[col == c].min() for c in col])
+    col_w = float(mw.max())
+    strip = col_w * (col.max() + 1)
+    n_rows = max(n_rows, int(np.ceil(col_h / row_h)))
+    row_len = float(np.ceil(cw.sum() * 1.6 / n_rows))
+    width = strip + row_len
     # cells: fill rows left to right with a one-site gap
     pitch = cw + 1
-    row_len = width - strip
     cum = np.cumsum(pitch)
     row = np.floor((cum - 1e-9) / (row_len - 10)).astype(np.int64)
     start = np.concatenate([[0], np.flatnonzero(np.diff(row)) + 1])
     offset = cum - pitch - np.repeat((cum - pitch)[start], np.diff(np.append(start, cells)))
     cx, cy = strip + offset, row * row_h
     assert row.max() < n_rows
-    my = np.concatenate([[0], np.cumsum(mh)[:-1]])
+    mx = col * col_w
     nodes_w = np.concatenate([cw, mw, [1.0, 1.0]])
     nodes_h = np.concatenate([np.full(cells, row_h), mh, [1.0, 1.0]])
-    x = np.concatenate([cx, np.zeros(macros), [-5.0, width + 4]])
+    x = np.concatenate([cx, mx, [-5.0, width + 4]])
     y = np.concatenate([cy, my, [0.0, 0.0]])
     n = cells + macros + 2
     names = np.array([f"c{i}" for i in range(cells)] + [f"m{i}" for i in range(macros)] + ["p0", "p1"], dtype=object)
