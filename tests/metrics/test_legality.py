@@ -212,3 +212,21 @@ def test_scale_300k_nodes(make_synthetic):
     p.x[k] += 0.5  # off the site grid and half a site into the neighbour (gap is one site: no overlap)
     rep = check_legality(d, p)
     _only(rep, cells_off_site=500)
+
+
+def test_subrows(make_design):
+    from flow.design import Rows
+
+    d = make_design([("a", 4, 10, 18, 0), ("b", 4, 10, 38, 0), ("c", 4, 10, 52, 0), ("d", 4, 10, 57, 0),
+                     ("e", 4, 10, 45, 0), ("f", 4, 10, 66, 10)], [])
+    # y=0: [0, 20) and [20, 40) abut (merged), [50, 70) with site spacing 2; y=10: [0, 70)
+    d.rows = Rows(
+        y=np.array([0.0, 0.0, 0.0, 10.0]), height=np.full(4, 10.0), site_width=np.array([1.0, 1, 2, 1]),
+        site_spacing=np.array([1.0, 1, 2, 1]), x0=np.array([20.0, 0, 50, 0]),
+        num_sites=np.array([20, 20, 10, 70]), orient=np.zeros(4, np.int8), symmetry=np.array(["Y"] * 4, dtype=object),
+    )
+    rep = check_legality(d)
+    assert d.core == (0.0, 0.0, 70.0, 20.0)
+    _only(rep, cells_off_row=2, cells_off_site=1)
+    assert sorted(rep.examples["cells_off_row"]) == ["b", "e"]  # past the subrow's end / in the gap
+    assert rep.examples["cells_off_site"] == ["d"]  # (57 - 50) / 2 is not whole
