@@ -44,6 +44,8 @@ def format_report(m: dict) -> str:
         lines.append("  (too many overlaps to list them all: overlap counts and areas are lower bounds)")
     if m["fixed_fixed_overlaps"]:
         lines.append(f"  fixed-fixed overlaps in the design itself: {m['fixed_fixed_overlaps']} (not counted)")
+    if m["macros_off_grid"]:
+        lines.append(f"  movable macros off the row / site grid: {m['macros_off_grid']} (informational)")
     for k, names in m["examples"].items():
         shown = ", ".join(" / ".join(map(str, e[:2])) if isinstance(e, list) else e for e in names[:5])
         lines.append(f"  e.g. {k}: {shown}")

@@ -50,6 +50,7 @@ def evaluate(design: Design, placement: Placement | None = None, reference: Plac
         macro_overlap_area=rep.macro_overlap_area,
         fixed_moved_max=rep.fixed_moved_max,
         fixed_fixed_overlaps=rep.fixed_fixed_overlaps,
+        macros_off_grid=rep.macros_off_grid,
         overlap_truncated=rep.overlap_truncated,
         displacement_total=rep.displacement_total,
         displacement_max=rep.displacement_max,

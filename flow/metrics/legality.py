@@ -46,6 +46,7 @@ class LegalityReport:
     macro_macro_overlap_area: float = 0.0
     fixed_moved: int = 0  # fixed nodes not at the design's position
     fixed_moved_max: float = 0.0
+    macros_off_grid: int = 0  # informational: movable macros not on a row's y and its site grid
     fixed_fixed_overlaps: int = 0  # informational (a design property)
     fixed_fixed_overlap_area: float = 0.0
     overlap_truncated: bool = False  # too many overlaps to list: overlap counts/areas are lower bounds
@@ -282,6 +283,11 @@ def check_legality(
     rep.cells_off_site = int((on_row & ~on_site).sum())
     note("cells_off_row", cells[~on_row])
     note("cells_off_site", cells[on_row & ~on_site])
+
+    mac = np.flatnonzero((kind == MACRO) & movable)
+    m_row, m_site = _on_rows(d, x[mac], y[mac], w[mac])
+    rep.macros_off_grid = int((~m_site).sum())
+    note("macros_off_grid", mac[~m_site])
 
     # overlaps: cells are row-bucketed; macros = every blocking non-cell object in the core
     area = w * h

@@ -230,3 +230,10 @@ def test_subrows(make_design):
     _only(rep, cells_off_row=2, cells_off_site=1)
     assert sorted(rep.examples["cells_off_row"]) == ["b", "e"]  # past the subrow's end / in the gap
     assert rep.examples["cells_off_site"] == ["d"]  # (57 - 50) / 2 is not whole
+
+
+def test_macro_off_grid_is_informational(base):
+    assert check_legality(base).macros_off_grid == 0
+    rep = check_legality(base, _moved(base, "m0", x=50.5, y=12))
+    _only(rep)
+    assert rep.macros_off_grid == 1 and rep.examples["macros_off_grid"] == ["m0"]
