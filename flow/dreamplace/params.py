@@ -1,0 +1,127 @@
+"""DREAMPlace params.json: rendered from `flow/templates/dreamplace_params.json.j2` (ISPD2005 test
+settings), then the flow's overrides, checked against the keys DREAMPlace knows.
+
+Bins (`num_bins_x = num_bins_y`, also in the global-placement stage), see :func:`bins_for`:
+- the eight ISPD2005 designs get their upstream test setting (512: adaptec1, bigblue1; 1024:
+  adaptec2-4, bigblue2; 2048: bigblue3, bigblue4);
+- any other design by node count: <= 100,000 nodes -> 256 (ICCAD04/ISPD02 IBM designs, as in the
+  reference runs), <= 350,000 -> 512, <= 1,000,000 -> 1024, larger -> 2048.
+Seed: `random_seed = 1000 + seed`, so flow seed 0 is DREAMPlace's own test seed 1000.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from functools import lru_cache
+from pathlib import Path
+
+import jinja2
+
+from flow.errors import FlowError
+
+TEMPLATE = "dreamplace_params.json.j2"
+TEMPLATES = Path(__file__).resolve().parents[1] / "templates"
+SEED_BASE = 1000
+
+ISPD2005_BINS = {
+    "adaptec1": 512,
+    "bigblue1": 512,
+    "adaptec2": 1024,
+    "adaptec3": 1024,
+    "adaptec4": 1024,
+    "bigblue2": 1024,
+    "bigblue3": 2048,
+    "bigblue4": 2048,
+}
+SIZE_BINS = ((100_000, 256), (350_000, 512), (1_000_000, 1024))
+
+# keys the adapter manages itself: an override of these would break reading the result back
+MANAGED = ("aux_input", "result_dir")
+
+# DREAMPlace 4.x params.json keys beyond those in the template (accepted as overrides)
+EXTRA_KEYS = frozenset(
+    """
+    lef_input def_input verilog_input shift_factor dump_global_place_solution_flag
+    dump_legalize_solution_flag routability_opt_flag route_num_bins_x route_num_bins_y
+    node_area_adjust_overflow max_num_area_adjust adjust_nctugr_area_flag adjust_rudy_area_flag
+    adjust_pin_area_flag area_adjust_stop_ratio route_area_adjust_stop_ratio pin_area_adjust_stop_ratio
+    unit_horizontal_capacity unit_vertical_capacity unit_pin_capacity max_route_opt_adjust_rate
+    route_opt_adjust_exponent pin_stretch_ratio max_pin_opt_adjust_rate RePlAce_ref_hpwl
+    RePlAce_LOWER_PCOF RePlAce_UPPER_PCOF RePlAce_skip_energy_flag gift_init_scale
+    timing_opt_flag placedb_binary_input solution_file_suffix
+    """.split()
+)
+
+
+def bins_for(name: str, num_nodes: int) -> int:
+    """The density-grid size for a design (see the module docstring for the rule)."""
+    if name in ISPD2005_BINS:
+        return ISPD2005_BINS[name]
+    for limit, bins in SIZE_BINS:
+        if num_nodes <= limit:
+            return bins
+    return 2048
+
+
+@lru_cache(maxsize=1)
+def _env() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined, autoescape=False
+    )
+    env.filters["j"] = lambda v: json.dumps(v)
+    return env
+
+
+def known_keys(root: Path | None = None) -> set[str]:
+    """Keys an override may set: the template's, DREAMPlace 4.x extras, and those the install's own
+    `dreamplace/params.json` defines (when readable)."""
+    keys = set(render_params(aux_input="x.aux", result_dir="r", gpu=0, num_threads=1, seed=0, num_bins=256))
+    keys |= EXTRA_KEYS
+    if root is not None:
+        spec = Path(root) / "dreamplace" / "params.json"
+        try:
+            keys |= set(json.loads(spec.read_text()))
+        except (OSError, ValueError):
+            pass
+    return keys
+
+
+def render_params(
+    *, aux_input: str, result_dir: str, gpu: int, num_threads: int, seed: int, num_bins: int
+) -> dict:
+    """The template rendered and parsed: the effective parameters before overrides."""
+    text = _env().get_template(TEMPLATE).render(
+        aux_input=aux_input,
+        result_dir=result_dir,
+        gpu=int(gpu),
+        num_threads=int(num_threads),
+        random_seed=SEED_BASE + int(seed),
+        num_bins=int(num_bins),
+    )
+    return json.loads(text)
+
+
+def apply_overrides(params: dict, overrides: dict | None, root: Path | None = None) -> dict:
+    """`params` with `overrides` applied; unknown or adapter-managed keys are errors. A bins override
+    without its own `global_place_stages` carries over to the stage entries."""
+    out = json.loads(json.dumps(params))
+    if not overrides:
+        return out
+    known = known_keys(root)
+    bad = sorted(k for k in overrides if k not in known)
+    if bad:
+        raise FlowError(f"unknown DREAMPlace parameter(s) {', '.join(map(repr, bad))} in overrides")
+    managed = sorted(k for k in overrides if k in MANAGED)
+    if managed:
+        raise FlowError(f"DREAMPlace parameter(s) {', '.join(managed)} are set by the adapter and cannot be overridden")
+    for k, v in overrides.items():
+        out[k] = v
+        if k in ("num_bins_x", "num_bins_y") and "global_place_stages" not in overrides:
+            for stage in out["global_place_stages"]:
+                stage[k] = v
+    return out
+
+
+def default_threads() -> int:
+    return max(1, min(8, os.cpu_count() or 1))

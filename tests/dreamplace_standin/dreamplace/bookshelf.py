@@ -1,0 +1,164 @@
+"""Strict Bookshelf parser of the stand-in (DREAMPlace's rules, see ../README.md). numpy only."""
+
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+
+_EXP = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+_NUM = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)$")
+
+
+class ParseError(Exception):
+    pass
+
+
+def _lines(path):
+    with open(path, encoding="utf-8") as fh:
+        for i, raw in enumerate(fh, 1):
+            line = raw.split("#", 1)[0].strip()
+            if line:
+                yield i, line
+
+
+def _num(tok, path, ln):
+    if _EXP.match(tok):
+        raise ParseError(f"{path}:{ln}: number with an exponent {tok!r} is not supported")
+    if not _NUM.match(tok):
+        raise ParseError(f"{path}:{ln}: expected a number, got {tok!r}")
+    return float(tok)
+
+
+def read_aux(aux):
+    with open(aux, encoding="utf-8") as fh:
+        text = fh.read()
+    if ":" not in text:
+        raise ParseError(f"{aux}: bad .aux")
+    files = text.split(":", 1)[1].split()
+    base = os.path.dirname(aux)
+    out = {}
+    for f in files:
+        out[f.rsplit(".", 1)[-1]] = os.path.join(base, f)
+    for ext in ("nodes", "nets", "pl", "scl"):
+        if ext not in out:
+            raise ParseError(f"{aux}: no .{ext} file listed")
+    return out
+
+
+def read_nodes(path):
+    names, w, h, term = [], [], [], []
+    for ln, line in _lines(path):
+        tok = line.split()
+        if tok[0] in ("UCLA", "NumNodes", "NumTerminals"):
+            continue
+        if len(tok) < 3:
+            raise ParseError(f"{path}:{ln}: bad node line")
+        names.append(tok[0])
+        w.append(_num(tok[1], path, ln))
+        h.append(_num(tok[2], path, ln))
+        term.append(len(tok) > 3 and tok[3] in ("terminal", "terminal_NI"))
+    return names, np.array(w), np.array(h), np.array(term, bool)
+
+
+def read_nets(path, index):
+    net_names, starts, pin_node, dx, dy = [], [], [], [], []
+    expect = 0
+    for ln, line in _lines(path):
+        tok = line.split()
+        if tok[0] in ("UCLA", "NumNets", "NumPins"):
+            continue
+        if tok[0] == "NetDegree":
+            if expect:
+                raise ParseError(f"{path}:{ln}: previous net has {expect} pins missing")
+            if len(tok) < 4 or tok[1] != ":":
+                raise ParseError(f"{path}:{ln}: NetDegree line without a net name")
+            expect = int(tok[2])
+            net_names.append(tok[3])
+            starts.append(len(pin_node))
+            continue
+        if not expect:
+            raise ParseError(f"{path}:{ln}: pin outside a net")
+        if len(tok) < 5 or tok[2] != ":":
+            raise ParseError(f"{path}:{ln}: pin line without ': dx dy'")
+        if tok[0] not in index:
+            raise ParseError(f"{path}:{ln}: unknown node {tok[0]!r}")
+        pin_node.append(index[tok[0]])
+        dx.append(_num(tok[3], path, ln))
+        dy.append(_num(tok[4], path, ln))
+        expect -= 1
+    starts.append(len(pin_node))
+    return net_names, np.array(starts), np.array(pin_node, np.int64), np.array(dx), np.array(dy)
+
+
+def read_wts(path, net_index, node_index):
+    weights = {}
+    for ln, line in _lines(path):
+        tok = line.split()
+        if tok[0] == "UCLA":
+            continue
+        if tok[0] not in net_index:
+            what = "a node, not a net" if tok[0] in node_index else "unknown"
+            raise ParseError(f"{path}:{ln}: .wts entry {tok[0]!r} is {what}")
+        weights[net_index[tok[0]]] = _num(tok[1], path, ln)
+    return weights
+
+
+def read_pl(path, index, n):
+    x, y = np.zeros(n), np.zeros(n)
+    orient = ["N"] * n
+    fixed = np.zeros(n, bool)
+    for ln, line in _lines(path):
+        tok = line.split()
+        if tok[0] == "UCLA":
+            continue
+        if tok[0] not in index:
+            raise ParseError(f"{path}:{ln}: unknown node {tok[0]!r}")
+        i = index[tok[0]]
+        x[i] = _num(tok[1], path, ln)
+        y[i] = _num(tok[2], path, ln)
+        if len(tok) >= 5 and tok[3] == ":":
+            orient[i] = tok[4]
+        fixed[i] = tok[-1] in ("/FIXED", "/FIXED_NI")
+    return x, y, orient, fixed
+
+
+def read_scl(path):
+    rows, cur = [], {}
+    for ln, line in _lines(path):
+        tok = line.replace(":", " : ").split()
+        key = tok[0].lower()
+        if key == "corerow":
+            cur = {}
+        elif key == "coordinate":
+            cur["y"] = _num(tok[2], path, ln)
+        elif key == "height":
+            cur["h"] = _num(tok[2], path, ln)
+        elif key == "sitespacing":
+            cur["s"] = _num(tok[2], path, ln)
+        elif key == "subroworigin":
+            cur["x0"] = _num(tok[2], path, ln)
+            cur["n"] = int(tok[5])
+        elif key == "end":
+            rows.append(cur)
+    if not rows:
+        raise ParseError(f"{path}: no rows")
+    return rows
+
+
+def read_design(aux):
+    f = read_aux(aux)
+    names, w, h, term = read_nodes(f["nodes"])
+    index = {nm: i for i, nm in enumerate(names)}
+    net_names, starts, pin_node, dx, dy = read_nets(f["nets"], index)
+    weights = np.ones(len(net_names))
+    if "wts" in f and os.path.exists(f["wts"]):
+        for k, v in read_wts(f["wts"], {nm: i for i, nm in enumerate(net_names)}, index).items():
+            weights[k] = v
+    x, y, orient, fixed = read_pl(f["pl"], index, len(names))
+    rows = read_scl(f["scl"])
+    return {
+        "names": names, "w": w, "h": h, "terminal": term, "x": x, "y": y, "orient": orient, "fixed": fixed,
+        "net_start": starts, "pin_node": pin_node, "dx": dx, "dy": dy, "net_weight": weights, "rows": rows,
+    }
