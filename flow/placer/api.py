@@ -1,0 +1,140 @@
+"""`place`: global placement, legalization and detailed placement of the std cells (and, in
+mixed-size mode, of the movable macros first)."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from flow.design import Design, Placement
+from flow.errors import PlacementError
+from flow.metrics import hpwl
+from flow.placer.detailed import detailed_place
+from flow.placer.global_place import global_place
+from flow.placer.legalize import legalize_cells
+from flow.placer.params import PlacerParams
+
+log = logging.getLogger("flow.placer")
+
+
+@dataclass
+class PlaceResult:
+    """The placed design: positions, exact HPWL, legality, seconds per phase, GP iterations."""
+
+    placement: Placement
+    hpwl: float
+    legal: bool
+    times: dict[str, float]
+    iterations: int
+    params: dict
+
+
+def pick_device(device: str | None) -> torch.device:
+    if device is None:
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    dev = torch.device(device)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise PlacementError(f"device {device!r} requested but CUDA is not available")
+    return dev
+
+
+def _check_input(design: Design, p: Placement) -> None:
+    n = design.num_nodes
+    if len(p.x) != n or len(p.y) != n:
+        raise PlacementError(f"placement has {len(p.x)} positions for {n} nodes")
+    bad = ~(np.isfinite(p.x) & np.isfinite(p.y))
+    if bad.any():
+        raise PlacementError(f"node {design.node_names[np.argmax(bad)]!r} has a NaN/inf position")
+
+
+def place_cells(design: Design, placement: Placement, params: PlacerParams, *, seed: int, device: torch.device,
+                logf, progress: bool, times: dict, init: bool = False, tag: str = "") -> tuple[Placement, int]:
+    """GP + LG + DP of the movable std cells; every other node stays where `placement` has it."""
+    d = design
+    cells_mask = d.cell_mask & d.movable
+    cells = np.flatnonzero(cells_mask)
+    out = placement.copy()
+    out.orient[cells] = 0
+    if len(cells) == 0:
+        return out, 0
+    t = time.perf_counter()
+    gp = global_place(d, out, cells_mask, params, seed=seed, device=device, logf=logf, progress=progress,
+                      init=(out.x[cells], out.y[cells]) if init else None)
+    out.x[gp.mov_idx], out.y[gp.mov_idx] = gp.x, gp.y
+    times[f"global{tag}"] = time.perf_counter() - t
+    h_gp = hpwl(d, out)
+    t = time.perf_counter()
+    lg = legalize_cells(d, out, cells, row_search=params.lg_row_search)
+    out.x[cells], out.y[cells] = lg.x, lg.y
+    times[f"legalize{tag}"] = time.perf_counter() - t
+    h_lg = hpwl(d, out)
+    if logf:
+        logf.write(f"# GP{tag} HPWL {h_gp:.6g}; LG HPWL {h_lg:.6g}, displacement total {lg.displacement_total:.6g} "
+                   f"max {lg.displacement_max:.6g}\n")
+    if params.detailed:
+        t = time.perf_counter()
+        out, st = detailed_place(d, out, cells, rounds=params.dp_rounds, seed=seed, ism_size=params.dp_ism_size,
+                                 ism_passes=params.dp_ism_passes, reorder_passes=params.dp_reorder_passes,
+                                 shift_passes=params.dp_shift_passes, swap_passes=params.dp_swap_passes,
+                                 logf=logf, progress=progress)
+        times[f"detailed{tag}"] = time.perf_counter() - t
+    return out, gp.iterations
+
+
+def place(design: Design, placement: Placement | None = None, *, mixed: bool = False, seed: int = 0,
+          device: str | None = None, params: PlacerParams | None = None, log_path: Path | None = None,
+          progress: bool = False) -> PlaceResult:
+    """Place the std cells (and with `mixed` the movable macros) of `design`.
+
+    Without `mixed`, every macro and fixed node stays exactly where `placement` (default: the
+    design's own) has it. With `mixed`, movable macros move in global placement, are legalized by
+    `flow.macro_legalizer.legalize_macros`, then fixed while the cells are placed again.
+    Raises PlacementError when the cells cannot be legalized.
+    """
+    from flow.metrics.legality import check_legality
+
+    t_all = time.perf_counter()
+    params = params or PlacerParams()
+    dev = pick_device(device)
+    p0 = (design.placement if placement is None else placement).copy()
+    _check_input(design, p0)
+    d = design.with_placement(p0)
+    times: dict[str, float] = {}
+    buf = io.StringIO()
+    logf = buf
+    iterations = 0
+    with contextlib.ExitStack():
+        logf.write(f"# flow placer: design {d.name}, mixed={mixed}, seed={seed}, device={dev}\n")
+        if mixed:
+            from flow.placer.mixed import place_mixed
+
+            p1, it1 = place_mixed(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress, times=times)
+            iterations += it1
+            out, it2 = place_cells(d, p1, params, seed=seed, device=dev, logf=logf, progress=progress, times=times,
+                                   init=True, tag="_cells")
+            iterations += it2
+        else:
+            out, iterations = place_cells(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress,
+                                          times=times)
+        t = time.perf_counter()
+        rep = check_legality(d, out)
+        times["check"] = time.perf_counter() - t
+        h = hpwl(d, out)
+        times["total"] = time.perf_counter() - t_all
+        logf.write(f"# final HPWL {h:.6g}, legal {rep.legal}, times " +
+                   " ".join(f"{k}={v:.2f}s" for k, v in times.items()) + "\n")
+        if not rep.legal:
+            logf.write(f"# legality violations: {rep.to_dict().get('violations')}\n")
+    if log_path is not None:
+        from flow.bookshelf.text import atomic_write_text
+
+        atomic_write_text(Path(log_path), buf.getvalue())
+    log.info("placed %s: HPWL %.6g legal %s in %.1f s", d.name, h, rep.legal, times["total"])
+    return PlaceResult(out, h, bool(rep.legal), times, iterations, params.to_dict())

@@ -1,0 +1,506 @@
+"""Detailed placement on a legal placement: independent-set matching, row-local reordering and
+single-cell shifting. Every move keeps legality (same-size swaps, permutations inside a window
+with its gaps kept, shifts between the neighbours) and is taken only when its exact HPWL gain
+is positive. Moves of one pass touch pairwise net-disjoint cells (Luby independent sets), so the
+gains of a pass add up exactly. Vectorised with numpy; one scipy assignment per matching group.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from flow.design import Design, Placement
+from flow.metrics.hpwl import oriented_offsets
+from flow.placer.legalize import row_segments
+
+
+@dataclass
+class DPStats:
+    hpwl_before: float
+    hpwl_after: float
+    moves: dict
+    seconds: float
+
+
+class _Netlist:
+    """Pins with lower-left-relative anchors, nets (degree >= 2), cell-net pairs."""
+
+    def __init__(self, design: Design, placement: Placement, cells: np.ndarray):
+        d = design
+        w, h = d.oriented_size(placement.orient)
+        ox, oy = oriented_offsets(d.pin_dx, d.pin_dy, placement.orient[d.pin_node])
+        deg = d.net_degree
+        keep_net = deg >= 2
+        pin_net = d.pin_net
+        keep = keep_net[pin_net]
+        self.node = d.pin_node[keep]
+        self.ax = (0.5 * w[self.node] + ox[keep]).astype(float)
+        self.ay = (0.5 * h[self.node] + oy[keep]).astype(float)
+        new = np.cumsum(keep_net) - 1
+        self.net = new[pin_net[keep]]
+        self.n_nets = int(keep_net.sum())
+        self.weight = d.net_weight[keep_net].astype(float)
+        self.start = np.concatenate([[0], np.cumsum(np.bincount(self.net, minlength=self.n_nets))])[:-1]
+        self.n_nodes = d.num_nodes
+        self.cell_slot = np.full(d.num_nodes, -1, np.int64)
+        self.cell_slot[cells] = np.arange(len(cells))
+        # (cell, net) pairs
+        on_cell = self.cell_slot[self.node] >= 0
+        c = self.cell_slot[self.node[on_cell]]
+        n = self.net[on_cell]
+        key = c * self.n_nets + n
+        order = np.argsort(key, kind="stable")
+        key_s = key[order]
+        first = np.flatnonzero(np.r_[True, key_s[1:] != key_s[:-1]])
+        axs, ays = self.ax[on_cell][order], self.ay[on_cell][order]
+        self.pair_cell = c[order][first]
+        self.pair_net = n[order][first]
+        self.pair_xmin = np.minimum.reduceat(axs, first)
+        self.pair_xmax = np.maximum.reduceat(axs, first)
+        self.pair_ymin = np.minimum.reduceat(ays, first)
+        self.pair_ymax = np.maximum.reduceat(ays, first)
+        self.pair_w = self.weight[self.pair_net]
+        self.pair_start = np.concatenate([[0], np.cumsum(np.bincount(self.pair_cell, minlength=len(cells)))])
+
+    def pins_xy(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return x[self.node] + self.ax, y[self.node] + self.ay
+
+    def hpwl(self, x: np.ndarray, y: np.ndarray) -> float:
+        px, py = self.pins_xy(x, y)
+        s = self.start
+        span = (np.maximum.reduceat(px, s) - np.minimum.reduceat(px, s)
+                + np.maximum.reduceat(py, s) - np.minimum.reduceat(py, s))
+        return float((span * self.weight).sum())
+
+    def others_bbox(self, x: np.ndarray, y: np.ndarray, moving_node: np.ndarray):
+        """Per net bbox of the pins NOT on moving nodes (+inf/-inf when none)."""
+        px, py = self.pins_xy(x, y)
+        mv = moving_node[self.node]
+        s = self.start
+        lox = np.minimum.reduceat(np.where(mv, np.inf, px), s)
+        hix = np.maximum.reduceat(np.where(mv, -np.inf, px), s)
+        loy = np.minimum.reduceat(np.where(mv, np.inf, py), s)
+        hiy = np.maximum.reduceat(np.where(mv, -np.inf, py), s)
+        return lox, hix, loy, hiy
+
+    def independent(self, group_of_node: np.ndarray, n_groups: int, rng: np.random.Generator) -> np.ndarray:
+        """Luby: groups (>= 0 in `group_of_node`) whose random priority beats every group they share
+        a net with. Returns a bool mask over groups."""
+        prio = rng.permutation(n_groups).astype(np.int64)
+        g = group_of_node[self.node]
+        pp = np.where(g >= 0, prio[np.maximum(g, 0)], -1)
+        net_max = np.maximum.reduceat(pp, self.start)
+        best = np.full(n_groups, -1, np.int64)
+        sel = g >= 0
+        np.maximum.at(best, g[sel], net_max[self.net[sel]])
+        return best == prio
+
+
+def _span(lo, hi, vmin, vmax):
+    """HPWL span of a net given the others' bbox and the moving pins' extent."""
+    a = np.maximum(hi, vmax) - np.minimum(lo, vmin)
+    return a
+
+
+class DetailedPlacer:
+    """Holds the positions and the row structure of a legal placement of `cells`."""
+
+    def __init__(self, design: Design, placement: Placement, cells: np.ndarray, seed: int = 0):
+        self.d = design
+        self.p = placement
+        self.cells = np.asarray(cells, np.int64)
+        self.x = placement.x.astype(float).copy()
+        self.y = placement.y.astype(float).copy()
+        self.w = design.width[self.cells].astype(float)
+        self.h = design.height[self.cells].astype(float)
+        self.nl = _Netlist(design, placement, self.cells)
+        self.rng = np.random.default_rng(seed)
+        is_cell = np.zeros(design.num_nodes, bool)
+        is_cell[self.cells] = True
+        wa, ha = design.oriented_size(placement.orient)
+        self.seg = row_segments(design, placement, ~is_cell & ~design.terminal_ni & (wa * ha > 0))
+        self.moves = {"ism": 0, "reorder": 0, "shift": 0}
+
+    # ----- row structure ----------------------------------------------------------------------
+    def _rows(self):
+        """Cells sorted by (segment, x); segment of each; left/right bounds of each cell."""
+        cx, cy = self.x[self.cells], self.y[self.cells]
+        seg = self.seg
+        key = seg.y * 1e9 + seg.xl
+        so = np.argsort(key)
+        ck = cy * 1e9 + cx
+        pos = np.searchsorted(key[so], ck, side="right") - 1
+        sid = so[np.clip(pos, 0, len(so) - 1)]
+        order = np.lexsort((cx, sid))
+        s_sorted = sid[order]
+        same_prev = np.r_[False, s_sorted[1:] == s_sorted[:-1]]
+        same_next = np.r_[s_sorted[1:] == s_sorted[:-1], False]
+        xs = cx[order]
+        ws = self.w[order]
+        left = np.where(same_prev, np.r_[0.0, xs[:-1] + ws[:-1]], seg.xl[s_sorted])
+        right = np.where(same_next, np.r_[xs[1:], 0.0], seg.xh[s_sorted])
+        rank = np.arange(len(order)) - np.searchsorted(s_sorted, s_sorted, side="left")
+        return order, s_sorted, left, right, rank
+
+    # ----- moves ------------------------------------------------------------------------------
+    def shift(self) -> int:
+        """Move independent cells (every other one in its segment) to their optimal x between
+        the neighbours (weighted median of the net breakpoints)."""
+        nl = self.nl
+        total = 0
+        for parity in (0, 1):
+            order, sid, left, right, rank = self._rows()
+            cand = order[rank % 2 == parity]
+            g = np.full(nl.n_nodes, -1, np.int64)
+            g[self.cells[cand]] = np.arange(len(cand))
+            sel = cand[nl.independent(g, len(cand), self.rng)]
+            if len(sel) == 0:
+                continue
+            lb = np.empty(len(self.cells))
+            rb = np.empty(len(self.cells))
+            lb[order], rb[order] = left, right
+            moving = np.zeros(nl.n_nodes, bool)
+            moving[self.cells[sel]] = True
+            lox, hix, _, _ = nl.others_bbox(self.x, self.y, moving)
+            ok, target = self._median(sel, lox, hix, nl.pair_xmin, nl.pair_xmax)
+            sel_ok = sel[ok]
+            target = target[ok]
+            node = self.cells[sel_ok]
+            seg_of = np.empty(len(self.cells), np.int64)
+            seg_of[order] = sid
+            s = seg_of[sel_ok]
+            site = self.seg.site[s]
+            x0s = self.seg.xl[s]
+            lo_b, hi_b = lb[sel_ok], rb[sel_ok] - self.w[sel_ok]
+            nx = x0s + np.round((np.clip(target, lo_b, hi_b) - x0s) / site) * site
+            nx = np.clip(nx, lo_b, hi_b)
+            gain = self._pair_gain_x(sel_ok, self.x[node], nx, lox, hix)
+            take = gain > 1e-9
+            self.x[node[take]] = nx[take]
+            total += int(take.sum())
+        self.moves["shift"] += total
+        return total
+
+    def _median(self, sel, lo_n, hi_n, omin_p, omax_p):
+        """Weighted median of the HPWL breakpoints of each selected cell (the optimal lower-left
+        coordinate with the other pins fixed). Returns (has breakpoints mask, target)."""
+        nl = self.nl
+        pm = np.zeros(len(self.cells), bool)
+        pm[sel] = True
+        pk = pm[nl.pair_cell]
+        pc, pn = nl.pair_cell[pk], nl.pair_net[pk]
+        omin, omax, pw = omin_p[pk], omax_p[pk], nl.pair_w[pk]
+        lo, hi = lo_n[pn], hi_n[pn]
+        has = np.isfinite(lo)
+        bc = np.concatenate([pc[has], pc[has]])
+        bv = np.concatenate([(lo - omin)[has], (hi - omax)[has]])
+        bw = np.concatenate([pw[has], pw[has]])
+        o = np.lexsort((bv, bc))
+        bc, bv, bw = bc[o], bv[o], bw[o]
+        cw = np.cumsum(bw)
+        first = np.searchsorted(bc, sel, side="left")
+        last = np.searchsorted(bc, sel, side="right")
+        ok = last > first
+        target = np.zeros(len(sel))
+        if ok.any():
+            f, lst = first[ok], last[ok]
+            base = np.where(f > 0, cw[np.maximum(f - 1, 0)], 0.0)
+            half = base + 0.5 * (cw[lst - 1] - base)
+            k = np.clip(np.searchsorted(cw, half, side="left"), f, lst - 1)
+            k2 = np.clip(np.searchsorted(cw, half, side="right"), f, lst - 1)
+            target[ok] = 0.5 * (bv[k] + bv[k2])
+        return ok, target
+
+    def _pair_cost(self, cells_sel, X, Y, lox, hix, loy, hiy) -> np.ndarray:
+        """HPWL of the nets of each selected cell with its lower-left at X, Y (n x k candidates)."""
+        nl = self.nl
+        pos = np.full(len(self.cells), -1, np.int64)
+        pos[cells_sel] = np.arange(len(cells_sel))
+        pk = pos[nl.pair_cell] >= 0
+        j = pos[nl.pair_cell[pk]]
+        pn = nl.pair_net[pk]
+        xj, yj = X[j], Y[j]
+        c = (_span(lox[pn][:, None], hix[pn][:, None], xj + nl.pair_xmin[pk][:, None], xj + nl.pair_xmax[pk][:, None])
+             + _span(loy[pn][:, None], hiy[pn][:, None], yj + nl.pair_ymin[pk][:, None],
+                     yj + nl.pair_ymax[pk][:, None])) * nl.pair_w[pk][:, None]
+        out = np.zeros((len(cells_sel), X.shape[1]))
+        np.add.at(out, j, c)
+        return out
+
+    def global_move(self, rows_around: int = 1) -> int:
+        """Move independent cells into a free gap near their optimal point (rows around the
+        optimal y), one cell per gap, when that lowers the HPWL."""
+        nl = self.nl
+        seg = self.seg
+        order, sid, left, right, rank = self._rows()
+        xs = self.x[self.cells[order]]
+        # gaps: before every cell, after the last cell of a segment, and empty segments
+        last = np.r_[sid[1:] != sid[:-1], True] if len(sid) else np.zeros(0, bool)
+        gl = np.concatenate([left, (xs + self.w[order])[last]])
+        gr = np.concatenate([xs, seg.xh[sid[last]]])
+        gs = np.concatenate([sid, sid[last]])
+        empty = np.setdiff1d(np.arange(len(seg.xl)), sid)
+        gl = np.concatenate([gl, seg.xl[empty]])
+        gr = np.concatenate([gr, seg.xh[empty]])
+        gs = np.concatenate([gs, empty])
+        keep = gr - gl > 1e-9
+        gl, gr, gs = gl[keep], gr[keep], gs[keep]
+        gy = seg.y[gs]
+        go = np.lexsort((gl, gy))
+        gl, gr, gs, gy = gl[go], gr[go], gs[go], gy[go]
+        gkey = gy * 1e7 + gl
+        n = len(self.cells)
+        g = np.full(nl.n_nodes, -1, np.int64)
+        g[self.cells] = np.arange(n)
+        sel = np.flatnonzero(nl.independent(g, n, self.rng))
+        if len(sel) == 0 or len(gl) == 0:
+            return 0
+        node = self.cells[sel]
+        moving = np.zeros(nl.n_nodes, bool)
+        moving[node] = True
+        lox, hix, loy, hiy = nl.others_bbox(self.x, self.y, moving)
+        okx, tx = self._median(sel, lox, hix, nl.pair_xmin, nl.pair_xmax)
+        oky, ty = self._median(sel, loy, hiy, nl.pair_ymin, nl.pair_ymax)
+        ok = okx & oky
+        sel, node, tx, ty = sel[ok], node[ok], tx[ok], ty[ok]
+        if len(sel) == 0:
+            return 0
+        ry = np.unique(seg.y)
+        rh = float(np.median(np.diff(ry))) if len(ry) > 1 else 1.0
+        ri = np.clip(np.round((ty - ry[0]) / rh).astype(np.int64), 0, len(ry) - 1)
+        offs = np.arange(-rows_around, rows_around + 1)
+        cand_r = np.clip(ri[:, None] + offs[None, :], 0, len(ry) - 1)
+        cy = ry[cand_r]  # (n, R)
+        k0 = np.searchsorted(gkey, (cy * 1e7 + tx[:, None]), side="right") - 1
+        cands = np.concatenate([k0, k0 + 1, k0 - 1], 1)
+        cands = np.clip(cands, 0, len(gl) - 1)
+        cyy = np.concatenate([cy, cy, cy], 1)
+        w = self.w[sel][:, None]
+        cgl, cgr = gl[cands], gr[cands]
+        site = seg.site[gs[cands]]
+        x0s = seg.xl[gs[cands]]
+        nx = np.clip(tx[:, None], cgl, cgr - w)
+        nx = x0s + np.round((nx - x0s) / site) * site
+        nx = np.clip(nx, cgl, cgr - w)
+        valid = (gy[cands] == cyy) & (cgr - cgl >= w - 1e-9)
+        ny = gy[cands]
+        cost = self._pair_cost(sel, nx, ny, lox, hix, loy, hiy)
+        cur = self._pair_cost(sel, self.x[node][:, None], self.y[node][:, None], lox, hix, loy, hiy)[:, 0]
+        cost = np.where(valid, cost, np.inf)
+        b = np.argmin(cost, 1)
+        ar = np.arange(len(sel))
+        gain = cur - cost[ar, b]
+        take = gain > 1e-9
+        if not take.any():
+            return 0
+        t = np.flatnonzero(take)
+        gap = cands[t, b[t]]
+        o = np.lexsort((-gain[t], gap))
+        first = np.r_[True, gap[o][1:] != gap[o][:-1]]
+        t = t[o][first]
+        self.x[node[t]] = nx[t, b[t]]
+        self.y[node[t]] = ny[t, b[t]]
+        self.moves["global"] = self.moves.get("global", 0) + len(t)
+        return len(t)
+
+    def _pair_gain_x(self, cells_sel, old_x, new_x, lox, hix) -> np.ndarray:
+        """HPWL gain in x of moving each selected cell from old_x to new_x (others fixed)."""
+        nl = self.nl
+        pos = np.full(len(self.cells), -1, np.int64)
+        pos[cells_sel] = np.arange(len(cells_sel))
+        pk = pos[nl.pair_cell] >= 0
+        j = pos[nl.pair_cell[pk]]
+        pn = nl.pair_net[pk]
+        lo, hi = lox[pn], hix[pn]
+        omin, omax, pw = nl.pair_xmin[pk], nl.pair_xmax[pk], nl.pair_w[pk]
+        before = _span(lo, hi, old_x[j] + omin, old_x[j] + omax) * pw
+        after = _span(lo, hi, new_x[j] + omin, new_x[j] + omax) * pw
+        return np.bincount(j, weights=before - after, minlength=len(cells_sel))
+
+    def reorder(self, window: int = 3) -> int:
+        """Try every permutation of `window` consecutive cells of a segment (gaps kept in place)."""
+        import itertools
+
+        nl = self.nl
+        perms = np.array(list(itertools.permutations(range(window))))
+        total = 0
+        for phase in range(window):
+            order, sid, left, right, rank = self._rows()
+            # windows: consecutive cells of a segment starting at rank = phase mod window
+            wid_rank = (rank - phase) // window
+            valid = rank >= phase
+            sidw = np.where(valid, sid, -1)
+            key = sidw * (len(order) + 1) + wid_rank
+            _, win, counts = np.unique(key, return_inverse=True, return_counts=True)
+            full = (counts[win] == window) & valid
+            if not full.any():
+                continue
+            wids = np.unique(win[full])
+            remap = np.full(win.max() + 1, -1, np.int64)
+            remap[wids] = np.arange(len(wids))
+            wslot = np.where(full, remap[win], -1)
+            g = np.full(nl.n_nodes, -1, np.int64)
+            g[self.cells[order]] = wslot
+            selw = nl.independent(g, len(wids), self.rng)
+            inw = (wslot >= 0) & selw[np.maximum(wslot, 0)]
+            mem = order[inw]  # cells in selected windows, grouped by window, x-sorted
+            if len(mem) == 0:
+                continue
+            nwin = len(mem) // window
+            mem = mem.reshape(nwin, window)
+            xs = self.x[self.cells[mem]]
+            ws = self.w[mem]
+            gaps = xs[:, 1:] - (xs[:, :-1] + ws[:, :-1])  # kept in place
+            start = xs[:, 0]
+            # new x of each member for each permutation: (nwin, nperm, window)
+            pw_ = ws[:, perms]  # widths in permuted order
+            cum = np.concatenate([np.zeros((nwin, len(perms), 1)), np.cumsum(pw_[:, :, :-1], 2)], 2)
+            cg = np.concatenate([np.zeros((nwin, 1)), np.cumsum(gaps, 1)], 1)
+            slot_x = start[:, None, None] + cum + cg[:, None, :]
+            newx = np.empty_like(slot_x)
+            idx_w = np.arange(nwin)[:, None, None]
+            idx_p = np.arange(len(perms))[None, :, None]
+            newx[idx_w, idx_p, perms[None, :, :]] = slot_x
+            moving = np.zeros(nl.n_nodes, bool)
+            moving[self.cells[mem.ravel()]] = True
+            lox, hix, _, _ = nl.others_bbox(self.x, self.y, moving)
+            # pairs of member cells, grouped by (window, net)
+            cpos = np.full(len(self.cells), -1, np.int64)
+            cpos[mem.ravel()] = np.arange(mem.size)
+            pk = cpos[nl.pair_cell] >= 0
+            m = cpos[nl.pair_cell[pk]]
+            wi, k = m // window, m % window
+            pn = nl.pair_net[pk]
+            o = np.lexsort((pn, wi))
+            wi, k, pn = wi[o], k[o], pn[o]
+            omin, omax, pwt = nl.pair_xmin[pk][o], nl.pair_xmax[pk][o], nl.pair_w[pk][o]
+            px = newx[wi, :, k]  # (pairs, nperm)
+            vmin = px + omin[:, None]
+            vmax = px + omax[:, None]
+            gfirst = np.flatnonzero(np.r_[True, (wi[1:] != wi[:-1]) | (pn[1:] != pn[:-1])])
+            gmin = np.minimum.reduceat(vmin, gfirst, axis=0)
+            gmax = np.maximum.reduceat(vmax, gfirst, axis=0)
+            gn, gw = pn[gfirst], wi[gfirst]
+            span = _span(lox[gn][:, None], hix[gn][:, None], gmin, gmax) * pwt[gfirst][:, None]
+            cost = np.zeros((nwin, len(perms)))
+            np.add.at(cost, gw, span)
+            bestp = np.argmin(cost, 1)
+            gain = cost[:, 0] - cost[np.arange(nwin), bestp]  # perms[0] is the identity
+            take = (gain > 1e-9) & (bestp != 0)
+            if take.any():
+                tw = np.flatnonzero(take)
+                nx = newx[tw, bestp[tw], :]
+                self.x[self.cells[mem[tw]]] = nx
+                total += int(take.sum())
+        self.moves["reorder"] += total
+        return total
+
+    def ism(self, size: int = 64) -> int:
+        """Independent-set matching: groups of same-size, net-disjoint cells near each other swap
+        positions by an optimal assignment (scipy)."""
+        nl = self.nl
+        n = len(self.cells)
+        g = np.full(nl.n_nodes, -1, np.int64)
+        g[self.cells] = np.arange(n)
+        sel = np.flatnonzero(nl.independent(g, n, self.rng))
+        if len(sel) < 2:
+            return 0
+        node = self.cells[sel]
+        xs, ys = self.x[node], self.y[node]
+        # spatial order: coarse grid cells in boustrophedon order, then by size
+        rh = float(np.median(self.h))
+        gs = rh * 8.0
+        gx = np.floor(xs / gs).astype(np.int64)
+        gy = np.floor(ys / gs).astype(np.int64)
+        gx = np.where(gy % 2 == 0, gx, -gx)
+        o = np.lexsort((xs, gx, gy, self.h[sel], self.w[sel]))
+        sel, node = sel[o], node[o]
+        wkey = self.w[sel] * 1e6 + self.h[sel]
+        brk = np.flatnonzero(np.r_[True, wkey[1:] != wkey[:-1]])
+        # chunks of `size` inside each size class
+        rank = np.arange(len(sel)) - np.repeat(brk, np.diff(np.r_[brk, len(sel)]))
+        chunk = np.cumsum(np.r_[True, (wkey[1:] != wkey[:-1]) | (rank[1:] % size == 0)]) - 1
+        moving = np.zeros(nl.n_nodes, bool)
+        moving[node] = True
+        lox, hix, loy, hiy = nl.others_bbox(self.x, self.y, moving)
+        cpos = np.full(n, -1, np.int64)
+        cpos[sel] = np.arange(len(sel))
+        pk = cpos[nl.pair_cell] >= 0
+        m = cpos[nl.pair_cell[pk]]
+        pn = nl.pair_net[pk]
+        pw = nl.pair_w[pk]
+        cstart = np.flatnonzero(np.r_[True, chunk[1:] != chunk[:-1]])
+        clen = np.diff(np.r_[cstart, len(sel)])
+        first_of = cstart[chunk]  # first member index of each member's chunk
+        jpos = np.arange(size)
+        cand = first_of[m][:, None] + jpos[None, :]  # candidate member slots for each pair
+        valid = jpos[None, :] < clen[chunk[m]][:, None]
+        cand = np.where(valid, cand, first_of[m][:, None])
+        cx, cy = xs[o][cand], ys[o][cand]
+        span = (_span(lox[pn][:, None], hix[pn][:, None], cx + nl.pair_xmin[pk][:, None],
+                      cx + nl.pair_xmax[pk][:, None])
+                + _span(loy[pn][:, None], hiy[pn][:, None], cy + nl.pair_ymin[pk][:, None],
+                        cy + nl.pair_ymax[pk][:, None])) * pw[:, None]
+        cost = np.zeros((len(sel), size))
+        np.add.at(cost, m, span)
+        newx, newy = xs[o].copy(), ys[o].copy()
+        moved = 0
+        for c0, ln in zip(cstart.tolist(), clen.tolist(), strict=True):
+            if ln < 2:
+                continue
+            cm = cost[c0 : c0 + ln, :ln]
+            r, c = linear_sum_assignment(cm)
+            if cm[r, c].sum() < np.trace(cm) - 1e-9:
+                tgt = c0 + c
+                newx[c0 + r] = xs[o][tgt]
+                newy[c0 + r] = ys[o][tgt]
+                moved += int((c != r).sum())
+        self.x[node] = newx
+        self.y[node] = newy
+        self.moves["ism"] += moved
+        return moved
+
+    def placement(self) -> Placement:
+        q = self.p.copy()
+        q.x, q.y = self.x.copy(), self.y.copy()
+        return q
+
+
+def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, rounds: int = 3, seed: int = 0,
+                   ism_size: int = 64, ism_passes: int = 4, reorder_passes: int = 2, shift_passes: int = 2,
+                   swap_passes: int = 3, logf=None, progress: bool = False) -> tuple[Placement, DPStats]:
+    """Improve the HPWL of a legal placement of `cells` without breaking legality."""
+    t0 = time.perf_counter()
+    dp = DetailedPlacer(design, placement, cells, seed)
+    h0 = dp.nl.hpwl(dp.x, dp.y)
+    cur = h0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=rounds, desc="detailed place", unit="round", leave=False)
+    for r in range(rounds):
+        for _ in range(swap_passes):
+            dp.global_move()
+        for _ in range(ism_passes):
+            dp.ism(ism_size)
+        for _ in range(reorder_passes):
+            dp.reorder(3)
+        for _ in range(shift_passes):
+            dp.shift()
+        new = dp.nl.hpwl(dp.x, dp.y)
+        if logf:
+            logf.write(f"DP round {r + 1}: HPWL {new:.6g} ({(new - h0) / h0 * 100:+.2f}%) moves {dp.moves}\n")
+        if bar is not None:
+            bar.update(1)
+        if cur - new < 1e-4 * cur:
+            cur = new
+            break
+        cur = new
+    if bar is not None:
+        bar.close()
+    return dp.placement(), DPStats(h0, cur, dict(dp.moves), time.perf_counter() - t0)
