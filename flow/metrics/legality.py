@@ -172,8 +172,17 @@ def _cross_pairs(
     return np.concatenate(out_q or [empty]), np.concatenate(out_t or [empty]), truncated
 
 
-def _expand_rows(y: np.ndarray, h: np.ndarray, yl: float, row_h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(item, bucket, first bucket of item) for every row-height bucket each object's y-range touches."""
+def _expand_rows(
+    y: np.ndarray, h: np.ndarray, yl: float, yh: float, row_h: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(item, bucket, first bucket of item) for every row-height bucket each object's y-range touches.
+
+    y is clipped to a band around the core first: far-away objects then share buckets (more candidates,
+    each checked on the true rectangles) instead of producing huge bucket numbers.
+    """
+    span = (yh - yl) + row_h
+    y = np.clip(y, yl - span, yh + span)
+    h = np.minimum(h, 3 * span)
     b_lo = np.floor((y - yl + TOL) / row_h).astype(np.int64)
     b_hi = np.maximum(np.ceil((y + h - yl - TOL) / row_h).astype(np.int64) - 1, b_lo)
     count = b_hi - b_lo + 1
@@ -297,7 +306,7 @@ def check_legality(
     row_h = d.rows.row_height if len(d.rows) else 1.0
     truncated = False
 
-    ci, cb, cblo = _expand_rows(y[cells], h[cells], yl, row_h)
+    ci, cb, cblo = _expand_rows(y[cells], h[cells], yl, yh, row_h)
     a, b, tr = _self_pairs(cb, x[cells][ci], (x + w)[cells][ci])
     truncated |= tr
     keep = cb[a] == np.maximum(cblo[ci[a]], cblo[ci[b]])  # count each pair once, in its first common row
@@ -308,7 +317,7 @@ def check_legality(
     rep.cell_cell_overlap_area = float(ov.sum())
     pairs("cell_cell_overlaps", a[hit], b[hit], ov[hit])
 
-    mi, mb, mblo = _expand_rows(y[macros], h[macros], yl, row_h)
+    mi, mb, mblo = _expand_rows(y[macros], h[macros], yl, yh, row_h)
     qa, tb, tr = _cross_pairs(cb, x[cells][ci], (x + w)[cells][ci], mb, x[macros][mi], (x + w)[macros][mi])
     truncated |= tr
     keep = cb[qa] == np.maximum(cblo[ci[qa]], mblo[mi[tb]])

@@ -237,3 +237,12 @@ def test_macro_off_grid_is_informational(base):
     rep = check_legality(base, _moved(base, "m0", x=50.5, y=12))
     _only(rep)
     assert rep.macros_off_grid == 1 and rep.examples["macros_off_grid"] == ["m0"]
+
+
+def test_far_away_objects(make_design):
+    d = make_design([("a", 4, 10, 0, 1e15), ("b", 4, 10, 2, 1e15 + 5), ("c", 4, 10, 0, -1e14),
+                     ("m", 20, 1e9, 50, -5e8), ("k", 4, 10, 60, 20)], [])
+    rep = check_legality(d)
+    _only(rep, outside_core=4, cells_off_row=3, cell_cell_overlaps=1, cell_macro_overlaps=1)
+    assert rep.cell_cell_overlap_area == pytest.approx(2 * 5)
+    assert rep.cell_macro_overlap_area == pytest.approx(40.0)  # k lies inside the tall macro m
