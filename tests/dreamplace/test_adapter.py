@@ -1,0 +1,189 @@
+"""The DREAMPlace adapter against the stand-in program (tests/dreamplace_standin), which honours
+DREAMPlace's interface, strict Bookshelf parser, output layout and log lines."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flow.bookshelf import read_design
+from flow.design import ORIENT_CODE
+from flow.dreamplace import UPSTREAM_COMMIT, bins_for, find_dreamplace, parse_log, render_params, run_dreamplace
+from flow.dreamplace.params import apply_overrides
+from flow.errors import ExternalToolError, FlowError
+from flow.metrics import hpwl
+from tests.conftest import bench_aux
+
+STANDIN = Path(__file__).resolve().parents[1] / "dreamplace_standin"
+
+
+@pytest.fixture
+def standin(monkeypatch):
+    monkeypatch.setenv("DREAMPLACE_ROOT", str(STANDIN))
+    monkeypatch.delenv("DREAMPLACE_STANDIN_MODE", raising=False)
+    return STANDIN
+
+
+def tiny_design(tmp_path: Path):
+    """A 6-row design: 40 cells, one fixed macro, 4 pads (ICCAD04-like: pads terminal, no /FIXED)."""
+    d = tmp_path / "tiny"
+    d.mkdir()
+    rng = np.random.default_rng(0)
+    cells = [f"c{i}" for i in range(40)]
+    nodes = ["UCLA nodes 1.0", "NumNodes : 45", "NumTerminals : 4"]
+    nodes += [f"{c} {int(rng.integers(2, 6))} 10" for c in cells] + ["m0 20 30"]
+    nodes += [f"p{i} 1 1 terminal" for i in range(4)]
+    nets = ["UCLA nets 1.0", "NumNets : 20", "NumPins : 60"]
+    for k in range(20):
+        members = [cells[2 * k], cells[(2 * k + 1) % 40], "m0" if k % 3 == 0 else f"p{k % 4}"]
+        nets.append("NetDegree : 3")  # no net name, pad pins without offsets: DREAMPlace rejects this
+        nets += [f"  {m} B" if m.startswith("p") else f"  {m} B : 0.5 -1" for m in members]
+    pl = ["UCLA pl 1.0"] + [f"{c} 0 0 : N" for c in cells] + ["m0 40 10 : N"]
+    pl += [f"p{i} {x} {y} : N" for i, (x, y) in enumerate([(-1, 0), (100, 0), (-1, 59), (100, 59)])]
+    scl = ["UCLA scl 1.0", "NumRows : 6"]
+    for r in range(6):
+        scl += ["CoreRow Horizontal", f" Coordinate : {10 * r}", " Height : 10", " Sitewidth : 1", " Sitespacing : 1",
+                " Siteorient : N", " Sitesymmetry : Y", " SubrowOrigin : 0 NumSites : 100", "End"]
+    for ext, lines in (("nodes", nodes), ("nets", nets), ("pl", pl), ("scl", scl)):
+        (d / f"tiny.{ext}").write_text("\n".join(lines) + "\n")
+    (d / "tiny.aux").write_text("RowBasedPlacement : tiny.nodes tiny.nets tiny.pl tiny.scl\n")
+    return read_design(d / "tiny.aux")
+
+
+def run(design, tmp_path, **kw):
+    fixed = design.fixed | design.macro_mask
+    args = {"fixed": fixed, "work_dir": tmp_path / "dp", "seed": 0, "device": "cpu", "timeout": 60.0}
+    return run_dreamplace(design, design.placement, **{**args, **kw})
+
+
+def test_find_dreamplace(standin, monkeypatch, tmp_path):
+    assert find_dreamplace() == STANDIN.resolve()
+    assert find_dreamplace(tmp_path) is None
+    monkeypatch.setenv("DREAMPLACE_ROOT", str(tmp_path))
+    assert find_dreamplace() is None
+    with pytest.raises(ExternalToolError, match="not found"):
+        run(tiny_design(tmp_path), tmp_path)
+
+
+def test_success_ibm01(standin, tmp_path):
+    d = read_design(bench_aux("iccad04/ibm01/ibm01.aux"))
+    fixed = d.fixed | d.macro_mask
+    res = run(d, tmp_path, seed=3)
+    p, q = d.placement, res.placement
+    # macros and pads untouched, orientation included; movable cells come back in orientation N
+    np.testing.assert_array_equal(q.x[fixed], p.x[fixed])
+    np.testing.assert_array_equal(q.y[fixed], p.y[fixed])
+    np.testing.assert_array_equal(q.orient[fixed], p.orient[fixed])
+    assert (q.orient[~fixed] == ORIENT_CODE["N"]).all()
+    gp = (tmp_path / "dp" / "results" / "ibm01" / "ibm01.gp.pl").read_text()
+    assert " : FS" in gp  # the stand-in writes FS on odd rows, as DREAMPlace does
+    # the logged wHPWL is the flow's own exact HPWL of the result (orientations baked into the copy)
+    assert res.whpwl == pytest.approx(hpwl(d, q, weighted=True), rel=1e-5)
+    xl, yl, xh, yh = d.core
+    cells = ~fixed
+    assert (q.x[cells] >= xl).all() and (q.x[cells] + d.width[cells] <= xh).all()
+    assert np.isin(q.y[cells], d.rows.y).all()
+    params = json.loads(res.params_path.read_text())
+    assert params["random_seed"] == 1003 and params["gpu"] == 0
+    assert params["num_bins_x"] == params["num_bins_y"] == 256
+    assert res.log_path.read_text().count("wHPWL") > 10
+    assert res.seconds > 0 and isinstance(res.version, str)
+
+
+def test_written_bookshelf_passes_strict_parser(standin, tmp_path):
+    """ISPD02 ibm01 (unnamed nets, pins without offsets, node-weight .wts) and the tiny design are
+    rejected as they are by the stand-in, accepted once the adapter normalized them."""
+    aux = bench_aux("ispd02/ibm01/ibm01.aux")
+    params = render_params(aux_input=str(aux), result_dir=str(tmp_path / "raw"), gpu=0, num_threads=1, seed=0,
+                           num_bins=256)
+    pj = tmp_path / "raw.json"
+    pj.write_text(json.dumps(params))
+    r = subprocess.run([sys.executable, "dreamplace/Placer.py", str(pj)], cwd=STANDIN, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode != 0 and "NetDegree line without a net name" in r.stdout
+    d = read_design(aux)
+    res = run(d, tmp_path)
+    assert np.isfinite(res.whpwl)
+    tiny = tiny_design(tmp_path)
+    res = run(tiny, tmp_path / "t")
+    assert res.whpwl == pytest.approx(hpwl(tiny, res.placement, weighted=True), rel=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("mode", "match"),
+    [
+        ("illegal", "illegal result"),
+        ("legal0", "legal flag 0"),
+        ("macro_overlap", "macro overlap"),
+        ("row_overlap", "row overlap"),
+        ("diverge", "diverged"),
+        ("nan", "diverged"),
+        ("crash", "exited with status 1"),
+        ("nooutput", "wrote no result"),
+    ],
+)
+def test_failure_modes_raise(standin, monkeypatch, tmp_path, mode, match):
+    d = tiny_design(tmp_path)
+    run(d, tmp_path)  # a good run first: its result must not be mistaken for the failed one's
+    monkeypatch.setenv("DREAMPLACE_STANDIN_MODE", mode)
+    with pytest.raises(ExternalToolError, match=match) as info:
+        run(d, tmp_path)
+    assert "--- log tail ---" in str(info.value) and "DREAMPlace" in str(info.value)
+
+
+def test_timeout_kills_the_run(standin, monkeypatch, tmp_path):
+    d = tiny_design(tmp_path)
+    monkeypatch.setenv("DREAMPLACE_STANDIN_MODE", "hang")
+    t = time.perf_counter()
+    with pytest.raises(ExternalToolError, match="timed out after 2 s"):
+        run(d, tmp_path, timeout=2.0)
+    assert time.perf_counter() - t < 15
+
+
+def test_params_ispd2005_settings_and_bins():
+    p = render_params(aux_input="a.aux", result_dir="r", gpu=1, num_threads=4, seed=0, num_bins=512)
+    expect = {"target_density": 1.0, "stop_overflow": 0.07, "detailed_place_flag": 1, "legalize_flag": 1,
+              "deterministic_flag": 1, "density_weight": 8e-5, "gamma": 4.0, "random_seed": 1000, "gpu": 1,
+              "scale_factor": 1.0, "ignore_net_degree": 100, "gp_noise_ratio": 0.025, "enable_fillers": 1,
+              "global_place_flag": 1, "random_center_init_flag": 1, "dtype": "float32", "num_threads": 4}
+    assert {k: p[k] for k in expect} == expect
+    (stage,) = p["global_place_stages"]
+    assert stage["iteration"] == 1000 and stage["learning_rate"] == 0.01
+    assert stage["wirelength"] == "weighted_average" and stage["optimizer"] == "nesterov"
+    assert bins_for("adaptec1", 211447) == 512 and bins_for("bigblue1", 278164) == 512
+    assert bins_for("adaptec2", 255023) == 1024 and bins_for("bigblue4", 2177353) == 2048
+    assert bins_for("ibm01", 12752) == 256 and bins_for("x", 300_000) == 512
+    assert bins_for("x", 900_000) == 1024 and bins_for("x", 2_000_000) == 2048
+    assert UPSTREAM_COMMIT == "37214b40fe38"
+
+
+def test_overrides():
+    p = render_params(aux_input="a.aux", result_dir="r", gpu=0, num_threads=1, seed=0, num_bins=256)
+    q = apply_overrides(p, {"stop_overflow": 0.1, "num_bins_x": 128, "routability_opt_flag": 0})
+    assert q["stop_overflow"] == 0.1 and q["global_place_stages"][0]["num_bins_x"] == 128
+    assert p["stop_overflow"] == 0.07  # the input is not modified
+    with pytest.raises(FlowError, match="unknown DREAMPlace parameter.*'no_such_key'"):
+        apply_overrides(p, {"no_such_key": 1})
+    with pytest.raises(FlowError, match="set by the adapter"):
+        apply_overrides(p, {"result_dir": "elsewhere"})
+
+
+def test_parse_log_real_lines():
+    text = "\n".join([
+        "[INFO   ] DREAMPlace - iteration    0, (   0,  0,  0), Obj 1.2E+07, WL 1.0E+07, Density 1.0E+05, "
+        "DensityWeight 8.000000E-05, wHPWL 1.234567E+07, Overflow 9.000000E-01, MaxDensity 1.2E+01, time 1.2ms",
+        "[ERROR  ] DREAMPlace - legality check failed in abacus legalization, return legal results after greedy "
+        "legalization.",
+        "[INFO   ] DREAMPlace - iteration  813, wHPWL 2.252148E+06, time 0.512ms",
+    ])
+    rep = parse_log(text)
+    assert rep.ok and rep.whpwl == 2252148.0 and rep.overflow == 0.9 and rep.iterations == 814
+    bad = parse_log("[WARNING] macro 32255 (1, 2, 3, 4) overlaps with macro 32263 (1, 2, 3, 4) fixed: 0\n"
+                    "[ERROR   ] row 77 (1232, 1248), overlap node 16589 (1, 2, 3, 4) with node 21745 (1, 2, 3, 4)\n")
+    assert [s.split(":")[0] for s in bad.illegal] == ["macro overlap", "row overlap"]
