@@ -84,8 +84,10 @@ def to_float(path: Path, values: np.ndarray, what: str) -> np.ndarray:
     try:
         out = _parse_floats(values)
     except (ValueError, TypeError):
-        bad = next(v for v in values if not _is_number(v))
-        raise BookshelfError(path, f"non-numeric {what}: {bad!r}", line_of_token(path, bad)) from None
+        bad = next((v for v in values if not _is_number(v)), None)
+        if bad is not None:
+            raise BookshelfError(path, f"non-numeric {what}: {bad!r}", line_of_token(path, bad)) from None
+        out = values.astype(np.float64)  # e.g. 'nan' that pandas' strict parser refused
     if not np.isfinite(out).all():
         bad = values[~np.isfinite(out)][0]
         raise BookshelfError(path, f"non-finite {what}: {bad!r}", line_of_token(path, bad))

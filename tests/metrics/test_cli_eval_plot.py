@@ -76,7 +76,6 @@ def test_eval_nan_small_pl(make_design, tmp_path):
     assert isinstance(r.exception, FlowError) and "nan" in str(r.exception)
 
 
-@pytest.mark.xfail(raises=StopIteration, reason="reader: to_float raises StopIteration on 'nan' in >= 10k values")
 def test_eval_nan_ibm01(tmp_path):
     bad = tmp_path / "nan.pl"
     bad.write_text(_pl("ibm01").read_text().replace("a0\t1468\t1072", "a0\tnan\t1072"))
