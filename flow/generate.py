@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from flow.design import DIR_CODE, Design, Placement, Rows
-from flow.errors import FlowError
+from flow.errors import FlowError, PlacementError
 from flow.generate_geometry import make_rows, pack_cells, place_macros, ring_pads
 from flow.generate_nets import build_nets, pin_sites
 
@@ -39,6 +39,8 @@ def _synthetic_nodes(rng: np.random.Generator, cells: int, macros: int, pads: in
     """Sizes, rows and the reference placement of a synthetic design."""
     if cells < 0 or macros < 0 or pads < 0:
         raise FlowError("cells, macros and pads must be >= 0")
+    if cells + macros + pads == 0:
+        raise FlowError("nothing to generate: cells, macros and pads are all 0")
     if not 0.05 <= utilization <= 0.95:
         raise FlowError(f"utilization must lie in [0.05, 0.95], got {utilization}")
     rh = ROW_HEIGHT
@@ -51,15 +53,22 @@ def _synthetic_nodes(rng: np.random.Generator, cells: int, macros: int, pads: in
     mh = np.round(rng.uniform(0.03, 0.12, macros) * side0 * scale)
     mh = np.maximum(mh, rh + 1 + rng.integers(0, int(rh), macros))
     core_area = (cell_area + float((mw * mh).sum())) / utilization
-    num_rows = max(int(np.ceil(np.sqrt(core_area) / rh)), 2)
-    num_sites = max(int(np.ceil(core_area / (num_rows * rh))), 4)
-    rows = make_rows(num_rows, num_sites, rh, x0=rh, y0=rh)
-    core = (rh, rh, rh + num_sites, rh + num_rows * rh)
-    limit_w, limit_h = 0.5 * num_sites, max(0.5 * num_rows * rh, rh + 1)
-    mw, mh = np.minimum(mw, np.floor(limit_w)), np.minimum(mh, np.floor(limit_h))
-    mx, my = place_macros(rng, mw, mh, core, rh)
-    boxes = np.column_stack([mx, my, mx + mw, my + mh])
-    cx, cy = pack_cells(rows, cw.astype(np.int64), boxes, rng)
+    for attempt in range(12):  # a crowded core (few cells, big macros) grows until everything fits
+        num_rows = max(int(np.ceil(np.sqrt(core_area) / rh)), 2)
+        num_sites = max(int(np.ceil(core_area / (num_rows * rh))), 4)
+        rows = make_rows(num_rows, num_sites, rh, x0=rh, y0=rh)
+        core = (rh, rh, rh + num_sites, rh + num_rows * rh)
+        limit_w, limit_h = 0.5 * num_sites, max(0.5 * num_rows * rh, rh + 1)
+        mw, mh = np.minimum(mw, np.floor(limit_w)), np.minimum(mh, np.floor(limit_h))
+        try:
+            mx, my = place_macros(rng, mw, mh, core, rh)
+            boxes = np.column_stack([mx, my, mx + mw, my + mh])
+            cx, cy = pack_cells(rows, cw.astype(np.int64), boxes, rng)
+            break
+        except PlacementError:
+            if attempt == 11:
+                raise
+            core_area *= 1.15
     px, py = ring_pads(rng, pads, core, size=1.0)
     n = cells + macros + pads
     width = np.concatenate([cw, mw, np.ones(pads)])

@@ -134,7 +134,7 @@ def pack_cells(
         raise PlacementError(f"std cells need {total_w:.0f} sites but the free rows hold {total_cap:.0f}")
     order = rng.permutation(n)
     w = cell_sites[order]
-    cum = np.concatenate([[0], np.cumsum(w)])
+    cum = np.concatenate([[0.0], np.cumsum(w, dtype=np.float64)])
     ideal = np.cumsum(cap) * (total_w / total_cap)  # where the fill should stand after each segment
     seg_of = np.empty(n, dtype=np.int64)
     ptr = 0

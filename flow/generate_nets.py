@@ -62,8 +62,6 @@ def pin_sites(
     uy = np.where(edge < 2, np.where(edge == 0, -inset, inset), along)
     dx2 = np.round(ux * w2 * 2) / 2
     dy2 = np.round(uy * h2 * 2) / 2
-    first = np.zeros(len(node2), dtype=bool)
-    first[np.concatenate([[0], np.cumsum(k)[:-1]]).astype(np.int64)] = len(node2) > 0
     node = np.concatenate([node1, node2]).astype(np.int64)
     dx = np.concatenate([dx1, dx2])
     dy = np.concatenate([dy1, dy2])
@@ -142,12 +140,25 @@ def build_nets(
     pin_site[net_start[:-1]] = drv
     pts = np.column_stack([sites.x, sites.y])
     tree = cKDTree(pts)
+    # small nets (the vast majority) share one query of their drivers' SMALL_K nearest sites
+    small_max = int(min(SMALL_DEGREE, max_degree))
+    small = np.flatnonzero(deg <= small_max)
+    nb_small = None
+    if len(small):
+        k_small = _candidates(small_max, npts)
+        _, nb_small = tree.query(pts[drv[small]], k=k_small)
+        nb_small = np.asarray(nb_small, dtype=np.int64).reshape(len(small), k_small)
     for dval in np.unique(deg):
-        idx = np.flatnonzero(deg == dval)
         m = int(dval) - 1
-        kk = int(min(npts, m + (m + 1) // 2 + 2))
-        _, nb = tree.query(pts[drv[idx]], k=kk)
-        nb = np.asarray(nb, dtype=np.int64).reshape(len(idx), kk)
+        kk = _candidates(int(dval), npts)
+        if dval <= small_max:
+            sel = np.flatnonzero(deg[small] == dval)
+            idx = small[sel]
+            nb = nb_small[sel, :kk]
+        else:
+            idx = np.flatnonzero(deg == dval)
+            _, nb = tree.query(pts[drv[idx]], k=kk)
+            nb = np.asarray(nb, dtype=np.int64).reshape(len(idx), kk)
         keys = rng.random(nb.shape)
         keys[nb == drv[idx][:, None]] = np.inf  # never the driver itself
         pick = np.argsort(keys, axis=1)[:, :m]
@@ -155,3 +166,12 @@ def build_nets(
         pos = net_start[idx][:, None] + 1 + np.arange(m)[None, :]
         pin_site[pos.ravel()] = chosen.ravel()
     return net_start, pin_site
+
+
+SMALL_DEGREE = 8
+
+
+def _candidates(degree: int, npts: int) -> int:
+    """How many nearest sites (the driver included) a net of `degree` pins draws its pins from."""
+    m = degree - 1
+    return int(min(npts, m + (m + 1) // 2 + 2))
