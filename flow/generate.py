@@ -172,7 +172,12 @@ def generate_design(
     start = _start_placement(design, reference)
     if src is not None:
         design.source = {"like": Path(like)}
-    return design.with_placement(start), reference
+    out = design.with_placement(start)
+    out.generator_params = {  # read by write_generated for <name>.ref.json
+        "seed": seed, "like": None if like is None else str(like), "cells": cells, "macros": macros, "pads": pads,
+        "utilization": utilization, "nets": nets, "pins": pins, "max_degree": max_degree, "name": out.name,
+    }
+    return out, reference
 
 
 def _assemble(names, width, height, terminal, terminal_ni, rows: Rows, placement: Placement, name: str) -> Design:
@@ -206,7 +211,8 @@ def _start_placement(design: Design, reference: Placement) -> Placement:
 
 
 def write_generated(out_dir: Path | str, design: Design, reference: Placement, params: dict | None = None) -> Path:
-    """Write the Bookshelf design, `<name>.ref.pl` and `<name>.ref.json`; returns the `.aux` path.
+    """Write the Bookshelf design, `<name>.ref.pl` and `<name>.ref.json` (reference HPWL, seed and
+    generator parameters, `params` added on top); returns the `.aux` path.
 
     The reference files are written first and the `.aux` last, so a folder whose `.aux` exists is
     complete.
@@ -227,6 +233,9 @@ def write_generated(out_dir: Path | str, design: Design, reference: Placement, p
         "pins": int(design.num_pins),
         "reference_pl": f"{name}.ref.pl",
     }
+    gp = dict(getattr(design, "generator_params", {}))
+    if gp:
+        info.update(seed=gp.get("seed"), params=gp)
     info.update(params or {})
     atomic_write_text(out_dir / f"{name}.ref.json", json.dumps(info, indent=2) + "\n")
     return write_design(design, out_dir, name)

@@ -115,6 +115,7 @@ def test_round_trip(tmp_path, small):
     info = json.loads((tmp_path / "gen.ref.json").read_text())
     assert info["hpwl"] == pytest.approx(hpwl(back, ref), rel=1e-12)
     assert info["nets"] == d.num_nets and info["pins"] == d.num_pins
+    assert info["seed"] == 7 and info["params"]["cells"] == 2000
 
 
 def test_like_adaptec1():
