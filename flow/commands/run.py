@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 import click
+import numpy as np
 
 from flow.commands.common import benchmarks_option
 
@@ -78,7 +79,11 @@ def make_config(method: str, kw: dict):
 
 
 def _fmt(v, spec: str = ".6g") -> str:
-    return "-" if v is None else format(v, spec) if isinstance(v, int | float) else str(v)
+    if v is None:
+        return "-"
+    if isinstance(v, bool | np.bool_):
+        return "yes" if v else "no"
+    return format(v, spec) if isinstance(v, int | float) else str(v)
 
 
 @click.command()

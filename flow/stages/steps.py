@@ -90,7 +90,7 @@ def run_place(ctx: SeedContext, placement: Placement) -> StageOut:
 
 
 # ----- finalize ----------------------------------------------------------------------------------
-REPAIR = "built-in Abacus cell legalizer (flow.placer.legalize.legalize_cells)"
+REPAIR = "built-in Abacus cell legalizer + one round of detailed placement (flow.placer)"
 
 
 def _violations(rep) -> dict:
@@ -112,6 +112,11 @@ def _repair(ctx: SeedContext, placement: Placement) -> Placement:
     out = placement.copy()
     out.x[cells], out.y[cells] = res.x, res.y
     ctx.log.info("finalize: cell legalizer moved cells by %.6g in total", res.displacement_total)
+    try:
+        from flow.placer.detailed import detailed_place
+    except ImportError:
+        return out
+    out, _ = detailed_place(d, out, cells, rounds=1, seed=ctx.seed)
     return out
 
 

@@ -37,7 +37,7 @@ def test_table_runs_missing_and_collects(gen_aux, tmp_path):
         from flow.placer import place  # noqa: F401
     except ImportError:
         pytest.skip("built-in placer not available")
-    fast = json.dumps({"max_iterations": 150, "min_iterations": 20, "dp_rounds": 1})
+    fast = json.dumps({"max_iterations": 30, "min_iterations": 10, "detailed": False})
     args = ["table", "--designs", str(gen_aux), "--methods", "initial,random,dreamplace-mixed", "--seeds", "2",
             "--placer", "builtin", "--device", "cpu", "--no-plots", "--runs", "runs", "--out", "t/table.csv",
             "--jobs", "2", "--no-progress", "--placer-params", fast]

@@ -19,7 +19,7 @@ try:
 except ImportError:  # pragma: no cover - before the placer lands
     pytest.skip("flow.placer.place not available", allow_module_level=True)
 
-FAST = {"max_iterations": 150, "min_iterations": 20, "dp_rounds": 1}
+FAST = {"max_iterations": 30, "min_iterations": 10, "detailed": False}  # machinery, not quality
 
 
 def flow_cmd(*args, cwd, timeout=300):
