@@ -1,6 +1,6 @@
 """Time the macro legalizer on random overlapping macro sets (10, 100, 1000 macros).
 
-    python benchmarks/bench_macro_legalizer.py [--util 0.4] [--seeds 3]
+    python benchmarks/bench_macro_legalizer.py [--util 0.4] [--seeds 3] [--stacked]
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ def main() -> None:
     ap.add_argument("--sizes", default="10,100,1000")
     ap.add_argument("--util", type=float, default=0.4, help="macro area / core area")
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--stacked", action="store_true", help="every macro starts at the core centre")
     args = ap.parse_args()
     cols = ("macros", "util", "overlaps_in", "overlaps_out", "disp_total", "disp_max", "s_mean", "s_max")
     print(" ".join(f"{c:>12}" for c in cols))
@@ -27,6 +28,9 @@ def main() -> None:
         times, ins, outs, tot, mx = [], [], [], [], []
         for seed in range(args.seeds):
             d = random_macros(n, seed, args.util)
+            if args.stacked:
+                d.placement.x[:] = 500.0 - d.width / 2
+                d.placement.y[:] = 500.0 - d.height / 2
             p = d.placement
             ins.append(len(overlap_pairs(p.x, p.y, d.width, d.height)[0]))
             t = time.perf_counter()

@@ -22,13 +22,15 @@ from flow.errors import PlacementError
 from flow.macrolegal.geometry import EPS, Grid, grid_of, overlap_pairs
 from flow.macrolegal.greedy import nearest_free
 from flow.macrolegal.lp import Problem, bounds_of, obstacle_sides, pair_directions, solve
+from flow.macrolegal.raster import Raster
 
 log = logging.getLogger(__name__)
 
 MAX_ROUNDS = 12
+DENSE = 8  # more overlapping pairs per macro than this: skip the overlap-geometry LP
 SMALL = 12  # at most this many macros: local search over separation directions
 ENUMERATE = 6  # at most this many overlapping pairs on a small set: try every direction choice
-BB_BUDGET = 300  # LP solves the branch and bound may spend
+BB_BUDGET = 200  # LP solves the branch and bound may spend
 
 
 @dataclass
@@ -102,7 +104,11 @@ def legalize_macros(design: Design, placement: Placement, movable: np.ndarray | 
     tx = np.clip(np.round(g.to_ix(placement.x[idx])), 0, g.max_ix(w))
     ty = np.clip(np.round(g.to_iy(placement.y[idx])), 0, g.max_iy(h))
     prob = Problem(g, w, h, tx, ty, ox, oy, ow, oh)
-    ix, iy, rounds = _lp_rounds(prob)
+    n_pairs = len(overlap_pairs(*_all_rects(prob, tx, ty))[0])
+    if n_pairs > DENSE * prob.m:  # stacked targets: an all-pairs LP is slow and mostly infeasible
+        ix, iy, rounds = tx.copy(), ty.copy(), 0
+    else:
+        ix, iy, rounds = _lp_rounds(prob)
     bad = _conflicts(prob, ix, iy)
     if bad.any():
         log.info("macro legalizer: %d macros still overlap after %d LP rounds; greedy fallback", int(bad.sum()), rounds)
@@ -279,10 +285,12 @@ def _branch_and_bound(p: Problem, pairs: list[tuple[int, int]], best: float):
 def _refine(p: Problem, rx: np.ndarray, ry: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """LP rounds whose separation directions are read off the legal solution (rx, ry), so the LP
     stays feasible (that solution satisfies it) and its optimum displaces no more than it does.
-    Small sets: first with constraints only where overlaps appear; then (large sets: only) with
-    every neighbouring pair of the legal solution constrained from the start (fewer rounds)."""
+    Small, sparse sets: first with constraints only where overlaps appear; then (otherwise: only)
+    with every neighbouring pair of the legal solution constrained from the start (fewer rounds,
+    and no all-pairs constraint set when the targets are stacked on one spot)."""
     seeded = 0.5 * float(np.median(np.minimum(p.w, p.h)))
-    for grow in ((None, seeded) if p.m <= 200 else (seeded,)):
+    dense = len(overlap_pairs(*_all_rects(p, p.tx, p.ty))[0]) > DENSE * p.m
+    for grow in ((None, seeded) if p.m <= 200 and not dense else (seeded,)):
         sol = _refine_rounds(p, rx, ry, grow)
         if sol is not None:
             return sol
@@ -293,27 +301,33 @@ def _refine_rounds(p: Problem, rx: np.ndarray, ry: np.ndarray, grow: float | Non
     g = p.grid
     x, y = g.from_ix(rx), g.from_iy(ry)
     pairs: set[tuple[int, int]] = set()
+    ix, iy = p.tx.copy(), p.ty.copy()
+
+    def solve_pairs():
+        arr = np.array(sorted(pairs), dtype=np.int64).reshape(-1, 2)
+        mm = arr[:, 1] < p.m
+        first, second, horiz = _legal_directions(p, x, y, arr[mm, 0], arr[mm, 1])
+        k, o = arr[~mm, 0], arr[~mm, 1] - p.m
+        return solve(p, first, second, horiz, bounds_of(p, k, o, _legal_sides(p, x, y, k, o)))
+
     if grow is not None:  # seed with the neighbours in the legal solution
         ax, ay, aw, ah = _all_rects(p, rx, ry)
         i, j = overlap_pairs(ax - grow, ay - grow, aw + 2 * grow, ah + 2 * grow)
         sel = (i < p.m) | (j < p.m)
         pairs = set(zip(i[sel].tolist(), j[sel].tolist(), strict=True))
-    ix, iy = p.tx.copy(), p.ty.copy()
-    for r in range(MAX_ROUNDS):
+        sol = solve_pairs()
+        if sol is None:  # cannot happen with consistent constraints
+            return None
+        ix, iy = sol
+    for _ in range(MAX_ROUNDS):
         i, j = overlap_pairs(*_all_rects(p, ix, iy))
         sel = (i < p.m) | (j < p.m)
-        new = {(a, b) for a, b in zip(i[sel].tolist(), j[sel].tolist(), strict=True)} - pairs
-        if not new and r:
-            return ix, iy
+        new = set(zip(i[sel].tolist(), j[sel].tolist(), strict=True)) - pairs
+        if not new:
+            return None if _conflicts(p, ix, iy).any() else (ix, iy)
         pairs |= new
-        arr = np.array(sorted(pairs), dtype=np.int64)
-        mm = arr[:, 1] < p.m
-        a, b = arr[mm, 0], arr[mm, 1]
-        first, second, horiz = _legal_directions(p, x, y, a, b)
-        k, o = arr[~mm, 0], arr[~mm, 1] - p.m
-        side = _legal_sides(p, x, y, k, o)
-        sol = solve(p, first, second, horiz, bounds_of(p, k, o, side))
-        if sol is None:  # cannot happen with consistent constraints
+        sol = solve_pairs()
+        if sol is None:
             return None
         ix, iy = sol
     return None if _conflicts(p, ix, iy).any() else (ix, iy)
@@ -418,22 +432,35 @@ def _drop_set(p: Problem, ix, iy) -> np.ndarray:
 
 
 def _replace(p: Problem, ix, iy, drop: np.ndarray, order: np.ndarray):
-    """Place the dropped macros, in `order`, on the nearest free spot to their targets."""
+    """Place the dropped macros, in `order`, on a free spot near their targets: the coarse raster
+    first, the exact candidate search where the raster finds nothing."""
     g = p.grid
     ix, iy = ix.copy(), iy.copy()
     keep = ~drop
-    rx = np.concatenate([g.from_ix(ix[keep]), p.ox])
-    ry = np.concatenate([g.from_iy(iy[keep]), p.oy])
-    rw = np.concatenate([p.w[keep], p.ow])
-    rh = np.concatenate([p.h[keep], p.oh])
+    rx = [np.concatenate([g.from_ix(ix[keep]), p.ox])]
+    ry = [np.concatenate([g.from_iy(iy[keep]), p.oy])]
+    rw = [np.concatenate([p.w[keep], p.ow])]
+    rh = [np.concatenate([p.h[keep], p.oh])]
+    raster = Raster(g)
+    raster.mark(rx[0], ry[0], rw[0], rh[0])
+    tx, ty = g.from_ix(p.tx), g.from_iy(p.ty)
     for k in order[drop[order]].tolist():
-        spot = nearest_free(g, p.w[k], p.h[k], p.tx[k], p.ty[k], rx, ry, rw, rh)
-        if spot is None:
-            return None
-        ix[k], iy[k] = spot
-        rx = np.append(rx, g.from_ix(spot[0]))
-        ry = np.append(ry, g.from_iy(spot[1]))
-        rw, rh = np.append(rw, p.w[k]), np.append(rh, p.h[k])
+        spot = raster.find(p.w[k], p.h[k], tx[k], ty[k])
+        if spot is not None:
+            sx, sy = float(np.round(g.to_ix(spot[0]))), float(np.round(g.to_iy(spot[1])))
+        else:
+            ax, ay, aw, ah = (np.concatenate(v) for v in (rx, ry, rw, rh))
+            found = nearest_free(g, p.w[k], p.h[k], p.tx[k], p.ty[k], ax, ay, aw, ah)
+            if found is None:
+                return None
+            sx, sy = found
+        ix[k], iy[k] = sx, sy
+        x, y = g.from_ix(sx), g.from_iy(sy)
+        raster.mark(np.array([x]), np.array([y]), np.array([p.w[k]]), np.array([p.h[k]]))
+        rx.append(np.array([x]))
+        ry.append(np.array([y]))
+        rw.append(np.array([p.w[k]]))
+        rh.append(np.array([p.h[k]]))
     return ix, iy
 
 

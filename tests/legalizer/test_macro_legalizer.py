@@ -52,12 +52,16 @@ def test_random_sets_become_legal(n, util, seed):
     assert res.seconds < 20
 
 
-def test_stacked_at_one_spot():
-    """Everything thrown to the core centre (a placer's start) still packs."""
-    n = 60
-    d = macro_design(np.full(n, 50.0), np.full(n, 40.0), np.full(n, 475.0), np.full(n, 480.0))
+@pytest.mark.parametrize("n", [60, 500])
+def test_stacked_at_one_spot(n):
+    """Everything thrown to the core centre (a placer's start, a generated design's .pl) still packs,
+    fast: no all-pairs LP."""
+    rng = np.random.default_rng(n)
+    w, h = rng.uniform(15, 40, n).round(), rng.uniform(15, 40, n).round()
+    d = macro_design(w, h, np.full(n, 475.0), np.full(n, 480.0))
     res = legalize_macros(d, d.placement)
     assert_legal(d, res.placement)
+    assert res.seconds < 20
 
 
 def test_legal_input_unchanged():
