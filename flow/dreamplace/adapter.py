@@ -78,6 +78,10 @@ def write_input(design: Design, placement: Placement, fixed: np.ndarray, out_dir
         )
     p.orient[:] = ORIENT_CODE["N"]
     p.fixed_flag = fixed.copy()
+    lost = ~fixed & ~(np.isfinite(p.x) & np.isfinite(p.y))
+    if lost.any():  # movable nodes without a position start at the core centre (DREAMPlace re-inits them)
+        xl, yl, xh, yh = design.core
+        p.x[lost], p.y[lost] = (xl + xh) / 2, (yl + yh) / 2
     out_dir.mkdir(parents=True, exist_ok=True)
     return write_design(d.with_placement(p), out_dir, name=design.name, placement=p, fixed=fixed)
 

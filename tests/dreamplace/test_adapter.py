@@ -137,6 +137,16 @@ def test_failure_modes_raise(standin, monkeypatch, tmp_path, mode, match):
     assert "--- log tail ---" in str(info.value) and "DREAMPlace" in str(info.value)
 
 
+def test_movable_nan_positions_are_written_as_numbers(standin, tmp_path):
+    d = tiny_design(tmp_path)
+    p = d.placement.copy()
+    cells = np.flatnonzero(~(d.fixed | d.macro_mask))
+    p.x[cells[:5]] = np.nan
+    res = run_dreamplace(d, p, fixed=d.fixed | d.macro_mask, work_dir=tmp_path / "dp", seed=0, device="cpu",
+                         timeout=60.0)
+    assert np.isfinite(res.placement.x).all()
+
+
 def test_timeout_kills_the_run(standin, monkeypatch, tmp_path):
     d = tiny_design(tmp_path)
     monkeypatch.setenv("DREAMPLACE_STANDIN_MODE", "hang")
