@@ -4,6 +4,7 @@ DREAMPlace's interface, strict Bookshelf parser, output layout and log lines."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import time
@@ -113,6 +114,40 @@ def test_written_bookshelf_passes_strict_parser(standin, tmp_path):
     tiny = tiny_design(tmp_path)
     res = run(tiny, tmp_path / "t")
     assert res.whpwl == pytest.approx(hpwl(tiny, res.placement, weighted=True), rel=1e-5)
+
+
+def _standin(params_path: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "dreamplace/Placer.py", str(params_path)], cwd=STANDIN,
+                          capture_output=True, text=True, timeout=60)
+
+
+@pytest.mark.parametrize(
+    ("ext", "old", "new", "error"),
+    [
+        ("nets", r"(NetDegree : \d+) \S+", r"\1", "NetDegree line without a net name"),
+        ("nets", r" B : 0\.5 -1", " B", "pin line without ': dx dy'"),
+        ("nets", r" B : 0\.5 -1", " B : 5e-1 -1", "exponent"),
+        ("wts", r"UCLA wts 1\.0\n", "UCLA wts 1.0\nc0 2\n", "is a node, not a net"),
+        ("pl", r"(p0\s+-1\s+0\s+:\s+N) /FIXED", r"\1", "Assertion"),  # `terminal` alone does not fix a pad
+    ],
+)
+def test_standin_is_as_strict_as_dreamplace(tmp_path, ext, old, new, error):
+    """One DREAMPlace-incompatible change at a time to a normalized copy: the stand-in rejects each."""
+    from flow.dreamplace.adapter import write_input
+
+    d = tiny_design(tmp_path)
+    aux = write_input(d, d.placement, d.fixed | d.macro_mask, tmp_path / "in")
+    params = render_params(aux_input=str(aux), result_dir=str(tmp_path / "r"), gpu=0, num_threads=1, seed=0,
+                           num_bins=64)
+    pj = tmp_path / "p.json"
+    pj.write_text(json.dumps(params))
+    assert _standin(pj).returncode == 0
+    f = aux.with_suffix(f".{ext}")
+    text = f.read_text()
+    assert re.search(old, text)
+    f.write_text(re.sub(old, new, text, count=1))
+    r = _standin(pj)
+    assert r.returncode != 0 and error in r.stdout + r.stderr
 
 
 @pytest.mark.parametrize(
