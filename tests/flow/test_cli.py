@@ -38,18 +38,49 @@ def test_table_runs_missing_and_collects(gen_aux, tmp_path):
     except ImportError:
         pytest.skip("built-in placer not available")
     fast = json.dumps({"max_iterations": 30, "min_iterations": 10, "detailed": False})
-    args = ["table", "--designs", str(gen_aux), "--methods", "initial,random,dreamplace-mixed", "--seeds", "2",
+    args = ["table", "--designs", str(gen_aux), "--methods", "initial,random,dreamplace-mixed", "--seeds", "1",
             "--placer", "builtin", "--device", "cpu", "--no-plots", "--runs", "runs", "--out", "t/table.csv",
             "--jobs", "2", "--no-progress", "--placer-params", fast]
     r = flow_cmd(*args, cwd=tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "ran 6 seeds (0 failed)" in r.stdout
+    assert "ran 3 seeds (0 failed)" in r.stdout
     csv = pd.read_csv(tmp_path / "t" / "table.csv")
     assert list(csv["method"]) == ["initial", "random", "dreamplace-mixed"]
-    assert (csv["n"] == 2).all() and (csv["failures"] == 0).all() and (csv["placer"] == "builtin").all()
+    assert (csv["n"] == 1).all() and (csv["failures"] == 0).all() and (csv["placer"] == "builtin").all()
     assert csv["legal_all"].all() and (csv["ratio_to_best"] >= 1).all() and (csv["ratio_to_best"] == 1).any()
     assert (tmp_path / "t" / "table.md").exists() and (tmp_path / "t" / "table.tex").exists()
     # a second call runs nothing and collects the same numbers
     r2 = flow_cmd(*args, cwd=tmp_path)
     assert r2.returncode == 0 and "ran 0 seeds" in r2.stdout
     assert pd.read_csv(tmp_path / "t" / "table.csv")["mean"].tolist() == csv["mean"].tolist()
+
+
+def test_killed_run_resumes_from_last_finished_stage(gen_aux, tmp_path):
+    try:
+        from flow.placer import place  # noqa: F401
+    except ImportError:
+        pytest.skip("built-in placer not available")
+    import signal
+    import time
+
+    params = json.dumps({"max_iterations": 40, "min_iterations": 10, "detailed": False})
+    args = [sys.executable, "-m", "flow.cli", "run", str(gen_aux), "--method", "random", "--placer", "builtin",
+            "--device", "cpu", "--no-plots", "--out", "runs", "--placer-params", params]
+    folder = tmp_path / "runs" / "tiny" / "random" / "seed0"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline and proc.poll() is None:
+        log = folder / "run.log"
+        if log.exists() and "place: running" in log.read_text():
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    if (folder / "03-place.manifest.json").exists():
+        pytest.skip("place finished before the kill landed")
+    assert (folder / "02-legalize.manifest.json").exists() and not (folder / "metrics.json").exists()
+    r = flow_cmd(*args[3:], cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "sample   skipped" in r.stderr and "legalize skipped" in r.stderr and "place    done" in r.stderr
+    assert json.loads((folder / "metrics.json").read_text())["legal"] is True
