@@ -45,8 +45,14 @@ class VariantTask:
     placer_params: dict | None
 
 
+def design_key(design: str) -> str:
+    """The folder name of a design given by name or by a path to its .aux / folder."""
+    p = Path(design)
+    return p.stem if p.suffix == ".aux" else p.name
+
+
 def variant_path(out: Path, design: str, index: int) -> Path:
-    return Path(out) / design / f"v{index:04d}.pt"
+    return Path(out) / design_key(design) / f"v{index:04d}.pt"
 
 
 def variant_seed(design: str, index: int) -> int:
@@ -118,7 +124,7 @@ def build_variant(task: VariantTask) -> dict:
         return {"path": str(path), "skipped": True}
     t0 = time.perf_counter()
     base = _load(task.design, task.benchmarks)
-    seed = variant_seed(task.design, task.index)
+    seed = variant_seed(design_key(task.design), task.index)
     d = base if task.index == 0 else rewire(base, seed=seed, name=f"{base.name}_rw{task.index}")
     ref, used = reference_placement(d, seed, task.reference, task.placer_params)
     from flow.metrics import hpwl

@@ -162,6 +162,10 @@ def placement_from_positions(design: Design, data: HeteroData, pos: np.ndarray |
         raise MacroDiffError(f"{design.name}: sampled positions contain NaN/inf")
     xl, yl, cw, ch = core_scale(design)
     w, h = design.oriented_size(p.orient)
-    p.x[nodes] = xl + (pos[:, 0] + 1.0) * 0.5 * cw - 0.5 * w[nodes]
-    p.y[nodes] = yl + (pos[:, 1] + 1.0) * 0.5 * ch - 0.5 * h[nodes]
+    pos = pos.astype(np.float64)
+    x = xl + (pos[:, 0] + 1.0) * 0.5 * cw - 0.5 * w[nodes]
+    y = yl + (pos[:, 1] + 1.0) * 0.5 * ch - 0.5 * h[nodes]
+    # float32 round-off can push a clamped macro a hair outside the core: clip where it fits
+    p.x[nodes] = np.clip(x, xl, np.maximum(xl + cw - w[nodes], xl))
+    p.y[nodes] = np.clip(y, yl, np.maximum(yl + ch - h[nodes], yl))
     return p

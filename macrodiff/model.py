@@ -30,7 +30,7 @@ BRANCH_MODES = ("full", "gnn", "transformer")
 
 @dataclass
 class ModelConfig:
-    hidden: int = 48
+    hidden: int = 32
     gnn_layers: int = 5
     heads: int = 4
     base_width: int = 32

@@ -43,7 +43,8 @@ def rewire(design: Design, seed: int = 0, fix_rounds: int = 20, name: str | None
         if len(dup) == 0:
             break
         partner = rng.integers(0, len(mp), size=len(dup))
-        perm[dup], perm[partner] = perm[partner], perm[dup]
+        for i, j in zip(dup.tolist(), partner.tolist(), strict=True):  # one swap at a time keeps a permutation
+            perm[i], perm[j] = perm[j], perm[i]
     src = mp[perm]  # the stub that now fills slot mp[k]
     pin_node = design.pin_node.copy()
     pin_dx, pin_dy, pin_dir = design.pin_dx.copy(), design.pin_dy.copy(), design.pin_dir.copy()
