@@ -31,6 +31,7 @@ ILLEGAL = (
     ("row alignment", re.compile(r"^\[ERROR\s*\].*failed to align to row")),
 )
 DIVERGED = re.compile(r"diverg", re.IGNORECASE)
+_PARAMS = re.compile(r"\bparameters = \{")
 
 
 @dataclass
@@ -56,6 +57,8 @@ def parse_log(text: str) -> LogReport:
     """Scan a whole log (one pass over its lines)."""
     rep = LogReport()
     for line in text.splitlines():
+        if _PARAMS.search(line):  # the parameters dump names keys, not events
+            continue
         m = _ITER.search(line)
         w = _WHPWL.search(line)
         if w:

@@ -232,3 +232,5 @@ def test_parse_log_real_lines():
     bad = parse_log("[WARNING] macro 32255 (1, 2, 3, 4) overlaps with macro 32263 (1, 2, 3, 4) fixed: 0\n"
                     "[ERROR   ] row 77 (1232, 1248), overlap node 16589 (1, 2, 3, 4) with node 21745 (1, 2, 3, 4)\n")
     assert [s.split(":")[0] for s in bad.illegal] == ["macro overlap", "row overlap"]
+    dump = parse_log("[INFO   ] DREAMPlace - parameters = {'legal_flag': 0, 'divergence_check': 1}\n")
+    assert dump.ok
