@@ -172,6 +172,18 @@ def test_failure_modes_raise(standin, monkeypatch, tmp_path, mode, match):
     assert "--- log tail ---" in str(info.value) and "DREAMPlace" in str(info.value)
 
 
+def test_mixed_size_run(standin, tmp_path):
+    """Macros movable (the dreamplace-mixed method): they come back in orientation N; overlapping
+    movable macros make the run fail through the log's macro-overlap lines."""
+    d = tiny_design(tmp_path)
+    res = run(d, tmp_path, fixed=d.fixed)
+    m = np.flatnonzero(d.macro_mask)
+    assert (res.placement.orient[m] == ORIENT_CODE["N"]).all()
+    ibm = read_design(bench_aux("iccad04/ibm01/ibm01.aux"))  # its own .pl stacks macros on each other
+    with pytest.raises(ExternalToolError, match="macro overlap"):
+        run(ibm, tmp_path / "ibm", fixed=ibm.fixed)
+
+
 def test_movable_nan_positions_are_written_as_numbers(standin, tmp_path):
     d = tiny_design(tmp_path)
     p = d.placement.copy()

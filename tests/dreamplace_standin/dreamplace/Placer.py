@@ -70,7 +70,7 @@ def main(argv):
     if mode == "hang":
         time.sleep(3600)
     try:
-        x, y, orient, ok = place(db, int(params["random_seed"]))
+        x, y, orient, ok, overlaps = place(db, int(params["random_seed"]))
     except AssertFailure as exc:
         print(f"[ASSERT ] {exc}", file=sys.stderr)
         return 134
@@ -96,6 +96,10 @@ def main(argv):
         if mode == "row_overlap":
             print("[ERROR  ] row 77 (1232, 1248), overlap node 16589 (1225, 1232, 1240, 1248) with node 21745 "
                   "(1238, 1232, 1250, 1248) site (1238, 1250), gap 2", flush=True)
+        for i, j in overlaps:  # movable macros are not moved by the stand-in: report them as DREAMPlace does
+            box = lambda k: f"{fmt(x[k])}, {fmt(y[k])}, {fmt(x[k] + db['w'][k])}, {fmt(y[k] + db['h'][k])}"  # noqa: E731
+            print(f"[WARNING] macro {i} ({box(i)}) overlaps with macro {j} ({box(j)}) fixed: {int(db['fixed'][j])}",
+                  flush=True)
         if mode == "macro_overlap":
             print("[WARNING] macro 32255 (1120, 1136, 1500, 1400) overlaps with macro 32263 (1400, 1200, 1600, 1500)"
                   " fixed: 0", flush=True)

@@ -27,6 +27,20 @@ def free_segments(rows, bx, by, bw, bh):
     return segs
 
 
+def macro_overlaps(x, y, w, h, mov, fix):
+    """(i, j) pairs where a movable macro i overlaps a macro or fixed object j (its macro legalizer's check)."""
+    if len(mov) == 0:
+        return []
+    other = np.concatenate([mov, fix])
+    ox = np.minimum(x[mov, None] + w[mov, None], x[other] + w[other]) - np.maximum(x[mov, None], x[other])
+    oy = np.minimum(y[mov, None] + h[mov, None], y[other] + h[other]) - np.maximum(y[mov, None], y[other])
+    hit = (ox > 0) & (oy > 0) & (mov[:, None] != other[None, :])
+    a, b = np.nonzero(hit)
+    pairs = zip(mov[a].tolist(), other[b].tolist(), strict=True)
+    movable = set(mov.tolist())
+    return [(i, j) for i, j in pairs if i < j or j not in movable]
+
+
 def place(db, seed):
     """Positions (x, y), the orientation of each node and whether every movable cell found room."""
     w, h, fixed = db["w"], db["h"], db["fixed"]
@@ -48,6 +62,7 @@ def place(db, seed):
     x0 = min(r["x0"] for r in rows)
     x[macro] = x0 + np.round((x[macro] - x0) / s) * s
     y[macro] = yl + np.round((y[macro] - yl) / rh) * rh
+    overlaps = macro_overlaps(x, y, w, h, np.flatnonzero(macro), np.flatnonzero(fixed & (w * h > 0)))
     block = (fixed | macro) & (w * h > 0)
     segs = free_segments(rows, x[block], y[block], w[block], h[block])
     cells = np.flatnonzero(cell)
@@ -70,7 +85,7 @@ def place(db, seed):
         for i in idx.tolist():
             orient[i] = "FS" if r % 2 else "N"
         k += take
-    return x, y, orient, k == len(cells)
+    return x, y, orient, k == len(cells), overlaps
 
 
 def hpwl(db, x, y):
