@@ -35,8 +35,10 @@ def _synth(a: torch.Tensor, sine: bool) -> torch.Tensor:
 
 
 def auto_bins(n_movable: int) -> int:
-    """DREAMPlace-like grid: 256 up to 100K movable nodes, 512 up to 400K, 1024 above."""
-    return 256 if n_movable <= 100_000 else (512 if n_movable <= 400_000 else 1024)
+    """Power of two nearest 2 sqrt(n), 16 to 512 (1024 above 400K nodes): 256 for the ICCAD04
+    designs, 512 for adaptec1, as DREAMPlace's test settings."""
+    b = 2 ** round(math.log2(max(2.0 * math.sqrt(max(n_movable, 1)), 1.0)))
+    return int(min(max(b, 16), 512 if n_movable <= 400_000 else 1024))
 
 
 class ElectroDensity:
@@ -112,12 +114,15 @@ class ElectroDensity:
         for k in np.unique(key):
             idx = torch.as_tensor(np.flatnonzero(key == k), device=self.device)
             self.groups.append((idx, int(k % 10**10 // 100000), int(k % 100000), bool(k >= 10**10)))
+        self._per_group = {id(g[0]): (self.sw[g[0]], self.sh[g[0]], self.scale[g[0]].view(-1, 1, 1))
+                           for g in self.groups}
 
     def _stencil(self, cx, cy, idx, kx, ky):
         """Flat bin ids and overlap areas (n x kx x ky) of nodes `idx`."""
-        sw, sh = self.sw[idx], self.sh[idx]
-        lx = cx[idx] - 0.5 * sw
-        ly = cy[idx] - 0.5 * sh
+        pg = self._per_group.get(id(idx))
+        sw, sh, sc = pg if pg is not None else (self.sw[idx], self.sh[idx], self.scale[idx].view(-1, 1, 1))
+        lx = torch.index_select(cx, 0, idx) - 0.5 * sw
+        ly = torch.index_select(cy, 0, idx) - 0.5 * sh
         ix0 = torch.floor((lx - self.xl) / self.bw).long()
         iy0 = torch.floor((ly - self.yl) / self.bh).long()
         ix = ix0.unsqueeze(1) + torch.arange(kx, device=self.device)
@@ -130,7 +135,7 @@ class ElectroDensity:
         oky = (iy >= 0) & (iy < self.nby)
         ox = ox * okx
         oy = oy * oky
-        ov = ox.unsqueeze(2) * oy.unsqueeze(1) * self.scale[idx].view(-1, 1, 1)
+        ov = ox.unsqueeze(2) * oy.unsqueeze(1) * sc
         flat = ix.clamp(0, self.nbx - 1).unsqueeze(2) * self.nby + iy.clamp(0, self.nby - 1).unsqueeze(1)
         return flat, ov
 
@@ -179,8 +184,9 @@ class ElectroDensity:
         gy = torch.empty_like(cy)
         fx, fy = ex.reshape(-1), ey.reshape(-1)
         for idx, flat, ov in st:
-            gx[idx] = -(ov * fx[flat]).sum((1, 2))
-            gy[idx] = -(ov * fy[flat]).sum((1, 2))
+            fl = flat.reshape(-1)
+            gx[idx] = -(ov * torch.index_select(fx, 0, fl).view_as(ov)).sum((1, 2))
+            gy[idx] = -(ov * torch.index_select(fy, 0, fl).view_as(ov)).sum((1, 2))
         return e, gx, gy, m_real.view(self.nbx, self.nby)
 
     def overflow(self, real_map: torch.Tensor, real_area: float) -> float:

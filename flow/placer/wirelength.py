@@ -12,35 +12,41 @@ import torch
 from flow.placer.netlist import PlaceNetlist
 
 
-def _seg_max(v: torch.Tensor, seg: torch.Tensor, n: int) -> torch.Tensor:
+def _seg_max(v: torch.Tensor, seg: torch.Tensor, n: int, lengths: torch.Tensor | None = None) -> torch.Tensor:
+    if lengths is not None:  # sorted segments: segment_reduce is faster on the CPU
+        return torch.segment_reduce(v, "max", lengths=lengths)
     out = torch.full((n,), -torch.inf, dtype=v.dtype, device=v.device)
     return out.scatter_reduce_(0, seg, v, "amax", include_self=True)
+
+
+def _g(v: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+    return torch.index_select(v, 0, idx)
 
 
 def _seg_sum(v: torch.Tensor, seg: torch.Tensor, n: int) -> torch.Tensor:
     return torch.zeros(n, dtype=v.dtype, device=v.device).index_add_(0, seg, v)
 
 
-def wa_flat(p: torch.Tensor, seg: torch.Tensor, n: int, gamma: float, weight: torch.Tensor | None = None):
-    """WA wirelength of flat pin coordinates `p` grouped by `seg` (n groups).
-
-    Returns (value, dWL/dp, exact HPWL of the same groups)."""
+def wa_flat(p: torch.Tensor, seg: torch.Tensor, n: int, gamma: float, weight: torch.Tensor | None = None,
+            lengths: torch.Tensor | None = None):
+    """WA wirelength of flat pin coordinates `p` grouped by `seg` (n groups; `lengths` per group
+    when `seg` is sorted). Returns (value, dWL/dp, exact HPWL of the same groups)."""
     inv = 1.0 / gamma
-    pmax = _seg_max(p, seg, n)
-    pmin = -_seg_max(-p, seg, n)
-    ea = torch.exp((p - pmax[seg]) * inv)
-    eb = torch.exp((pmin[seg] - p) * inv)
+    pmax = _seg_max(p, seg, n, lengths)
+    pmin = -_seg_max(-p, seg, n, lengths)
+    ea = torch.exp((p - _g(pmax, seg)) * inv)
+    eb = torch.exp((_g(pmin, seg) - p) * inv)
     sa = _seg_sum(ea, seg, n)
     sb = _seg_sum(eb, seg, n)
     wa_p = _seg_sum(p * ea, seg, n) / sa
     wa_m = _seg_sum(p * eb, seg, n) / sb
     val = wa_p - wa_m
     span = pmax - pmin
-    ia, ib = (1.0 / sa)[seg], (1.0 / sb)[seg]
-    gp = ea * ia * (1.0 + (p - wa_p[seg]) * inv) - eb * ib * (1.0 - (p - wa_m[seg]) * inv)
+    gp = ea * _g(1.0 / sa, seg) * (1.0 + (p - _g(wa_p, seg)) * inv) - eb * _g(1.0 / sb, seg) * (
+        1.0 - (p - _g(wa_m, seg)) * inv)
     if weight is not None:
         val = val * weight
-        gp = gp * weight[seg]
+        gp = gp * _g(weight, seg)
         span = span * weight
     return val.sum(), gp, span.sum()
 
@@ -67,6 +73,8 @@ class FlatNets:
         self.weight = torch.cat([nl.net_weight, nl.net_weight])
         self.unit = bool((nl.net_weight == 1).all())
         self.n = 2 * nl.num_nets
+        self.lengths = torch.bincount(self.seg, minlength=self.n)
+        self.sorted = bool((self.seg[1:] >= self.seg[:-1]).all()) and bool((self.lengths > 0).all())
         self.n_mov = nl.n_mov
         self.fixed_cx, self.fixed_cy = nl.fixed_cx, nl.fixed_cy
 
@@ -75,8 +83,9 @@ def wirelength_grad(fn: FlatNets, cx: torch.Tensor, cy: torch.Tensor,
                     gamma: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, float]:
     """(WA value, dWL/dcx, dWL/dcy, HPWL of the kept nets) over the movable slots."""
     allc = torch.cat([cx[: fn.n_mov], fn.fixed_cx, cy[: fn.n_mov], fn.fixed_cy])
-    p = allc[fn.slot] + fn.off
-    val, gp, hp = wa_flat(p, fn.seg, fn.n, gamma, None if fn.unit else fn.weight)
+    p = _g(allc, fn.slot) + fn.off
+    val, gp, hp = wa_flat(p, fn.seg, fn.n, gamma, None if fn.unit else fn.weight,
+                          fn.lengths if fn.sorted else None)
     g = torch.zeros(2 * fn.n_slots, dtype=p.dtype, device=p.device).index_add_(0, fn.slot, gp)
     return val, g[: fn.n_mov], g[fn.n_slots : fn.n_slots + fn.n_mov], float(hp)
 

@@ -1,0 +1,77 @@
+"""End to end: place() on small designs, determinism, mixed-size, the `flow place` CLI on ibm01."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from flow.errors import FlowError
+from flow.metrics import hpwl
+from flow.metrics.legality import check_legality
+from flow.placer import PlacerParams, place
+from tests.conftest import REFERENCE, bench_aux
+from tests.placer.tiny import random_legal, tiny_design
+
+FAST = PlacerParams(max_iterations=300, dp_rounds=2)
+
+
+def test_place_beats_random_and_keeps_fixed():
+    d = tiny_design(cells=500, macros=2, pads=16, util=0.6, seed=4)
+    res = place(d, seed=1, device="cpu", params=FAST)
+    assert res.legal and check_legality(d, res.placement).legal
+    fixed = ~(d.cell_mask & d.movable)
+    assert np.array_equal(res.placement.x[fixed], d.placement.x[fixed])
+    assert np.array_equal(res.placement.y[fixed], d.placement.y[fixed])
+    rand = [hpwl(d, random_legal(d, s)) for s in range(3)]
+    assert res.hpwl < 0.6 * min(rand)
+    assert abs(res.hpwl - hpwl(d, res.placement)) < 1e-6 * res.hpwl
+    assert {"global", "legalize", "detailed", "total"} <= set(res.times)
+
+
+def test_place_is_deterministic(tmp_path):
+    d = tiny_design(cells=300, macros=1, pads=10, seed=5)
+    a = place(d, seed=3, device="cpu", params=FAST, log_path=tmp_path / "a.log")
+    b = place(d, seed=3, device="cpu", params=FAST)
+    assert np.array_equal(a.placement.x, b.placement.x) and np.array_equal(a.placement.y, b.placement.y)
+    text = (tmp_path / "a.log").read_text()
+    assert "overflow" in text and "final HPWL" in text
+
+
+def test_mixed_size_moves_macros_legally():
+    d = tiny_design(cells=400, macros=2, pads=12, util=0.5, seed=6)
+    d.terminal[d.macro_mask] = False  # macros movable
+    d = d.with_placement(d.placement)
+    assert (d.macro_mask & d.movable).sum() == 2
+    res = place(d, mixed=True, seed=0, device="cpu", params=FAST)
+    assert res.legal
+    assert "legalize_macros" in res.times
+
+
+def test_params_round_trip_and_reject_unknown():
+    p = PlacerParams(max_iterations=7)
+    assert PlacerParams.from_dict(p.to_dict()) == p
+    with pytest.raises(FlowError, match="unknown placer parameter"):
+        PlacerParams.from_dict({"nope": 1})
+
+
+def test_cli_place_ibm01_fixed_macros(tmp_path):
+    aux = bench_aux("iccad04/ibm01/ibm01.aux")
+    macros_pl = REFERENCE / "dreamplace-iccad04" / "ibm01.macros.pl"
+    if not macros_pl.exists():
+        pytest.skip("DREAMPlace reference not available")
+    from flow.bookshelf import read_design, read_placement
+    from flow.cli import cli
+
+    out = tmp_path / "ibm01.pl"
+    r = CliRunner().invoke(cli, ["place", str(aux), "--fixed-macros", str(macros_pl), "--seed", "1", "--out", str(out),
+                                 "--device", "cpu", "--log", str(tmp_path / "p.log"), "--quiet",
+                                 "--param", "max_iterations=200", "--param", "dp_rounds=1"])
+    assert r.exit_code == 0, r.output + repr(r.exception)
+    d = read_design(aux)
+    placed = read_placement(out, d)
+    ref = read_placement(macros_pl, d, require_all=False)
+    m = d.macro_mask
+    assert np.array_equal(placed.x[m], ref.x[m]) and np.array_equal(placed.y[m], ref.y[m])
+    assert check_legality(d, placed).legal
+    assert hpwl(d, placed) < 3.5e6  # DREAMPlace: 2.37e6 with its full schedule
