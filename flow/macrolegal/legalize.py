@@ -395,14 +395,19 @@ def _greedy_repair(d: Design, idx: np.ndarray, p: Problem, ix, iy, bad: np.ndarr
     (largest first, then bottom-left first)."""
     area = p.w * p.h
     dropped = _drop_set(p, ix, iy)
+    every = np.ones(p.m, bool)
+    corner = (np.zeros(p.m), np.zeros(p.m))  # bottom-left packing, targets ignored (LP refinement follows)
     tries = [
-        ("conflicting, largest first", dropped, np.argsort(-area, kind="stable")),
-        ("conflicting, left to right", dropped, np.lexsort((p.ty, p.tx))),
-        ("all, largest first", np.ones(p.m, bool), np.argsort(-area, kind="stable")),
-        ("all, bottom-left first", np.ones(p.m, bool), np.lexsort((p.tx, p.ty))),
+        ("conflicting, largest first", dropped, np.argsort(-area, kind="stable"), None),
+        ("conflicting, left to right", dropped, np.lexsort((p.ty, p.tx)), None),
+        ("all, largest first", every, np.argsort(-area, kind="stable"), None),
+        ("all, bottom-left first", every, np.lexsort((p.tx, p.ty)), None),
+        ("bottom-left packing, largest first", every, np.argsort(-area, kind="stable"), corner),
+        ("bottom-left packing, tallest first", every, np.lexsort((-p.w, -p.h)), corner),
+        ("bottom-left packing, widest first", every, np.lexsort((-p.h, -p.w)), corner),
     ]
-    for label, drop, order in tries:
-        sol = _replace(p, ix, iy, drop, order)
+    for label, drop, order, targets in tries:
+        sol = _replace(p, ix, iy, drop, order, targets)
         if sol is not None:
             log.info("macro legalizer: greedy repair (%s) re-placed %d macros", label, int(drop.sum()))
             return sol
@@ -431,10 +436,12 @@ def _drop_set(p: Problem, ix, iy) -> np.ndarray:
     return dropped
 
 
-def _replace(p: Problem, ix, iy, drop: np.ndarray, order: np.ndarray):
-    """Place the dropped macros, in `order`, on a free spot near their targets: the coarse raster
-    first, the exact candidate search where the raster finds nothing."""
+def _replace(p: Problem, ix, iy, drop: np.ndarray, order: np.ndarray, targets=None):
+    """Place the dropped macros, in `order`, on a free spot near their targets (grid indices; the
+    problem's own by default): the coarse raster first, the exact candidate search where the
+    raster finds nothing."""
     g = p.grid
+    gx, gy = (p.tx, p.ty) if targets is None else targets
     ix, iy = ix.copy(), iy.copy()
     keep = ~drop
     rx = [np.concatenate([g.from_ix(ix[keep]), p.ox])]
@@ -443,14 +450,14 @@ def _replace(p: Problem, ix, iy, drop: np.ndarray, order: np.ndarray):
     rh = [np.concatenate([p.h[keep], p.oh])]
     raster = Raster(g)
     raster.mark(rx[0], ry[0], rw[0], rh[0])
-    tx, ty = g.from_ix(p.tx), g.from_iy(p.ty)
+    tx, ty = g.from_ix(gx), g.from_iy(gy)
     for k in order[drop[order]].tolist():
         spot = raster.find(p.w[k], p.h[k], tx[k], ty[k])
         if spot is not None:
             sx, sy = float(np.round(g.to_ix(spot[0]))), float(np.round(g.to_iy(spot[1])))
         else:
             ax, ay, aw, ah = (np.concatenate(v) for v in (rx, ry, rw, rh))
-            found = nearest_free(g, p.w[k], p.h[k], p.tx[k], p.ty[k], ax, ay, aw, ah)
+            found = nearest_free(g, p.w[k], p.h[k], gx[k], gy[k], ax, ay, aw, ah)
             if found is None:
                 return None
             sx, sy = found
