@@ -209,3 +209,27 @@ def test_cli_legalize_macros(tmp_path):
     q = read_placement(out, d)
     idx = np.flatnonzero(d.with_placement(q).macro_mask)
     assert brute_overlaps(q.x[idx], q.y[idx], d.width[idx], d.height[idx]) == 0
+
+
+def test_fuzz_with_obstacles():
+    """Random sets at 20-70% utilization with a few fixed macros: always legal, obstacles untouched."""
+    rng = np.random.default_rng(42)
+    for _ in range(20):
+        n, util = int(rng.integers(5, 80)), rng.uniform(0.2, 0.7)
+        side = np.sqrt(util * 1e6 / n)
+        w = np.maximum(15, rng.uniform(0.3, 1.7, n) * side)
+        h = np.maximum(12, rng.uniform(0.3, 1.7, n) * side)
+        s = np.sqrt(util * 1e6 / (w * h).sum())
+        w, h = np.minimum(999, (w * s).round(1)), np.minimum(999, np.maximum(12, (h * s).round(1)))
+        x, y = rng.uniform(0, 1000 - w), rng.uniform(0, 1000 - h)
+        fixed = np.zeros(n, bool)
+        for k in np.flatnonzero(rng.random(n) < 0.1):  # fixed macros that do not overlap each other
+            f = np.flatnonzero(fixed)
+            if brute_overlaps(x[[*f, k]], y[[*f, k]], w[[*f, k]], h[[*f, k]]) == 0:
+                fixed[k] = True
+        d = macro_design(w, h, x, y, fixed=fixed)
+        res = legalize_macros(d, d.placement)
+        assert_legal(d, res.placement, np.flatnonzero(~fixed))
+        q = res.placement
+        assert brute_overlaps(q.x, q.y, w, h) == 0
+        np.testing.assert_array_equal(q.x[fixed], x[fixed])
