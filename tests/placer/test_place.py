@@ -13,7 +13,7 @@ from flow.placer import PlacerParams, place
 from tests.conftest import REFERENCE, bench_aux
 from tests.placer.tiny import random_legal, tiny_design
 
-FAST = PlacerParams(max_iterations=300, dp_rounds=2)
+FAST = PlacerParams(max_iterations=600, dp_rounds=2)
 
 
 def test_place_beats_random_and_keeps_fixed():
@@ -66,7 +66,8 @@ def test_cli_place_ibm01_fixed_macros(tmp_path):
     out = tmp_path / "ibm01.pl"
     r = CliRunner().invoke(cli, ["place", str(aux), "--fixed-macros", str(macros_pl), "--seed", "1", "--out", str(out),
                                  "--device", "cpu", "--log", str(tmp_path / "p.log"), "--quiet",
-                                 "--param", "max_iterations=200", "--param", "dp_rounds=1"])
+                                 "--param", "max_iterations=300", "--param", "density_weight=2e-3",
+                                 "--param", "dp_rounds=1"])
     assert r.exit_code == 0, r.output + repr(r.exception)
     d = read_design(aux)
     placed = read_placement(out, d)
@@ -74,4 +75,4 @@ def test_cli_place_ibm01_fixed_macros(tmp_path):
     m = d.macro_mask
     assert np.array_equal(placed.x[m], ref.x[m]) and np.array_equal(placed.y[m], ref.y[m])
     assert check_legality(d, placed).legal
-    assert hpwl(d, placed) < 3.5e6  # DREAMPlace: 2.37e6 with its full schedule
+    assert hpwl(d, placed) < 3.0e6  # DREAMPlace: 2.37e6 with its full schedule
