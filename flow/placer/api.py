@@ -55,7 +55,8 @@ def _check_input(design: Design, p: Placement) -> None:
 
 
 def place_cells(design: Design, placement: Placement, params: PlacerParams, *, seed: int, device: torch.device,
-                logf, progress: bool, times: dict, init: bool = False, tag: str = "") -> tuple[Placement, int]:
+                logf, progress: bool, times: dict, init: bool = False, tag: str = "",
+                lam_init: float | None = None) -> tuple[Placement, int]:
     """GP + LG + DP of the movable std cells; every other node stays where `placement` has it."""
     d = design
     cells_mask = d.cell_mask & d.movable
@@ -66,7 +67,7 @@ def place_cells(design: Design, placement: Placement, params: PlacerParams, *, s
         return out, 0
     t = time.perf_counter()
     gp = global_place(d, out, cells_mask, params, seed=seed, device=device, logf=logf, progress=progress,
-                      init=(out.x[cells], out.y[cells]) if init else None)
+                      init=(out.x[cells], out.y[cells]) if init else None, lam_init=lam_init)
     out.x[gp.mov_idx], out.y[gp.mov_idx] = gp.x, gp.y
     times[f"global{tag}"] = time.perf_counter() - t
     h_gp = hpwl(d, out)
@@ -115,10 +116,13 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
         if mixed:
             from flow.placer.mixed import place_mixed
 
-            p1, it1 = place_mixed(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress, times=times)
+            p1, it1, lam = place_mixed(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress,
+                                       times=times)
             iterations += it1
+            # cells placed again around the fixed legal macros, from their spread positions
+            lam2 = None if params.mixed_cells_restart else lam * params.mixed_density_weight_factor
             out, it2 = place_cells(d, p1, params, seed=seed, device=dev, logf=logf, progress=progress, times=times,
-                                   init=True, tag="_cells")
+                                   init=True, tag="_cells", lam_init=lam2)
             iterations += it2
         else:
             out, iterations = place_cells(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress,

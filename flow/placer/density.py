@@ -72,6 +72,16 @@ class ElectroDensity:
         norm = (cu.unsqueeze(1) * cv.unsqueeze(0)) / (nbx * nby)
         self.k_psi = (norm * inv).to(dtype)
         self.wu, self.wv = wu.to(dtype), wv.to(dtype)
+        # up to 512 bins a side, dense DCT matrices (BLAS) beat the FFT on the CPU
+        self.dense = max(nbx, nby) <= 512
+        if self.dense:
+            def mats(n):
+                k = torch.arange(n, dtype=torch.float64, device=device)
+                ang = math.pi * k.view(-1, 1) * (2 * k.view(1, -1) + 1) / (2 * n)
+                return torch.cos(ang).to(dtype), torch.sin(ang).to(dtype)
+
+            self.cx, self.sx = mats(nbx)
+            self.cy, self.sy = mats(nby)
         self.groups: list = []
 
     # ----- maps --------------------------------------------------------------------------------
@@ -156,6 +166,15 @@ class ElectroDensity:
         """(field_x, field_y[, potential]) of a density map (area per bin / bin area).
 
         b = a / (wu^2 + wv^2); ex = S_x[wu C_y b], ey = S_y[wv C_x b]: four 1-D passes."""
+        if self.dense:
+            b = (self.cx @ rho @ self.cy.T) * self.k_psi
+            cyb = b @ self.cy  # [u, j]
+            cxb = self.cx.T @ b  # [i, v]
+            ex = self.sx.T @ (cyb * self.wu)
+            ey = (cxb * self.wv) @ self.sy
+            if potential:
+                return ex, ey, self.cx.T @ cyb
+            return ex, ey
         a = _dct(_dct(rho).transpose(0, 1)).transpose(0, 1)
         b = a * self.k_psi
         cyb = _synth(b, False)  # along y

@@ -32,6 +32,7 @@ class GPResult:
     hpwl: float
     seconds: float
     history: list
+    density_weight: float = 0.0
 
 
 def fixed_boxes(design: Design, placement: Placement, movable: np.ndarray) -> np.ndarray:
@@ -50,9 +51,10 @@ def _trimmed_mean(a: np.ndarray) -> float:
 
 def global_place(design: Design, placement: Placement, movable: np.ndarray, params: PlacerParams, *,
                  seed: int, device: torch.device, logf=None, progress: bool = False,
-                 init: tuple[np.ndarray, np.ndarray] | None = None) -> GPResult:
+                 init: tuple[np.ndarray, np.ndarray] | None = None, lam_init: float | None = None) -> GPResult:
     """Place the nodes of the bool mask `movable` (centres start at the core centre unless `init`
-    gives lower-left positions); every other node is fixed."""
+    gives lower-left positions; `lam_init` then sets the starting density weight, for a placement
+    that is already spread); every other node is fixed."""
     t0 = time.perf_counter()
     p = params
     dtype = torch.float64 if p.dtype == "float64" else torch.float32
@@ -130,7 +132,7 @@ def global_place(design: Design, placement: Placement, movable: np.ndarray, para
     gwx, gwy, gdx, gdy, hp, mreal = grads(v0)
     gw1 = float(gwx.abs().sum() + gwy.abs().sum())
     gd1 = float(gdx[:n_mov].abs().sum() + gdy[:n_mov].abs().sum() + gdx[n_mov:].abs().sum() + gdy[n_mov:].abs().sum())
-    state["lam"] = p.density_weight * gw1 / max(gd1, 1e-30)
+    state["lam"] = p.density_weight * gw1 / max(gd1, 1e-30) if lam_init is None else lam_init
     state["overflow"] = dens.overflow(mreal, mov_area)
     state["gamma"] = p.gamma * bin_size * 10 ** (p.gamma_k * state["overflow"] + p.gamma_b)
     opt = Nesterov(v0, grad_fn, project, init_step=0.1 * bin_size * math.sqrt(2 * n_all),
@@ -182,4 +184,5 @@ def global_place(design: Design, placement: Placement, movable: np.ndarray, para
     y = c[1, :n_mov] - 0.5 * h_np
     secs = time.perf_counter() - t0
     log.info("GP: %d iterations, overflow %.4f, HPWL %.6g, %.2f s", it, state["overflow"], state["hpwl"], secs)
-    return GPResult(x, y, nl.mov_idx, it, float(state["overflow"]), float(state["hpwl"]), secs, history)
+    return GPResult(x, y, nl.mov_idx, it, float(state["overflow"]), float(state["hpwl"]), secs, history,
+                    float(state["lam"]))

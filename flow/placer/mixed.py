@@ -13,9 +13,9 @@ from flow.placer.params import PlacerParams
 
 
 def place_mixed(design: Design, placement: Placement, params: PlacerParams, *, seed: int, device: torch.device,
-                logf, progress: bool, times: dict) -> tuple[Placement, int]:
+                logf, progress: bool, times: dict) -> tuple[Placement, int, float]:
     """GP of cells + movable macros, then macro legalization. Returns the placement with the
-    macros legal (cells at their GP positions) and the GP iteration count."""
+    macros legal (cells at their GP positions), the GP iteration count and the final density weight."""
     from flow.macro_legalizer import legalize_macros
 
     d = design
@@ -35,4 +35,4 @@ def place_mixed(design: Design, placement: Placement, params: PlacerParams, *, s
             logf.write(f"# macro legalization: moved {ml.moved}, displacement total {ml.displacement_total:.6g} "
                        f"max {ml.displacement_max:.6g}\n")
     times["legalize_macros"] = time.perf_counter() - t
-    return out, gp.iterations
+    return out, gp.iterations, gp.density_weight

@@ -40,7 +40,8 @@ class PlacerParams:
     dp_shift_passes: int = 4
     dp_swap_passes: int = 3
     # mixed-size
-    mixed_cells_again: bool = True
+    mixed_cells_restart: bool = False  # True: the cells' second GP starts with the initial density weight
+    mixed_density_weight_factor: float = 0.5  # else: it starts at this times the first GP's final weight
     dtype: str = "float32"
 
     def to_dict(self) -> dict:

@@ -114,3 +114,13 @@ def test_density_field_is_the_potential_gradient():
     c2[k] -= 0.2 * torch.sign(gx[k])
     e2, *_ = dens.energy_grad(c2, cy, energy=True)
     assert e2 < e
+
+
+def test_dense_and_fft_poisson_agree():
+    dens = ElectroDensity((0.0, 0.0, 100.0, 50.0), 64, 32, 1.0, np.zeros((0, 4)), torch.device("cpu"), torch.float64)
+    rho = torch.rand(64, 32, dtype=torch.float64)
+    a = dens.solve(rho, potential=True)
+    dens.dense = False
+    b = dens.solve(rho, potential=True)
+    for u, v in zip(a, b, strict=True):
+        assert torch.allclose(u, v, atol=1e-9)
