@@ -44,19 +44,29 @@ def dataset() -> None:
 @click.option("--reference", type=click.Choice(["auto", "placer", "guided", "pl"]), default="auto", show_default=True,
               help="Reference placement of each variant (auto: the flow placer when available, else guided).")
 @click.option("--benchmarks", default=None, type=click.Path(file_okay=False), help="Default: $FLOW_BENCHMARKS.")
-def dataset_build(designs: str, variants: int, out: str, jobs: int, reference: str, benchmarks: str | None) -> None:
+@click.option("--placer-params", default=None, help='PlacerParams overrides as JSON, e.g. \'{"max_iterations": 500}\'.')
+def dataset_build(designs: str, variants: int, out: str, jobs: int, reference: str, benchmarks: str | None,
+                  placer_params: str | None) -> None:
     """Build (or resume) a dataset."""
+    import json
+
     from macrodiff.dataset import build_dataset
+
+    try:
+        pp = json.loads(placer_params) if placer_params else None
+    except json.JSONDecodeError as exc:
+        raise click.BadParameter(f"not JSON: {exc}", param_hint="--placer-params") from None
 
     names = [d.strip() for d in designs.split(",") if d.strip()]
     res = build_dataset(names, variants, Path(out), jobs=jobs, reference=reference, benchmarks=benchmarks,
-                        log=click.echo)
+                        placer_params=pp, log=click.echo)
     built = sum(not r.get("skipped") for r in res)
     click.echo(f"{len(res)} variants in {out} ({built} built, {len(res) - built} cached)")
 
 
 @main.command("train")
-@click.option("--data", required=True, type=click.Path(exists=True, file_okay=False), help="Dataset folder.")
+@click.option("--data", required=True, multiple=True, type=click.Path(exists=True, file_okay=False),
+              help="Dataset folder (repeat to train on several).")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Checkpoint (resumed if present).")
 @click.option("--steps", default=2000, show_default=True, help="Total optimizer steps.")
 @click.option("--batch-size", default=4, show_default=True)
@@ -75,8 +85,8 @@ def train_cmd(data, out, steps, batch_size, lr, max_minutes, device, noise, bran
     from macrodiff.train import TrainConfig, export_checkpoint, train
 
     cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, max_minutes=max_minutes)
-    res = train(Path(data), Path(out), model_config=ModelConfig(noise=noise, branches=branches), config=cfg,
-                device=device, log=click.echo)
+    res = train([Path(d) for d in data], Path(out), model_config=ModelConfig(noise=noise, branches=branches),
+                config=cfg, device=device, log=click.echo)
     click.echo(f"trained to step {res['step']} (loss {res['final_loss']:.4f}) in {res['elapsed_s']} s -> {out}")
     if export:
         export_checkpoint(Path(out), Path(export))

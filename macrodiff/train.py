@@ -140,14 +140,15 @@ def export_checkpoint(src: Path, dst: Path, half: bool = True) -> Path:
     return Path(dst)
 
 
-def train(data_dir: Path, out: Path, *, model_config: ModelConfig | None = None,
+def train(data_dir: Path | list[Path], out: Path, *, model_config: ModelConfig | None = None,
           sched_config: SchedulerConfig | None = None, config: TrainConfig | None = None,
           device: str | None = None, log=print) -> dict:
     """Train (or resume when ``out`` exists) until ``config.steps``; returns a summary."""
     cfg = config or TrainConfig()
     out = Path(out)
     dev = default_device(device)
-    graphs = load_dataset(Path(data_dir))
+    dirs = data_dir if isinstance(data_dir, list | tuple) else [data_dir]
+    graphs = [g for d in dirs for g in load_dataset(Path(d))]
     random.seed(cfg.seed)
     torch.manual_seed(cfg.seed)
     if out.exists():
@@ -167,7 +168,8 @@ def train(data_dir: Path, out: Path, *, model_config: ModelConfig | None = None,
         step, losses, info = 0, [], {"elapsed_s": 0.0}
     model.train()
     ema.eval()
-    info.update({"graphs": len(graphs), "designs": sorted({g.name.split("_rw")[0] for g in graphs}),
+    info.update({"graphs": len(graphs), "data": [str(d) for d in dirs],
+                 "designs": sorted({g.name.split("_rw")[0] for g in graphs}),
                  "parameters": model.num_parameters(), "device": str(dev), "train": asdict(cfg)})
     t_start = time.perf_counter()
     elapsed0 = float(info.get("elapsed_s", 0.0))
