@@ -46,7 +46,9 @@ def main(argv: list[str] | None = None) -> int:
             if a.generated == "small":
                 gen = [run_generated_check(cells=2000, macros=10, pads=40, seed=s) for s in range(3)]
             else:
-                gen = [run_generated_check(cells=211447 - 543, macros=63, pads=480, nets=221142, pins=944053)]
+                from flow.locate import find_aux
+
+                gen = [run_generated_check(like=find_aux("adaptec1"), log_path="adaptec1_like.place.log")]
         except ImportError as exc:
             print(f"generated-design check skipped: {exc}", file=sys.stderr)
         for g in gen:

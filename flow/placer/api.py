@@ -72,7 +72,7 @@ def place_cells(design: Design, placement: Placement, params: PlacerParams, *, s
     times[f"global{tag}"] = time.perf_counter() - t
     h_gp = hpwl(d, out)
     t = time.perf_counter()
-    lg = legalize_cells(d, out, cells, row_search=params.lg_row_search)
+    lg = legalize_cells(d, out, cells, row_search=params.lg_row_search, dy_factor=params.lg_dy_weight)
     out.x[cells], out.y[cells] = lg.x, lg.y
     times[f"legalize{tag}"] = time.perf_counter() - t
     h_lg = hpwl(d, out)

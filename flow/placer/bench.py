@@ -105,8 +105,10 @@ def run_placer_bench(designs=DESIGNS, mode: str = "fixed", *, benchmarks: Path |
 
 
 def run_generated_check(cells: int = 2000, macros: int = 10, pads: int = 40, seed: int = 0, nets: int | None = None,
-                        pins: int | None = None, device: str = "cpu") -> dict:
-    """Place a generated design (flow.generate) in-process; HPWL ratio to its hidden reference."""
+                        pins: int | None = None, device: str = "cpu", like: Path | None = None,
+                        log_path: Path | None = None) -> dict:
+    """Place a generated design (flow.generate) in-process, macros fixed at the reference positions;
+    HPWL ratio to its hidden reference."""
     import torch
 
     from flow.generate import generate_design
@@ -115,13 +117,13 @@ def run_generated_check(cells: int = 2000, macros: int = 10, pads: int = 40, see
 
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    d, ref = generate_design(cells=cells, macros=macros, pads=pads, seed=seed, nets=nets, pins=pins)
+    d, ref = generate_design(cells=cells, macros=macros, pads=pads, seed=seed, nets=nets, pins=pins, like=like)
     t_gen = time.perf_counter() - t0
     p = d.placement.copy()
     p.fixed_flag[d.macro_mask] = True
     p.x[d.macro_mask], p.y[d.macro_mask] = ref.x[d.macro_mask], ref.y[d.macro_mask]
     t0 = time.perf_counter()
-    res = place(d, p, seed=seed, device=device)
+    res = place(d, p, seed=seed, device=device, log_path=log_path, progress=False)
     t = time.perf_counter() - t0
     h_ref = hpwl(d, ref)
     return {"design": d.name, "cells": int(d.cell_mask.sum()), "pins": int(d.num_pins), "hpwl": res.hpwl,

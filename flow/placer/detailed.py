@@ -497,7 +497,7 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, r
             logf.write(f"DP round {r + 1}: HPWL {new:.6g} ({(new - h0) / h0 * 100:+.2f}%) moves {dp.moves}\n")
         if bar is not None:
             bar.update(1)
-        if cur - new < 1e-4 * cur:
+        if cur - new < 2e-4 * cur:
             cur = new
             break
         cur = new

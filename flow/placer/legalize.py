@@ -73,10 +73,10 @@ class _Seg:
         self.cw: list[float] = []
         self.cells: list[list[int]] = []
 
-    def trial(self, x: float, w: float) -> float:
+    def trial(self, x: float, w: float, ei: float = 1.0) -> float:
         """Position the cell would get if appended now (no change made)."""
         lo, hi = self.xl, self.xh
-        e, q, cw = 1.0, x, w
+        e, q, cw = ei, ei * x, w
         k = len(self.cx) - 1
         pos = min(max(q / e, lo), hi - cw)
         while k >= 0 and self.cx[k] + self.cw[k] > pos:
@@ -88,12 +88,12 @@ class _Seg:
             k -= 1
         return pos + cw - w
 
-    def add(self, cell: int, x: float, w: float) -> None:
+    def add(self, cell: int, x: float, w: float, ei: float = 1.0) -> None:
         lo, hi = self.xl, self.xh
         self.used += w
         self.cx.append(min(max(x, lo), hi - w))
-        self.ce.append(1.0)
-        self.cq.append(x)
+        self.ce.append(ei)
+        self.cq.append(ei * x)
         self.cw.append(w)
         self.cells.append([cell])
         while len(self.cx) > 1 and self.cx[-2] + self.cw[-2] > self.cx[-1]:
@@ -115,7 +115,8 @@ class LegalizeResult:
     seconds: float
 
 
-def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, row_search: int = 40) -> LegalizeResult:
+def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, row_search: int = 40,
+                   weights: np.ndarray | None = None, dy_factor: float = 1.0) -> LegalizeResult:
     """Legal lower-left positions for the node indices `cells` (std cells at `placement`); every
     other node that blocks (not terminal_NI, positive area) is an obstacle."""
     t0 = time.perf_counter()
@@ -153,9 +154,10 @@ def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, r
     row_of_y = np.argsort(row_y)
     ys_sorted = row_y[row_of_y]
     order = np.argsort(x0 + 0.5 * wc, kind="stable")
+    ew = np.ones(len(cells)) if weights is None else np.asarray(weights, float)
     assign = np.full(len(cells), -1, np.int64)
     for ci in order.tolist():
-        xc, yc, wi = float(x0[ci]), float(y0[ci]), float(wc[ci])
+        xc, yc, wi, ei = float(x0[ci]), float(y0[ci]), float(wc[ci]), float(ew[ci])
         best, best_cost = -1, math.inf
         r0 = int(np.clip(np.searchsorted(ys_sorted, yc), 0, nrows - 1))
         # scan rows outward from the nearest
@@ -165,10 +167,10 @@ def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, r
             dlo = abs(ys_sorted[lo_i] - yc) if lo_i >= 0 else math.inf
             dhi = abs(ys_sorted[hi_i] - yc) if hi_i < nrows else math.inf
             if dlo <= dhi:
-                ri, dy = int(row_of_y[lo_i]), dlo
+                ri, dy = int(row_of_y[lo_i]), dlo * dy_factor
                 lo_i -= 1
             else:
-                ri, dy = int(row_of_y[hi_i]), dhi
+                ri, dy = int(row_of_y[hi_i]), dhi * dy_factor
                 hi_i += 1
             if dy >= best_cost or (tried >= 2 * row_search and best >= 0):
                 break
@@ -186,14 +188,14 @@ def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, r
                 gap = max(s.xl - xc, xc + wi - s.xh, 0.0)
                 if gap + dy >= best_cost:
                     continue
-                pos = s.trial(xc, wi)
+                pos = s.trial(xc, wi, ei)
                 cost = abs(pos - xc) + dy
                 if cost < best_cost:
                     best, best_cost = ks[jj], cost
         if best < 0:
             raise PlacementError(f"cell {d.node_names[cells[ci]]!r} (width {wi:g}) fits in no row segment: "
                                  "the free row space near it is full")
-        segs[best].add(ci, xc, wi)
+        segs[best].add(ci, xc, wi, ei)
         assign[ci] = best
     x = np.empty(len(cells))
     y = np.empty(len(cells))

@@ -31,9 +31,10 @@ class PlacerParams:
     max_backtracks: int = 10
     # legalization
     lg_row_search: int = 40  # rows tried on each side of a cell's row at most
+    lg_dy_weight: float = 2.0  # Abacus row choice: cost = |dx| + lg_dy_weight * |dy|
     # detailed placement
     detailed: bool = True
-    dp_rounds: int = 3
+    dp_rounds: int = 8
     dp_ism_size: int = 64
     dp_ism_passes: int = 4
     dp_reorder_passes: int = 4
