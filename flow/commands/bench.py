@@ -90,15 +90,16 @@ def measure(aux: Path, repeat: int = 3) -> dict:
         return sum(len(read_text(p).split()) for p in files)
 
     tokens = split_all()  # warms the page cache
-    split_s = min(_timed(split_all) for _ in range(repeat))
     split_peak = _peak_mb()
     from flow.bookshelf import read_design
     from flow.metrics import hpwl
     from flow.summary import summary
 
-    info_s = float("inf")
+    # split and read alternate, so that both see the same load on a shared machine; best of each
+    split_s = info_s = float("inf")
     design = None
     for _ in range(repeat):
+        split_s = min(split_s, _timed(split_all))
         design = None
         t = time.perf_counter()
         design = read_design(aux)
@@ -144,6 +145,16 @@ def measure_child(aux: Path, repeat: int, timeout: float = 3600) -> dict:
     return _child(code, timeout)
 
 
+def time_cli_info(aux: Path, timeout: float = 3600) -> float:
+    """Wall time of the whole `flow info AUX` command in a fresh interpreter (imports included)."""
+    t = time.perf_counter()
+    cmd = [sys.executable, "-m", "flow.cli", "info", str(aux)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
+    if proc.returncode != 0:
+        raise click.ClickException(f"flow info {aux} failed:\n{proc.stderr[-2000:]}")
+    return time.perf_counter() - t
+
+
 def run_io(work: Path, like: Path | None, large: bool, repeat: int, seed: int) -> dict:
     """The whole I/O suite; returns the JSON-able result."""
     cases = []
@@ -158,6 +169,8 @@ def run_io(work: Path, like: Path | None, large: bool, repeat: int, seed: int) -
         aux, ref = ensure_design(work, name, params)
         click.echo(f"[{name}] {'cached' if ref.get('cached') else 'generated'}: {aux}", err=True)
         m = measure_child(aux, repeat if name != "bigblue4_scale" else max(1, min(repeat, 2)))
+        m["cli_info_seconds"] = time_cli_info(aux)
+        m["cli_ratio"] = m["cli_info_seconds"] / m["split_seconds"]
         m.update(
             design=name,
             reference_hpwl=ref.get("hpwl"),
@@ -177,7 +190,8 @@ def run_io(work: Path, like: Path | None, large: bool, repeat: int, seed: int) -
 
 
 def table(result: dict) -> str:
-    head = ("design", "nodes", "pins", "MB", "gen s", "split s", "info s", "ratio", "hpwl s", "peak MB", "gen MB")
+    head = ("design", "nodes", "pins", "MB", "gen s", "split s", "info s", "ratio", "cli s", "hpwl s", "peak MB",
+            "gen MB")
     lines = ["  ".join(f"{h:>10s}" if i else f"{h:<16s}" for i, h in enumerate(head))]
     for r in result["results"]:
 
@@ -193,6 +207,7 @@ def table(result: dict) -> str:
             f"{r['split_seconds']:>10.3f}",
             f"{r['info_seconds']:>10.3f}",
             f"{r['ratio']:>10.2f}",
+            f"{f(r.get('cli_info_seconds'), '.3f'):>10s}",
             f"{r['hpwl_seconds']:>10.3f}",
             f"{r['peak_mb']:>10.0f}",
             f"{f(r.get('generate_peak_mb'), '.0f'):>10s}",
