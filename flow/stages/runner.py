@@ -37,6 +37,7 @@ class Stage:
     output: str
     run: Callable
     request: Callable
+    code: Callable | None = None  # ctx -> modules whose source is an input (a code change reruns the stage)
 
     @property
     def tag(self) -> str:
@@ -221,6 +222,10 @@ def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placem
     inputs = {k: v for k, v in ctx.input_hashes().items() if k.startswith("design.") or st.name == "sample"}
     if prev is not None:
         inputs[prev.name] = sha256_file(prev)
+    for mod in st.code(ctx) if st.code else ():
+        digest = code_hash(mod)
+        if digest:
+            inputs[f"code:{mod}"] = digest
     if st.name == "evaluate":
         for m in sorted(folder.glob("0[1-4]-*.manifest.json")):
             inputs[m.name] = sha256_file(m)
@@ -270,6 +275,26 @@ def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placem
     say(f"seed{ctx.seed}: {st.name:8s} done in {seconds:.2f} s ({reason})")
     out.ran.append(st.name)
     return res.placement
+
+
+def code_hash(module: str) -> str | None:
+    """sha256 over the .py sources of a module (all of a package's), None if it cannot be found."""
+    import hashlib
+    import importlib.util
+
+    try:
+        spec = importlib.util.find_spec(module)
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.origin or not spec.origin.endswith(".py"):
+        return None
+    origin = Path(spec.origin)
+    files = sorted(origin.parent.rglob("*.py")) if origin.name == "__init__.py" else [origin]
+    h = hashlib.sha256()
+    for f in files:
+        h.update(str(f.relative_to(origin.parent)).encode())
+        h.update(bytes.fromhex(sha256_file(f)))
+    return h.hexdigest()
 
 
 def _brief(info: dict) -> str:

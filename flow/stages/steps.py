@@ -196,15 +196,27 @@ def run_evaluate(ctx: SeedContext, placement: Placement) -> StageOut:
     return StageOut(None, {}, {"hpwl": metrics["hpwl"], "legal": metrics["legal"]}, {"metrics": metrics})
 
 
+def sample_code(ctx: SeedContext) -> tuple[str, ...]:
+    return (type(ctx.method).__module__.split(".")[0] if not type(ctx.method).__module__.startswith("flow.")
+            else type(ctx.method).__module__,)
+
+
+def place_code(ctx: SeedContext) -> tuple[str, ...]:
+    return ("flow.dreamplace",) if ctx.placer == "dreamplace" else ("flow.placer",)
+
+
 def default_stages():
     from flow.stages.runner import Stage
 
     return (
-        Stage(1, "sample", "01-sample.pl", run_sample, sample_request),
-        Stage(2, "legalize", "02-legalize.pl", run_legalize, lambda ctx: {"legalizer": "legalize_macros"}),
-        Stage(3, "place", "03-place.pl", run_place, place_request),
-        Stage(4, "finalize", "04-final.pl", run_finalize, lambda ctx: {"repair": REPAIR}),
-        Stage(5, "evaluate", "metrics.json", run_evaluate, lambda ctx: {"evaluator": "flow.metrics.evaluate"}),
+        Stage(1, "sample", "01-sample.pl", run_sample, sample_request, sample_code),
+        Stage(2, "legalize", "02-legalize.pl", run_legalize, lambda ctx: {"legalizer": "legalize_macros"},
+              lambda ctx: ("flow.macro_legalizer", "flow.macrolegal")),
+        Stage(3, "place", "03-place.pl", run_place, place_request, place_code),
+        Stage(4, "finalize", "04-final.pl", run_finalize, lambda ctx: {"repair": REPAIR},
+              lambda ctx: ("flow.metrics", "flow.placer")),
+        Stage(5, "evaluate", "metrics.json", run_evaluate, lambda ctx: {"evaluator": "flow.metrics.evaluate"},
+              lambda ctx: ("flow.metrics",)),
     )
 
 

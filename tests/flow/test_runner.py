@@ -99,3 +99,21 @@ def test_finalize_repairs_an_illegal_place(gen_design, cfg):
     final = read_placement(r.folder / "04-final.pl", gen_design)
     assert check_legality(gen_design, final).legal
     assert "repairing" in (r.folder / "run.log").read_text()
+
+
+def test_code_change_reruns_the_stage(gen_design, cfg, tmp_path, monkeypatch):
+    from flow.stages.steps import default_stages
+
+    mod = tmp_path / "flowtest_codemod.py"
+    mod.write_text("VALUE = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    stages = [replace(st, code=lambda ctx: ("flowtest_codemod",)) if st.name == "finalize" else st
+              for st in default_stages()]
+    assert run_seed(gen_design, cfg, 0, stages=stages).status == "ok"
+    man = json.loads((seed_dir(cfg.out, "tiny", cfg.method, 0) / "02-legalize.manifest.json").read_text())
+    assert "code:flow.macrolegal" in man["inputs"]
+    assert run_seed(gen_design, cfg, 0, stages=stages).ran == []
+    mod.write_text("VALUE = 2\n")
+    r = run_seed(gen_design, cfg, 0, stages=stages)
+    assert r.ran[0] == "finalize" and r.skipped[:3] == ["sample", "legalize", "place"]
+    assert "input changed: code:flowtest_codemod" in (r.folder / "run.log").read_text()
