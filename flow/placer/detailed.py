@@ -87,17 +87,34 @@ class _Netlist:
         hiy = np.maximum.reduceat(np.where(mv, -np.inf, py), s)
         return lox, hix, loy, hiy
 
-    def independent(self, group_of_node: np.ndarray, n_groups: int, rng: np.random.Generator) -> np.ndarray:
+    def independent(self, group_of_node: np.ndarray, n_groups: int, rng: np.random.Generator,
+                    rounds: int = 3) -> np.ndarray:
         """Luby: groups (>= 0 in `group_of_node`) whose random priority beats every group they share
-        a net with. Returns a bool mask over groups."""
+        a net with; `rounds` more passes add groups none of whose nets holds a selected group.
+        Returns a bool mask over groups."""
         prio = rng.permutation(n_groups).astype(np.int64)
         g = group_of_node[self.node]
-        pp = np.where(g >= 0, prio[np.maximum(g, 0)], -1)
-        net_max = np.maximum.reduceat(pp, self.start)
-        best = np.full(n_groups, -1, np.int64)
-        sel = g >= 0
-        np.maximum.at(best, g[sel], net_max[self.net[sel]])
-        return best == prio
+        on = g >= 0
+        gs = np.maximum(g, 0)
+        chosen = np.zeros(n_groups, bool)
+        alive = np.ones(n_groups, bool)
+        for _ in range(max(1, rounds)):
+            pp = np.where(on & alive[gs], prio[gs], -1)
+            net_max = np.maximum.reduceat(pp, self.start)
+            best = np.full(n_groups, -1, np.int64)
+            np.maximum.at(best, g[on], net_max[self.net[on]])
+            new = alive & (best == prio)
+            chosen |= new
+            # nets holding a chosen group block every other group on them
+            hit = np.where(on, chosen[gs], False).astype(np.int64)
+            blocked = np.maximum.reduceat(hit, self.start) > 0
+            touch = np.zeros(n_groups, bool)
+            sel = on & blocked[self.net]
+            touch[g[sel]] = True
+            alive &= ~touch & ~chosen
+            if not alive.any():
+                break
+        return chosen
 
 
 def _span(lo, hi, vmin, vmax):
