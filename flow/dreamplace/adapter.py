@@ -22,13 +22,14 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from flow.bookshelf import read_placement, write_design
 from flow.bookshelf.text import atomic_write_text
 from flow.design import ORIENT_CODE, Design, Placement
 from flow.dreamplace.locate import dreamplace_version, find_dreamplace
 from flow.dreamplace.log import LogReport, parse_log
-from flow.dreamplace.params import apply_overrides, bins_for, default_threads, render_params
+from flow.dreamplace.params import apply_overrides, bins_for, default_threads, render_params, result_path
 from flow.errors import BookshelfError, ExternalToolError, FlowError
 from flow.metrics.hpwl import oriented_offsets
 
@@ -52,6 +53,29 @@ class DreamPlaceResult:
 
 def _python() -> str:
     return os.environ.get("DREAMPLACE_PYTHON") or sys.executable
+
+
+# Limbo's Bookshelf scanner (the parser DREAMPlace links): a name is a STRING token, a letter then letters,
+# digits or `_,.$-[]/`; a bare keyword (case-insensitive) is read as that keyword instead
+_NAME_TOKEN = r"[A-Za-z][A-Za-z0-9_,.$\-\[\]/]*"
+_KEYWORDS = frozenset(k.upper() for k in """
+    NumNets NumPins NumNodes NumTerminals NumNonRectangularNodes NumRows CoreRow Horizontal Vertical Coordinate
+    Height Sitewidth Sitespacing Siteorient Sitesymmetry SubrowOrigin NumSites End terminal_NI terminal UCLA
+    NetDegree scl nodes nets pl wts shapes route aux FIXED /FIXED FIXED_NI /FIXED_NI PLACED /PLACED UNPLACED
+    /UNPLACED O I B N S W E FN FS FW FE Grid VerticalCapacity HorizontalCapacity MinWireWidth MinWireSpacing
+    ViaSpacing GridOrigin TileSize BlockagePorosity NumNiTerminals NumBlockageNodes""".split())
+
+
+def check_names(design: Design) -> None:
+    """Fail early, with the name, where DREAMPlace's Bookshelf scanner would not read a node or net name."""
+    for what, names in (("node", design.node_names), ("net", design.net_names)):
+        s = pd.Series(np.asarray(names, dtype=object), dtype=object).astype(str)
+        bad = ~s.str.fullmatch(_NAME_TOKEN) | s.str.upper().isin(_KEYWORDS)
+        if bad.any():
+            first = s[bad].iloc[0]
+            raise FlowError(f"{int(bad.sum())} {what} name(s) DREAMPlace's Bookshelf parser cannot read, e.g. "
+                            f"{first!r} (a name must start with a letter, hold only letters, digits and _,.$-[]/, "
+                            f"and not be a keyword)")
 
 
 def write_input(design: Design, placement: Placement, fixed: np.ndarray, out_dir: Path) -> Path:
@@ -110,6 +134,7 @@ def run_dreamplace(
         raise FlowError(f"fixed mask has shape {fixed.shape}, expected ({design.num_nodes},)")
     if not (np.isfinite(placement.x[fixed]).all() and np.isfinite(placement.y[fixed]).all()):
         raise FlowError("fixed nodes with NaN/inf positions cannot be handed to DREAMPlace")
+    check_names(design)
     aux = write_input(design, placement, fixed, work_dir / "input")
     result_dir = work_dir / "results"
     params = render_params(
@@ -121,31 +146,74 @@ def run_dreamplace(
         num_bins=bins_for(design.name, design.num_nodes),
     )
     params = apply_overrides(params, overrides, found)
+    _warn_off_grid(design, placement, fixed | design.terminal)
     params_path = work_dir / "params.json"
     atomic_write_text(params_path, json.dumps(params, indent=2) + "\n")
-    out_pl = result_dir / design.name / f"{design.name}.gp.pl"
+    out_pl = result_path(result_dir, aux)
     if out_pl.exists():
         out_pl.unlink()  # never read a stale result
+    # Placer.py creates <result_dir>/<design> with an unquoted `os.system("mkdir -p ...")` only when it is
+    # missing: create it here so a path with spaces or shell characters cannot go astray
+    out_pl.parent.mkdir(parents=True, exist_ok=True)
     log_path = work_dir / "dreamplace.log"
-    text = _run(found, params_path, log_path, timeout, params.get("num_threads", 1))
+    rc, text = _run(found, params_path, log_path, timeout, params.get("num_threads", 1))
     report = parse_log(text)
     tail = "\n".join(text.splitlines()[-TAIL_LINES:])
+    if rc != 0:
+        why = f"exited with status {rc}" if rc > 0 else f"was killed by {_signal_name(-rc)}"
+        raise ExternalToolError(f"DREAMPlace {why}{_fatal_hint(report)}", log_path, tail)
     if report.illegal:
+        evidence = f"; legality check: {report.check_errors[0]}" if report.check_errors else ""
         raise ExternalToolError(
-            f"DREAMPlace reported an illegal result ({len(report.illegal)} lines; first: {report.illegal[0]})",
+            f"DREAMPlace reported an illegal result ({', '.join(report.illegal_kinds)}; "
+            f"{len(report.illegal)} lines; first: {report.illegal[0].split(': ', 1)[1]}{evidence})",
             log_path, tail,
         )
     if report.diverged:
         raise ExternalToolError(f"DREAMPlace diverged ({report.diverged[0]})", log_path, tail)
     if not out_pl.is_file():
-        raise ExternalToolError(f"DREAMPlace wrote no result {out_pl}", log_path, tail)
+        raise ExternalToolError(f"DREAMPlace wrote no result {out_pl}{_fatal_hint(report)}", log_path, tail)
+    if params.get("legalize_flag") and not report.legalized:
+        raise ExternalToolError("DREAMPlace's log shows no legalization step (`Start legalization` / "
+                                "`legalization takes`), so the result's legality is unknown", log_path, tail)
     if report.whpwl is None:
         raise ExternalToolError("DREAMPlace's log holds no wHPWL line", log_path, tail)
+    for note in report.notes[:3]:
+        log.info("DREAMPlace (not a failure): %s", note)
     placed = _read_back(design, placement, fixed | design.terminal, out_pl, log_path, tail)
     seconds = time.perf_counter() - t0
     log.info("DREAMPlace: wHPWL %.6e in %.1f s (%s)", report.whpwl, seconds, log_path)
     return DreamPlaceResult(placed, float(report.whpwl), log_path, params_path, seconds,
                             dreamplace_version(found), params, report)
+
+
+def _signal_name(sig: int) -> str:
+    try:
+        return signal.Signals(sig).name
+    except ValueError:
+        return f"signal {sig}"
+
+
+def _fatal_hint(report: LogReport) -> str:
+    """The log line that explains a crash or a missing result, if there is one."""
+    if not report.fatal:
+        return ""
+    line = report.fatal[0]
+    if "CANNOT enable GPU without CUDA compiled" in line:
+        return " (this DREAMPlace build has no CUDA: run with --device cpu)"
+    return f" ({line})"
+
+
+def _warn_off_grid(design: Design, placement: Placement, fixed: np.ndarray) -> None:
+    """DREAMPlace's database holds integer coordinates (place_io Object::coordinate_type is int): a fixed
+    node at a fractional position or with a fractional size is rounded there, which can shift it against
+    the geometry the flow evaluates."""
+    vals = np.concatenate([placement.x[fixed], placement.y[fixed], design.width[fixed], design.height[fixed]])
+    vals = vals[np.isfinite(vals)]
+    off = np.abs(vals - np.round(vals)) > 1e-6
+    if off.any():
+        log.warning("DREAMPlace: %d fixed-node coordinates/sizes are not integers; DREAMPlace rounds them",
+                    int(off.sum()))
 
 
 def _read_back(design: Design, placement: Placement, fixed: np.ndarray, out_pl: Path, log_path: Path, tail: str):
@@ -163,8 +231,8 @@ def _read_back(design: Design, placement: Placement, fixed: np.ndarray, out_pl: 
     return out
 
 
-def _run(root: Path, params_path: Path, log_path: Path, timeout: float, threads: int) -> str:
-    """Run Placer.py from the install root; stream its output to `log_path` and the logger."""
+def _run(root: Path, params_path: Path, log_path: Path, timeout: float, threads: int) -> tuple[int, str]:
+    """Run Placer.py from the install root; stream its output to `log_path` and the logger; (status, text)."""
     cmd = [_python(), "dreamplace/Placer.py", str(params_path)]
     env = dict(os.environ)
     env.setdefault("OMP_NUM_THREADS", str(threads))
@@ -202,11 +270,7 @@ def _run(root: Path, params_path: Path, log_path: Path, timeout: float, threads:
             tail = "".join(list(lines)[-TAIL_LINES:])
             raise ExternalToolError(f"DREAMPlace timed out after {timeout:g} s (killed)", log_path, tail) from None
         reader.join(30)
-    text = "".join(lines)
-    if rc != 0:
-        tail = "\n".join(text.splitlines()[-TAIL_LINES:])
-        raise ExternalToolError(f"DREAMPlace exited with status {rc}", log_path, tail)
-    return text
+    return rc, "".join(lines)
 
 
 def _kill(proc: subprocess.Popen) -> None:

@@ -1,81 +1,163 @@
-"""Reading DREAMPlace's log (Python logging `[LEVEL  ] DREAMPlace - msg` lines and the C++
-`[ERROR  ] msg` / `[WARNING] msg` lines of its ops), in the formats of DREAMPlace 4.x:
+"""Reading DREAMPlace's log, in the formats of DREAMPlace 4.x (checked against the stored upstream source;
+see third_party/dreamplace/README.md for the file each format comes from).
 
-- per-iteration metrics, EvalMetrics.__str__: `iteration  812, (   3,  0,  0), Obj ..., wHPWL 2.252148E+06,
-  Overflow 7.0E-02, ...`; after legalization / detailed placement only `iteration  813, wHPWL ..., time ...`;
-- illegal results: `legality check failed in greedy legalization, return illegal results after greedy
-  legalization.`, C++ legality checks `row 77 (1232, 1248), overlap node 16589 (...) with node 21745 (...)`,
-  `overlap node ... with node ...`, `detect overlap at site ...`, `failed to align to row`, macro legalization
-  `macro 32255 (...) overlaps with macro 32263 (...)`, and legal-flag lines such as `legal = 0`;
-- divergence: `possible DIVERGENCE detected, roll back to the best position recorded`, or a NaN/inf wHPWL or
-  overflow in an iteration line.
+Two kinds of lines share stdout:
+
+- Python `logging` lines, `[LEVEL  ] DREAMPlace - message` (Placer.py sets the format
+  `[%(levelname)-7s] %(name)s - %(message)s` and names the root logger `DREAMPlace`);
+- C++ lines of its ops, `[INFO   ] message`, `[WARNING] message`, `[ERROR  ] message`, `[DEBUG  ] message`
+  (no `DREAMPlace -`), and `[ASSERT ] file:line: function: Assertion `expr' failed...` on stderr before an
+  abort. C stdio buffers these when stdout is a pipe, so their order relative to the Python lines is NOT
+  reliable: the parser never attributes a C++ line to the Python step around it.
+
+What the parser reads:
+
+- iteration metrics (EvalMetrics.__str__): `iteration %4d, (%4d, %2d, %2d), Obj %.6E, DensityWeight %.6E,
+  wHPWL %.6E, Overflow %.6E, MaxDensity %.3E, gamma %.6E, time %.3fms` in global placement, and
+  `iteration %4d, wHPWL %.6E, time %.3fms` after legalization / detailed placement. `%E` prints NaN and inf as
+  `NAN` / `INF`. The last wHPWL is the final one.
+- the legality verdicts, which are Python lines and decide:
+  * `legality check failed in greedy legalization, return illegal results after greedy legalization.`
+    (or, with fence regions, `legality check failed in greedy legalization`): the result is illegal;
+  * `<step> legal flag = %d` for `ABCDPlace input`, `K-Reorder`, `Independent set matching`, `Global swap`
+    (detailed placement checks each step and returns the last result as it is when a flag is 0): a 0 is an
+    illegal result;
+  * `legality check failed in abacus legalization, return legal results after greedy legalization.`: Abacus
+    failed and DREAMPlace went on with the (legal) greedy result: NOT a failure, recorded in `notes`.
+- the macro legalizer (C++): `[ERROR  ] Macro legality check FAILED` and `[ERROR  ] macro %d (...) var %d
+  overlaps with macro %d (...) var %d, fixed: %d` come from its final check: illegal. The same overlap line at
+  `[WARNING]` comes from an intermediate fast check that a later round may repair: recorded, not a failure.
+- the C++ legality check (`[ERROR  ] row %d (...), overlap node %d (...) with node %d (...) site (...), gap
+  %g`, `... failed to align to row ...`, `... out of fence region ...`, `[DEBUG  ] node %d (...) out of
+  boundary`): printed for whichever check failed, including the Abacus check whose result is then discarded,
+  so they are kept as `check_errors` (evidence quoted in a failure message), not a verdict by themselves.
+- divergence: `possible DIVERGENCE detected, roll back to the best position recorded` (ERROR) and the
+  `Divergence detected: ...` warnings before it, or a NaN/inf wHPWL or overflow in an iteration line.
+- steps seen: `Start legalization` / `legalization takes %.3f seconds`, `Start ABCDPlace for refinement` /
+  `detailed placement takes ...` (so the adapter can tell a log that never reached legalization).
+- fatal lines kept for messages: `CANNOT enable GPU without CUDA compiled` (an AssertionError of a CPU-only
+  build given gpu 1), `[ASSERT ]` lines, `unable to open ... for write` (the result file could not be written;
+  DREAMPlace still exits 0), `One input parameters in json format in required` (wrong argv; exits 0).
 """
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 
-_NUM = r"([-+]?(?:\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?|nan|inf|-inf))"
+_NUM = r"([-+]?(?:\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?|nan|inf))"
 _WHPWL = re.compile(r"\bwHPWL\s+" + _NUM, re.IGNORECASE)
 _OVERFLOW = re.compile(r"\bOverflow\s+" + _NUM, re.IGNORECASE)
-_ITER = re.compile(r"\biteration\s+(\d+)")
+_ITER = re.compile(r"\biteration\s+(\d+)\b")
 
-ILLEGAL = (
-    ("illegal result", re.compile(r"return illegal results", re.IGNORECASE)),
-    ("legal flag 0", re.compile(r"\blegal(?:ity)?(?:[ _]flag)?\s*(?:=|:|is)\s*(?:0|false)\b", re.IGNORECASE)),
-    ("macro overlap", re.compile(r"\bmacro \d+\s*\(.*\)\s*(?:var \d+ )?overlaps with macro \d+")),
-    ("row overlap", re.compile(r"^\[ERROR\s*\].*\brow \d+.*overlap node \d+")),
-    ("overlap", re.compile(r"^\[ERROR\s*\].*\boverlap node \d+ .*with node \d+")),
-    ("site overlap", re.compile(r"^\[ERROR\s*\].*detect overlap at site")),
-    ("row alignment", re.compile(r"^\[ERROR\s*\].*failed to align to row")),
+_GREEDY_FAILED = re.compile(r"legality check failed in greedy legalization")
+_ABACUS_FELL_BACK = re.compile(r"legality check failed in abacus legalization")
+_LEGAL_FLAG = re.compile(r"^(.*?)\blegal flag = (-?\d+)\b")
+_MACRO_CHECK_FAILED = re.compile(r"Macro legality check FAILED")
+_MACRO_OVERLAP = re.compile(r"\bmacro \d+ \(.*\)\s*(?:var \d+ )?overlaps with macro \d+")
+_LEVEL = re.compile(r"^\[(INFO|WARNING|ERROR|DEBUG|ASSERT)\s*\]")
+_CHECK_ERRORS = (
+    re.compile(r"\brow \d+ \(.*\), overlap node \d+"),
+    re.compile(r"\boverlap node \d+ \(.*\) with node \d+"),
+    re.compile(r"\bfailed to align to row\b"),
+    re.compile(r"\bout of fence region\b"),
+    re.compile(r"\bnode \d+ \(.*\) out of boundary\b"),
+    re.compile(r"\bdetect overlap at site\b"),
 )
-DIVERGED = re.compile(r"diverg", re.IGNORECASE)
+_DIVERGED = re.compile(r"possible DIVERGENCE detected|\bDivergence detected:", re.IGNORECASE)
+_LEGALIZE = re.compile(r"\bStart legalization\b|\blegalization takes [\d.]+ seconds")
+_DETAILED = re.compile(r"\bStart ABCDPlace for refinement\b|\bdetailed placement takes [\d.]+ seconds")
+_FATAL = (
+    re.compile(r"CANNOT enable GPU without CUDA compiled"),
+    re.compile(r"^\[ASSERT\s*\]"),
+    re.compile(r"unable to open .* for write"),
+    re.compile(r"One input parameters in json format in required"),
+)
 _PARAMS = re.compile(r"\bparameters = \{")
 
 
 @dataclass
 class LogReport:
-    """What a DREAMPlace log says: the last wHPWL and overflow, and what went wrong (if anything)."""
+    """What a DREAMPlace log says: the last wHPWL and overflow, the verdicts, and what went wrong."""
 
     whpwl: float | None = None
     overflow: float | None = None
     iterations: int = 0
-    illegal: list[str] = field(default_factory=list)  # "kind: line"
+    illegal: list[str] = field(default_factory=list)  # "kind: line", each a verdict of an illegal result
     diverged: list[str] = field(default_factory=list)
+    legal_flags: list[tuple[str, int]] = field(default_factory=list)  # (detailed-placement step, flag)
+    check_errors: list[str] = field(default_factory=list)  # C++ legality-check lines (evidence only)
+    notes: list[str] = field(default_factory=list)  # non-fatal: Abacus fallback, intermediate macro overlaps
+    fatal: list[str] = field(default_factory=list)  # lines that explain a crash or a missing result
+    legalized: bool = False
+    detailed: bool = False
 
     @property
     def ok(self) -> bool:
         return not self.illegal and not self.diverged
+
+    @property
+    def illegal_kinds(self) -> list[str]:
+        """The distinct kinds of illegal verdicts, in order of first appearance."""
+        return list(dict.fromkeys(s.split(":", 1)[0] for s in self.illegal))
 
 
 def _float(s: str) -> float:
     return float(s)
 
 
+def _finite(v: float) -> bool:
+    return math.isfinite(v)
+
+
 def parse_log(text: str) -> LogReport:
     """Scan a whole log (one pass over its lines)."""
     rep = LogReport()
-    for line in text.splitlines():
-        if _PARAMS.search(line):  # the parameters dump names keys, not events
+    for raw in text.splitlines():
+        line = raw.strip()
+        if not line or _PARAMS.search(line):  # the parameters dump names keys, not events
             continue
+        level = _LEVEL.match(line)
         m = _ITER.search(line)
         w = _WHPWL.search(line)
         if w:
             rep.whpwl = _float(w.group(1))
-            if rep.whpwl != rep.whpwl or rep.whpwl in (float("inf"), float("-inf")):
-                rep.diverged.append(f"non-finite wHPWL: {line.strip()}")
+            if not _finite(rep.whpwl):
+                rep.diverged.append(f"non-finite wHPWL: {line}")
         o = _OVERFLOW.search(line)
         if o and m:
             rep.overflow = _float(o.group(1))
-            if rep.overflow != rep.overflow or rep.overflow in (float("inf"), float("-inf")):
-                rep.diverged.append(f"non-finite overflow: {line.strip()}")
+            if not _finite(rep.overflow):
+                rep.diverged.append(f"non-finite overflow: {line}")
         if m:
             rep.iterations = max(rep.iterations, int(m.group(1)) + 1)
-        if DIVERGED.search(line):
-            rep.diverged.append(line.strip())
-        for kind, rx in ILLEGAL:
-            if rx.search(line):
-                rep.illegal.append(f"{kind}: {line.strip()}")
-                break
+        if _DIVERGED.search(line):
+            rep.diverged.append(line)
+        if _LEGALIZE.search(line):
+            rep.legalized = True
+        if _DETAILED.search(line):
+            rep.detailed = True
+        if _GREEDY_FAILED.search(line):
+            rep.illegal.append(f"greedy legalization failed: {line}")
+        elif _ABACUS_FELL_BACK.search(line):
+            rep.notes.append(f"Abacus result illegal, DREAMPlace kept the greedy one: {line}")
+        f = _LEGAL_FLAG.search(line)
+        if f:
+            step = f.group(1).rsplit(" - ", 1)[-1].rsplit("] ", 1)[-1].strip()
+            flag = int(f.group(2))
+            rep.legal_flags.append((step, flag))
+            if flag == 0:
+                rep.illegal.append(f"legal flag 0: {line}")
+        if _MACRO_CHECK_FAILED.search(line):
+            rep.illegal.append(f"macro legalization failed: {line}")
+        elif _MACRO_OVERLAP.search(line):
+            if level and level.group(1) == "WARNING":
+                rep.notes.append(f"intermediate macro overlap: {line}")
+            else:
+                rep.illegal.append(f"macro overlap: {line}")
+        elif any(rx.search(line) for rx in _CHECK_ERRORS):
+            rep.check_errors.append(line)
+        if any(rx.search(line) for rx in _FATAL):
+            rep.fatal.append(line)
     return rep

@@ -16,7 +16,7 @@ import pytest
 from flow.bookshelf import read_design
 from flow.design import ORIENT_CODE
 from flow.dreamplace import UPSTREAM_COMMIT, bins_for, find_dreamplace, parse_log, render_params, run_dreamplace
-from flow.dreamplace.params import apply_overrides
+from flow.dreamplace.params import apply_overrides, design_name, known_keys, result_path
 from flow.errors import ExternalToolError, FlowError
 from flow.metrics import hpwl
 from tests.conftest import bench_aux
@@ -153,23 +153,51 @@ def test_standin_is_as_strict_as_dreamplace(tmp_path, ext, old, new, error):
 @pytest.mark.parametrize(
     ("mode", "match"),
     [
-        ("illegal", "illegal result"),
-        ("legal0", "legal flag 0"),
-        ("macro_overlap", "macro overlap"),
-        ("row_overlap", "row overlap"),
-        ("diverge", "diverged"),
-        ("nan", "diverged"),
+        ("illegal", "illegal result.*greedy legalization failed.*legality check: .*row 77"),
+        ("legal0", "illegal result.*legal flag 0.*K-Reorder legal flag = 0"),
+        ("macro_overlap", "macro overlap.*macro legalization failed"),
+        ("diverge", "diverged.*Divergence detected"),
+        ("nan", "diverged.*non-finite wHPWL"),
         ("crash", "exited with status 1"),
+        ("abort", "killed by SIGABRT.*ASSERT"),
         ("nooutput", "wrote no result"),
+        ("write_fail", "wrote no result.*unable to open .* for write"),
     ],
 )
 def test_failure_modes_raise(standin, monkeypatch, tmp_path, mode, match):
     d = tiny_design(tmp_path)
-    run(d, tmp_path)  # a good run first: its result must not be mistaken for the failed one's
+    if mode in ("illegal", "nooutput"):
+        run(d, tmp_path)  # a good run first: its result must not be mistaken for the failed one's
     monkeypatch.setenv("DREAMPLACE_STANDIN_MODE", mode)
     with pytest.raises(ExternalToolError, match=match) as info:
         run(d, tmp_path)
     assert "--- log tail ---" in str(info.value) and "DREAMPlace" in str(info.value)
+
+
+@pytest.mark.parametrize(("mode", "note"), [("abacus_fallback", "Abacus"), ("macro_recovered", "intermediate")])
+def test_recovered_legalization_is_not_a_failure(standin, monkeypatch, tmp_path, mode, note):
+    """Abacus failing its check (DREAMPlace keeps the legal greedy result) and an intermediate macro
+    overlap WARNING (a later macro-legalization round repairs it) leave a legal result: the run succeeds."""
+    d = tiny_design(tmp_path)
+    monkeypatch.setenv("DREAMPLACE_STANDIN_MODE", mode)
+    res = run(d, tmp_path)
+    assert res.report.ok and any(note in n for n in res.report.notes)
+    assert [f for _, f in res.report.legal_flags] == [1, 1, 1, 1, 1]
+    if mode == "abacus_fallback":
+        assert res.report.check_errors and res.report.check_errors[0].startswith("[ERROR  ] row 77")
+
+
+def test_gpu_on_a_cpu_only_build(standin, tmp_path):
+    with pytest.raises(ExternalToolError, match="exited with status 1 .*no CUDA: run with --device cpu"):
+        run(tiny_design(tmp_path), tmp_path, device="cuda")
+
+
+def test_design_name_and_result_path(tmp_path):
+    """Params.design_name: the .aux base name with every `.aux`/`.AUX` removed; the result lies in
+    <result_dir>/<name>/<name>.gp.pl."""
+    assert design_name("/a/b/adaptec1.aux") == "adaptec1" and design_name("x/IBM01.AUX") == "IBM01"
+    assert design_name("d/my.aux.copy.aux") == "my.copy"
+    assert result_path("/r", "/in/ibm01.aux") == Path("/r/ibm01/ibm01.gp.pl")
 
 
 def test_mixed_size_run(standin, tmp_path):
@@ -229,20 +257,60 @@ def test_overrides():
         apply_overrides(p, {"no_such_key": 1})
     with pytest.raises(FlowError, match="set by the adapter"):
         apply_overrides(p, {"result_dir": "elsewhere"})
+    with pytest.raises(FlowError, match="set by the adapter"):
+        apply_overrides(p, {"def_input": "x.def"})  # would make DREAMPlace write .gp.def
+    # Params METHODS: a key of that name would replace the method and crash Placer.py
+    with pytest.raises(FlowError, match="unknown DREAMPlace parameter.*'solution_file_suffix'"):
+        apply_overrides(p, {"solution_file_suffix": "pl"})
+    with pytest.raises(FlowError, match="legalize_flag cannot be turned off"):
+        apply_overrides(p, {"legalize_flag": 0})
+    with pytest.raises(FlowError, match=r"global_place_stages\[0\] lacks learning_rate"):
+        apply_overrides(p, {"global_place_stages": [{"iteration": 10, "wirelength": "weighted_average",
+                                                     "optimizer": "nesterov"}]})
+    keys = known_keys()
+    assert {"macro_halo_x", "two_stage_density_scaler", "use_bb", "max_net_weight", "timing_opt_flag"} <= keys
+    assert "placedb_binary_input" not in keys and "design_name" not in keys
 
 
 def test_parse_log_real_lines():
+    """Lines in DREAMPlace 4.x's own formats (EvalMetrics.__str__, BasicPlace/NonLinearPlace logging, the C++
+    Msg.cpp prefixes `[ERROR  ] `/`[WARNING] `)."""
     text = "\n".join([
-        "[INFO   ] DREAMPlace - iteration    0, (   0,  0,  0), Obj 1.2E+07, WL 1.0E+07, Density 1.0E+05, "
-        "DensityWeight 8.000000E-05, wHPWL 1.234567E+07, Overflow 9.000000E-01, MaxDensity 1.2E+01, time 1.2ms",
+        "[INFO   ] DREAMPlace - parameters = {'legalize_flag': 1, 'macro_place_flag': 0, 'stop_overflow': 0.07}",
+        "[INFO   ] DREAMPlace - iteration    0, (   0,  0,  0), Obj 1.234567E+07, DensityWeight 8.000000E-05, "
+        "wHPWL 1.234567E+07, Overflow 9.000000E-01, MaxDensity 1.234E+01, gamma 8.000000E+01, time 1.234ms",
+        "[INFO   ] DREAMPlace - Start legalization",
+        "[WARNING] macro 32255 (1120, 1136, 1500, 1400) var 3 overlaps with macro 32263 (1400, 1200, 1600, 1500) "
+        "var 7, fixed: 0",
         "[ERROR  ] DREAMPlace - legality check failed in abacus legalization, return legal results after greedy "
         "legalization.",
+        "[INFO   ] DREAMPlace - legalization takes 0.512 seconds",
+        "[INFO   ] DREAMPlace - iteration  812, wHPWL 2.252150E+06, time 0.512ms",
+        "[ERROR  ] row 77 (1232, 1248), overlap node 16589 (1225, 1232, 1240, 1248) with node 21745 (1238, 1232, "
+        "1250, 1248) site (1238, 1250), gap 2",  # a C++ line of the discarded Abacus check, flushed late
+        "[INFO   ] DREAMPlace - Start ABCDPlace for refinement",
+        "[INFO   ] DREAMPlace - ABCDPlace input legal flag = 1",
+        "[INFO   ] DREAMPlace - K-Reorder legal flag = 1",
+        "[INFO   ] DREAMPlace - detailed placement takes 1.5 seconds",
         "[INFO   ] DREAMPlace - iteration  813, wHPWL 2.252148E+06, time 0.512ms",
     ])
     rep = parse_log(text)
     assert rep.ok and rep.whpwl == 2252148.0 and rep.overflow == 0.9 and rep.iterations == 814
-    bad = parse_log("[WARNING] macro 32255 (1, 2, 3, 4) overlaps with macro 32263 (1, 2, 3, 4) fixed: 0\n"
-                    "[ERROR   ] row 77 (1232, 1248), overlap node 16589 (1, 2, 3, 4) with node 21745 (1, 2, 3, 4)\n")
-    assert [s.split(":")[0] for s in bad.illegal] == ["macro overlap", "row overlap"]
-    dump = parse_log("[INFO   ] DREAMPlace - parameters = {'legal_flag': 0, 'divergence_check': 1}\n")
-    assert dump.ok
+    assert rep.legalized and rep.detailed and rep.legal_flags == [("ABCDPlace input", 1), ("K-Reorder", 1)]
+    assert len(rep.notes) == 2 and len(rep.check_errors) == 1
+    bad = parse_log("\n".join([
+        "[ERROR  ] macro 32255 (1, 2, 3, 4) var 3 overlaps with macro 32263 (1, 2, 3, 4) var 7, fixed: 0",
+        "[ERROR  ] Macro legality check FAILED",
+        "[ERROR  ] DREAMPlace - legality check failed in greedy legalization, return illegal results after "
+        "greedy legalization.",
+        "[INFO   ] DREAMPlace - ABCDPlace input legal flag = 0",
+    ]))
+    assert bad.illegal_kinds == ["macro overlap", "macro legalization failed", "greedy legalization failed",
+                                 "legal flag 0"]
+    nan = parse_log("[INFO   ] DREAMPlace - iteration   12, (  12,  0,  0), Obj NAN, DensityWeight 1.0E-04, "
+                    "wHPWL NAN, Overflow NAN, MaxDensity NAN, gamma 8.0E+01, time 1.0ms\n"
+                    "[ERROR  ] DREAMPlace - possible DIVERGENCE detected, roll back to the best position recorded")
+    assert len(nan.diverged) == 3 and parse_log("[INFO   ] DREAMPlace - Start legalization").legalized
+    assert not parse_log("[INFO   ] DREAMPlace - Start ABCDPlace for refinement").legalized
+    fatal = parse_log("[ASSERT ] x.cpp:1: f: Assertion `a' failed\n[ERROR  ] unable to open r/d/d.gp.pl for write")
+    assert len(fatal.fatal) == 2 and fatal.ok

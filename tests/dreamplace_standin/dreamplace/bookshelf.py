@@ -7,8 +7,11 @@ import re
 
 import numpy as np
 
+# Limbo's Bookshelf scanner (the parser DREAMPlace links): INTEGER [+-]?[0-9]+, DOUBLE [+-]?[0-9]+"."[0-9]*
+# (no exponent, no leading dot), STRING [A-Za-z][A-Za-z0-9_,.$-[]/]* (a name starts with a letter)
 _EXP = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
-_NUM = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)$")
+_NUM = re.compile(r"^[-+]?\d+(\.\d*)?$")
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_,.$\-\[\]/]*$")
 
 
 class ParseError(Exception):
@@ -55,6 +58,8 @@ def read_nodes(path):
             continue
         if len(tok) < 3:
             raise ParseError(f"{path}:{ln}: bad node line")
+        if not _NAME.match(tok[0]):
+            raise ParseError(f"{path}:{ln}: node name {tok[0]!r} is not a Bookshelf STRING token")
         names.append(tok[0])
         w.append(_num(tok[1], path, ln))
         h.append(_num(tok[2], path, ln))
@@ -109,6 +114,7 @@ def read_pl(path, index, n):
     x, y = np.zeros(n), np.zeros(n)
     orient = ["N"] * n
     fixed = np.zeros(n, bool)
+    tags = [""] * n
     for ln, line in _lines(path):
         tok = line.split()
         if tok[0] == "UCLA":
@@ -121,7 +127,8 @@ def read_pl(path, index, n):
         if len(tok) >= 5 and tok[3] == ":":
             orient[i] = tok[4]
         fixed[i] = tok[-1] in ("/FIXED", "/FIXED_NI")
-    return x, y, orient, fixed
+        tags[i] = tok[-1] if fixed[i] else ""
+    return x, y, orient, fixed, tags
 
 
 def read_scl(path):
@@ -156,9 +163,10 @@ def read_design(aux):
     if "wts" in f and os.path.exists(f["wts"]):
         for k, v in read_wts(f["wts"], {nm: i for i, nm in enumerate(net_names)}, index).items():
             weights[k] = v
-    x, y, orient, fixed = read_pl(f["pl"], index, len(names))
+    x, y, orient, fixed, tags = read_pl(f["pl"], index, len(names))
     rows = read_scl(f["scl"])
     return {
         "names": names, "w": w, "h": h, "terminal": term, "x": x, "y": y, "orient": orient, "fixed": fixed,
+        "fixed_tag": tags,
         "net_start": starts, "pin_node": pin_node, "dx": dx, "dy": dy, "net_weight": weights, "rows": rows,
     }
