@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from flow.bookshelf import read_placement, write_design
+from flow.bookshelf import write_design
+from flow.bookshelf.reader import read_pl
 from flow.bookshelf.text import atomic_write_text
 from flow.design import ORIENT_CODE, Design, Placement
 from flow.dreamplace.locate import dreamplace_version, find_dreamplace
@@ -217,15 +218,38 @@ def _warn_off_grid(design: Design, placement: Placement, fixed: np.ndarray) -> N
 
 
 def _read_back(design: Design, placement: Placement, fixed: np.ndarray, out_pl: Path, log_path: Path, tail: str):
-    """Positions from the `.gp.pl`; fixed nodes exactly as given, every movable node orientation N."""
+    """Positions from the `.gp.pl`; fixed nodes exactly as given, every movable node orientation N.
+    DREAMPlace's writer lists every node with integer coordinates, so a movable node missing from the file
+    or placed outside the row area (a NaN cast to int reads as -2147483648) is a broken result."""
     try:
-        got = read_placement(out_pl, design.with_placement(placement), require_all=False)
+        names, x, y = read_pl(out_pl)[:3]
     except BookshelfError as exc:
         raise ExternalToolError(f"cannot read DREAMPlace's result: {exc}", log_path, tail) from exc
+    idx = design.node_index(names)
+    if (idx < 0).any():
+        raise ExternalToolError(f"DREAMPlace's result {out_pl} names an unknown node {names[idx < 0][0]!r}",
+                                log_path, tail)
+    got = placement.copy()
+    got.x[idx], got.y[idx] = x, y
+    mov = ~fixed
+    listed = np.zeros(design.num_nodes, dtype=bool)
+    listed[idx] = True
+    if (mov & ~listed).any():
+        first = design.node_names[np.flatnonzero(mov & ~listed)[0]]
+        raise ExternalToolError(f"DREAMPlace's result {out_pl} lacks {int((mov & ~listed).sum())} movable "
+                                f"node(s), e.g. {first!r}", log_path, tail)
     if not (np.isfinite(got.x).all() and np.isfinite(got.y).all()):
         raise ExternalToolError(f"DREAMPlace's result {out_pl} holds NaN/inf positions", log_path, tail)
+    xl, yl, xh, yh = design.core
+    tol = 1.0  # DREAMPlace rounds to integers
+    out_of_core = mov & ((got.x < xl - tol) | (got.y < yl - tol) | (got.x + design.width > xh + tol)
+                         | (got.y + design.height > yh + tol))
+    if out_of_core.any():
+        i = int(np.flatnonzero(out_of_core)[0])
+        raise ExternalToolError(
+            f"DREAMPlace's result puts {int(out_of_core.sum())} movable node(s) outside the rows, e.g. "
+            f"{design.node_names[i]!r} at ({got.x[i]:.10g}, {got.y[i]:.10g})", log_path, tail)
     out = placement.copy()
-    mov = ~fixed
     out.x[mov], out.y[mov] = got.x[mov], got.y[mov]
     out.orient[mov] = ORIENT_CODE["N"]
     return out

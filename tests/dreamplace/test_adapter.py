@@ -314,3 +314,26 @@ def test_parse_log_real_lines():
     assert not parse_log("[INFO   ] DREAMPlace - Start ABCDPlace for refinement").legalized
     fatal = parse_log("[ASSERT ] x.cpp:1: f: Assertion `a' failed\n[ERROR  ] unable to open r/d/d.gp.pl for write")
     assert len(fatal.fatal) == 2 and fatal.ok
+
+
+def test_read_back_rejects_broken_results(tmp_path):
+    """DREAMPlace's writer lists every node with integer coordinates: a movable node missing, or at
+    -2147483648 (a NaN cast to int), is a broken result, not a placement."""
+    from flow.dreamplace.adapter import _read_back
+
+    d = tiny_design(tmp_path)
+    fixed = d.fixed | d.macro_mask
+    lines = ["UCLA pl 1.0", ""] + [f"{n} {int(x)} {int(y)} : N" for n, x, y in
+                                   zip(d.node_names, np.nan_to_num(d.placement.x), np.nan_to_num(d.placement.y),
+                                       strict=True)]
+    good = tmp_path / "good.gp.pl"
+    good.write_text("\n".join(lines) + "\n")
+    assert np.isfinite(_read_back(d, d.placement, fixed, good, good, "").x).all()
+    short = tmp_path / "short.gp.pl"
+    short.write_text("\n".join(lines[:-10]) + "\n")
+    with pytest.raises(ExternalToolError, match="lacks .* movable node"):
+        _read_back(d, d.placement, fixed, short, short, "")
+    wild = tmp_path / "wild.gp.pl"
+    wild.write_text("\n".join([*lines[:2], f"{d.node_names[0]} -2147483648 -2147483648 : N", *lines[3:]]) + "\n")
+    with pytest.raises(ExternalToolError, match="outside the rows.*-2147483648"):
+        _read_back(d, d.placement, fixed, wild, wild, "")
