@@ -127,7 +127,7 @@ def _standin(params_path: Path) -> subprocess.CompletedProcess:
         ("nets", r"(NetDegree : \d+) \S+", r"\1", "NetDegree line without a net name"),
         ("nets", r" B : 0\.5 -1", " B", "pin line without ': dx dy'"),
         ("nets", r" B : 0\.5 -1", " B : 5e-1 -1", "exponent"),
-        ("wts", r"UCLA wts 1\.0\n", "UCLA wts 1.0\nc0 2\n", "is a node, not a net"),
+        ("wts", r"UCLA wts 1\.0\n", "UCLA wts 1.0\nc0 2\n", "failed to find net c0"),  # node-weight .wts
         ("pl", r"(p0\s+-1\s+0\s+:\s+N) /FIXED", r"\1", "Assertion"),  # `terminal` alone does not fix a pad
     ],
 )

@@ -9,7 +9,7 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import numpy as np  # noqa: E402
-from bookshelf import ParseError, read_design  # noqa: E402
+from bookshelf import CppAssert, ParseError, read_design  # noqa: E402
 from place import AssertFailure, hpwl, place  # noqa: E402
 
 # defaults of the keys the stand-in reads, as in upstream dreamplace/params.json (4.x); like upstream, any
@@ -113,6 +113,8 @@ def place_flow(params, mode):
     except (ParseError, OSError) as exc:
         logging.error("%s", exc)
         return 1
+    except CppAssert as exc:
+        abort_like_cpp(str(exc))
     name = design_name(params["aux_input"])
     logging.info("reading database takes %.2f seconds", time.time() - t0)
     if mode == "crash":

@@ -18,6 +18,15 @@ class ParseError(Exception):
     pass
 
 
+class CppAssert(Exception):
+    """A dreamplaceAssertMsg in DREAMPlace's C++ reader: message on stderr, then abort()."""
+
+
+def _warn(msg):
+    # DREAMPlace's C++ reader warns (and goes on) where the stand-in's parser would otherwise stop
+    print(f"[WARNING] {msg}", flush=True)
+
+
 def _lines(path):
     with open(path, encoding="utf-8") as fh:
         for i, raw in enumerate(fh, 1):
@@ -87,8 +96,10 @@ def read_nets(path, index):
             raise ParseError(f"{path}:{ln}: pin outside a net")
         if len(tok) < 5 or tok[2] != ":":
             raise ParseError(f"{path}:{ln}: pin line without ': dx dy'")
-        if tok[0] not in index:
-            raise ParseError(f"{path}:{ln}: unknown node {tok[0]!r}")
+        if tok[0] not in index:  # place_io: a pin of an unknown node is dropped with a warning
+            _warn(f"Pin not found: {tok[0]}.")
+            expect -= 1
+            continue
         pin_node.append(index[tok[0]])
         dx.append(_num(tok[3], path, ln))
         dy.append(_num(tok[4], path, ln))
@@ -103,9 +114,9 @@ def read_wts(path, net_index, node_index):
         tok = line.split()
         if tok[0] == "UCLA":
             continue
-        if tok[0] not in net_index:
-            what = "a node, not a net" if tok[0] in node_index else "unknown"
-            raise ParseError(f"{path}:{ln}: .wts entry {tok[0]!r} is {what}")
+        if tok[0] not in net_index:  # place_io asserts that a weight names a net
+            raise CppAssert(f"PlaceDB.cpp: set_bookshelf_net_weight: Assertion `found != "
+                            f"m_mNetName2Index.end()' failed: failed to find net {tok[0]}")
         weights[net_index[tok[0]]] = _num(tok[1], path, ln)
     return weights
 
@@ -119,8 +130,9 @@ def read_pl(path, index, n):
         tok = line.split()
         if tok[0] == "UCLA":
             continue
-        if tok[0] not in index:
-            raise ParseError(f"{path}:{ln}: unknown node {tok[0]!r}")
+        if tok[0] not in index:  # place_io: warned and skipped
+            _warn(f"component not found from .pl file: {tok[0]}")
+            continue
         i = index[tok[0]]
         x[i] = _num(tok[1], path, ln)
         y[i] = _num(tok[2], path, ln)
