@@ -157,7 +157,7 @@ def run_dreamplace(
     # missing: create it here so a path with spaces or shell characters cannot go astray
     out_pl.parent.mkdir(parents=True, exist_ok=True)
     log_path = work_dir / "dreamplace.log"
-    rc, text = _run(found, params_path, log_path, timeout, params.get("num_threads", 1))
+    rc, text = _run(found, params_path, log_path, timeout, params.get("num_threads", 1), device)
     report = parse_log(text)
     tail = "\n".join(text.splitlines()[-TAIL_LINES:])
     if rc != 0:
@@ -255,11 +255,17 @@ def _read_back(design: Design, placement: Placement, fixed: np.ndarray, out_pl: 
     return out
 
 
-def _run(root: Path, params_path: Path, log_path: Path, timeout: float, threads: int) -> tuple[int, str]:
+def _run(root: Path, params_path: Path, log_path: Path, timeout: float, threads: int,
+         device: str = "cpu") -> tuple[int, str]:
     """Run Placer.py from the install root; stream its output to `log_path` and the logger; (status, text)."""
     cmd = [_python(), "dreamplace/Placer.py", str(params_path)]
     env = dict(os.environ)
     env.setdefault("OMP_NUM_THREADS", str(threads))
+    # DREAMPlace takes `gpu` as a flag and uses torch's default CUDA device: `cuda:N` picks device N through
+    # CUDA_VISIBLE_DEVICES (unless the caller already set it)
+    dev = str(device)
+    if dev.startswith("cuda:") and dev[5:].isdigit() and "CUDA_VISIBLE_DEVICES" not in env:
+        env["CUDA_VISIBLE_DEVICES"] = dev[5:]
     env.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     env["PYTHONUNBUFFERED"] = "1"
     lines: collections.deque[str] = collections.deque()
