@@ -248,6 +248,87 @@ class DetailedPlacer:
         np.add.at(out, j, c)
         return out
 
+    def _cost_at(self, c: np.ndarray, X: np.ndarray, Y: np.ndarray, lox, hix, loy, hiy) -> np.ndarray:
+        """HPWL of the nets of cell slots `c` (may repeat) with lower-left at X, Y (1-D)."""
+        nl = self.nl
+        ps = nl.pair_start
+        cnt = ps[c + 1] - ps[c]
+        rep = np.repeat(np.arange(len(c)), cnt)
+        off = np.repeat(np.cumsum(cnt) - cnt, cnt)
+        pidx = ps[c][rep] + (np.arange(len(rep)) - off)
+        pn = nl.pair_net[pidx]
+        xj, yj = X[rep], Y[rep]
+        v = (_span(lox[pn], hix[pn], xj + nl.pair_xmin[pidx], xj + nl.pair_xmax[pidx])
+             + _span(loy[pn], hiy[pn], yj + nl.pair_ymin[pidx], yj + nl.pair_ymax[pidx])) * nl.pair_w[pidx]
+        return np.bincount(rep, weights=v, minlength=len(c))
+
+    def global_swap(self) -> int:
+        """Swap pairs of same-size, net-disjoint cells when one sits near the other's optimal
+        point (rows around it) and the exact gain of the exchange is positive."""
+        nl = self.nl
+        n = len(self.cells)
+        g = np.full(nl.n_nodes, -1, np.int64)
+        g[self.cells] = np.arange(n)
+        sel = np.flatnonzero(nl.independent(g, n, self.rng))
+        if len(sel) < 2:
+            return 0
+        node = self.cells[sel]
+        moving = np.zeros(nl.n_nodes, bool)
+        moving[node] = True
+        lox, hix, loy, hiy = nl.others_bbox(self.x, self.y, moving)
+        okx, tx = self._median(sel, lox, hix, nl.pair_xmin, nl.pair_xmax)
+        oky, ty = self._median(sel, loy, hiy, nl.pair_ymin, nl.pair_ymax)
+        xs, ys = self.x[node], self.y[node]
+        ws, hs = self.w[sel], self.h[sel]
+        # sorted lookup table of the set by (size, row, x)
+        size_id = np.unique(ws * 1e6 + hs, return_inverse=True)[1]
+        ry = np.unique(ys)
+        row_id = np.searchsorted(ry, ys)
+        key = (size_id * (len(ry) + 2) + row_id).astype(np.float64) * 1e8 + xs
+        o = np.argsort(key)
+        ks = key[o]
+        ti = np.clip(np.searchsorted(ry, ty), 0, len(ry) - 1)
+        cand_i, cand_j = [], []
+        for dr in (-1, 0, 1):
+            r = np.clip(ti + dr, 0, len(ry) - 1)
+            q = (size_id * (len(ry) + 2) + r).astype(np.float64) * 1e8 + tx
+            k = np.searchsorted(ks, q)
+            for kk in (k - 1, k):
+                kk = np.clip(kk, 0, len(ks) - 1)
+                j = o[kk]
+                ok = okx & oky & (size_id[j] == size_id) & (j != np.arange(len(sel)))
+                cand_i.append(np.flatnonzero(ok))
+                cand_j.append(j[ok])
+        ci, cj = np.concatenate(cand_i), np.concatenate(cand_j)
+        if len(ci) == 0:
+            return 0
+        pair = np.unique(np.minimum(ci, cj) * len(sel) + np.maximum(ci, cj))
+        ci, cj = pair // len(sel), pair % len(sel)
+        si, sj = sel[ci], sel[cj]
+        before = self._cost_at(si, xs[ci], ys[ci], lox, hix, loy, hiy) + self._cost_at(sj, xs[cj], ys[cj], lox, hix,
+                                                                                        loy, hiy)
+        after = self._cost_at(si, xs[cj], ys[cj], lox, hix, loy, hiy) + self._cost_at(sj, xs[ci], ys[ci], lox, hix,
+                                                                                       loy, hiy)
+        gain = before - after
+        good = np.flatnonzero(gain > 1e-9)
+        good = good[np.argsort(-gain[good], kind="stable")]
+        used = np.zeros(len(sel), bool)
+        take = []
+        for t in good.tolist():  # greedy matching over the improving pairs
+            a, b = ci[t], cj[t]
+            if not used[a] and not used[b]:
+                used[a] = used[b] = True
+                take.append(t)
+        if not take:
+            return 0
+        t = np.asarray(take)
+        a, b = node[ci[t]], node[cj[t]]
+        xa, ya = self.x[a].copy(), self.y[a].copy()
+        self.x[a], self.y[a] = self.x[b], self.y[b]
+        self.x[b], self.y[b] = xa, ya
+        self.moves["swap"] = self.moves.get("swap", 0) + len(t)
+        return len(t)
+
     def global_move(self, rows_around: int = 1) -> int:
         """Move independent cells into a free gap near their optimal point (rows around the
         optimal y), one cell per gap, when that lowers the HPWL."""
@@ -503,6 +584,7 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, r
     for r in range(rounds):
         for _ in range(swap_passes):
             dp.global_move()
+            dp.global_swap()
         for _ in range(ism_passes):
             dp.ism(ism_size)
         for _ in range(reorder_passes):

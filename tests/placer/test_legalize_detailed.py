@@ -54,7 +54,7 @@ def test_detailed_never_worse_and_legal(seed):
     h0 = hpwl(d, p)
     dp = DetailedPlacer(d, p, cells, seed)
     last = dp.nl.hpwl(dp.x, dp.y)
-    for move in (dp.global_move, dp.ism, dp.reorder, dp.shift, dp.global_move, dp.reorder, dp.shift):
+    for move in (dp.global_move, dp.global_swap, dp.ism, dp.reorder, dp.shift, dp.global_move, dp.reorder, dp.shift):
         move()
         cur = dp.nl.hpwl(dp.x, dp.y)
         assert cur <= last + 1e-6, move.__name__
