@@ -3,7 +3,6 @@ mixed-size mode, of the movable macros first)."""
 
 from __future__ import annotations
 
-import contextlib
 import io
 import logging
 import time
@@ -108,10 +107,9 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
     _check_input(design, p0)
     d = design.with_placement(p0)
     times: dict[str, float] = {}
-    buf = io.StringIO()
-    logf = buf
+    logf = io.StringIO()
     iterations = 0
-    with contextlib.ExitStack():
+    try:
         logf.write(f"# flow placer: design {d.name}, mixed={mixed}, seed={seed}, device={dev}\n")
         if mixed:
             from flow.placer.mixed import place_mixed
@@ -136,9 +134,13 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
                    " ".join(f"{k}={v:.2f}s" for k, v in times.items()) + "\n")
         if not rep.legal:
             logf.write(f"# legality violations: {rep.to_dict().get('violations')}\n")
-    if log_path is not None:
-        from flow.bookshelf.text import atomic_write_text
+    except Exception as exc:
+        logf.write(f"# FAILED: {type(exc).__name__}: {exc}\n")
+        raise
+    finally:
+        if log_path is not None:  # written also when a stage fails
+            from flow.bookshelf.text import atomic_write_text
 
-        atomic_write_text(Path(log_path), buf.getvalue())
+            atomic_write_text(Path(log_path), logf.getvalue())
     log.info("placed %s: HPWL %.6g legal %s in %.1f s", d.name, h, rep.legal, times["total"])
     return PlaceResult(out, h, bool(rep.legal), times, iterations, params.to_dict())

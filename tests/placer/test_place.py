@@ -76,3 +76,13 @@ def test_cli_place_ibm01_fixed_macros(tmp_path):
     assert np.array_equal(placed.x[m], ref.x[m]) and np.array_equal(placed.y[m], ref.y[m])
     assert check_legality(d, placed).legal
     assert hpwl(d, placed) < 3.0e6  # DREAMPlace: 2.37e6 with its full schedule
+
+
+def test_place_fails_clearly_when_cells_do_not_fit(tmp_path):
+    from flow.errors import PlacementError
+
+    d = tiny_design(cells=200, macros=1, util=0.6, seed=7)
+    d.width[:200] *= 3
+    with pytest.raises(PlacementError, match="exceeds"):
+        place(d, seed=0, device="cpu", params=FAST, log_path=tmp_path / "f.log")
+    assert "FAILED" in (tmp_path / "f.log").read_text()
