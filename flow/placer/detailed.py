@@ -98,12 +98,13 @@ class _Netlist:
         gs = np.maximum(g, 0)
         chosen = np.zeros(n_groups, bool)
         alive = np.ones(n_groups, bool)
+        g_on, net_on = g[on], self.net[on]
         for _ in range(max(1, rounds)):
             pp = np.where(on & alive[gs], prio[gs], -1)
             net_max = np.maximum.reduceat(pp, self.start)
-            best = np.full(n_groups, -1, np.int64)
-            np.maximum.at(best, g[on], net_max[self.net[on]])
-            new = alive & (best == prio)
+            # a group is a local maximum when none of its nets holds a higher priority
+            beaten = np.bincount(g_on, weights=net_max[net_on] > prio[g_on], minlength=n_groups)
+            new = alive & (beaten == 0)
             chosen |= new
             # nets holding a chosen group block every other group on them
             hit = np.where(on, chosen[gs], False).astype(np.int64)
@@ -115,6 +116,18 @@ class _Netlist:
             if not alive.any():
                 break
         return chosen
+
+
+def _sum_rows(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """out[i] = sum of values[k] over k with index[k] == i (values 2-D); faster than np.add.at."""
+    out = np.zeros((n, values.shape[1]))
+    if len(index) == 0:
+        return out
+    o = np.argsort(index, kind="stable")
+    idx = index[o]
+    first = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
+    out[idx[first]] = np.add.reduceat(values[o], first, axis=0)
+    return out
 
 
 def _span(lo, hi, vmin, vmax):
@@ -244,9 +257,7 @@ class DetailedPlacer:
         c = (_span(lox[pn][:, None], hix[pn][:, None], xj + nl.pair_xmin[pk][:, None], xj + nl.pair_xmax[pk][:, None])
              + _span(loy[pn][:, None], hiy[pn][:, None], yj + nl.pair_ymin[pk][:, None],
                      yj + nl.pair_ymax[pk][:, None])) * nl.pair_w[pk][:, None]
-        out = np.zeros((len(cells_sel), X.shape[1]))
-        np.add.at(out, j, c)
-        return out
+        return _sum_rows(j, c, len(cells_sel))
 
     def _cost_at(self, c: np.ndarray, X: np.ndarray, Y: np.ndarray, lox, hix, loy, hiy) -> np.ndarray:
         """HPWL of the nets of cell slots `c` (may repeat) with lower-left at X, Y (1-D)."""
@@ -484,8 +495,7 @@ class DetailedPlacer:
             gmax = np.maximum.reduceat(vmax, gfirst, axis=0)
             gn, gw = pn[gfirst], wi[gfirst]
             span = _span(lox[gn][:, None], hix[gn][:, None], gmin, gmax) * pwt[gfirst][:, None]
-            cost = np.zeros((nwin, len(perms)))
-            np.add.at(cost, gw, span)
+            cost = _sum_rows(gw, span, nwin)
             bestp = np.argmin(cost, 1)
             gain = cost[:, 0] - cost[np.arange(nwin), bestp]  # perms[0] is the identity
             take = (gain > 1e-9) & (bestp != 0)
@@ -543,8 +553,7 @@ class DetailedPlacer:
                       cx + nl.pair_xmax[pk][:, None])
                 + _span(loy[pn][:, None], hiy[pn][:, None], cy + nl.pair_ymin[pk][:, None],
                         cy + nl.pair_ymax[pk][:, None])) * pw[:, None]
-        cost = np.zeros((len(sel), size))
-        np.add.at(cost, m, span)
+        cost = _sum_rows(m, span, len(sel))
         newx, newy = xs[o].copy(), ys[o].copy()
         moved = 0
         for c0, ln in zip(cstart.tolist(), clen.tolist(), strict=True):
