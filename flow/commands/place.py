@@ -81,7 +81,11 @@ def place(design: str, fixed_macros: str | None, mixed: bool, placer: str, seed:
     res = run(d, placement, mixed=mixed, seed=seed, device=device, params=params,
               log_path=Path(log_file) if log_file else None, progress=not quiet)
     if not res.legal:
-        raise FlowError(f"{d.name}: the placement is not legal (see {log_file or 'the log'}); nothing written")
+        from flow.metrics.legality import check_legality
+
+        bad = {k: v for k, v in check_legality(d, res.placement).to_dict()["violations"].items() if v}
+        raise FlowError(f"{d.name}: the placement is not legal ({bad}; fixed objects that overlap make any "
+                        f"placement illegal: try --mixed or --fixed-macros); nothing written")
     write_pl(Path(out), d.with_placement(res.placement), res.placement)
     info = {"design": d.name, "hpwl": res.hpwl, "legal": res.legal, "iterations": res.iterations,
             "times": {k: round(v, 3) for k, v in res.times.items()}, "out": str(out)}
