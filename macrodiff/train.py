@@ -159,6 +159,8 @@ def train(data_dir: Path | list[Path], out: Path, *, model_config: ModelConfig |
         opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         if ck.get("optimizer"):
             opt.load_state_dict(ck["optimizer"])
+            for group in opt.param_groups:  # the learning rate of this run wins (fine-tuning)
+                group["lr"] = cfg.lr
         log(f"resuming {out} at step {step}")
     else:
         model = MacroDiffModel(model_config or ModelConfig()).to(dev)
