@@ -100,7 +100,7 @@ def train_cmd(data, out, steps, batch_size, lr, max_minutes, device, noise, bran
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output .pl.")
 @click.option("--gif", default=None, type=click.Path(dir_okay=False), help="GIF of the denoising path.")
 @click.option("--guidance", type=click.Choice(["full", "overlap", "none"]), default="full", show_default=True)
-@click.option("--guidance-steps", default=None, type=int, help="K (default: paper table or 300).")
+@click.option("--guidance-steps", default=None, type=int, help="K (default: paper table or 100).")
 @click.option("--guidance-lr", default=None, type=float, help="eta (default: paper table or 0.01).")
 @click.option("--steps", default=20, show_default=True, help="DDIM steps.")
 @click.option("--device", default=None, help="cpu | cuda (default: cuda when available).")

@@ -26,7 +26,7 @@ HYPER_CSV = Path(__file__).parent / "data" / "paper_guidance_hyperparameters.csv
 @dataclass
 class GuidanceConfig:
     mode: str = "full"
-    steps: int = 300  # K (defaults for designs not in the paper's table)
+    steps: int = 100  # K for designs not in the paper's table (300 cost 3x the time on ibm01, no better)
     lr: float = 0.01  # eta
     threshold: float = 0.1  # TH, percent HPWL improvement per window
     burn_in: int = 50
