@@ -27,14 +27,20 @@ def _tokens(path: Path, kind: str, keys: tuple[str, ...]) -> tuple[dict[str, int
     text = strip_comments(read_text(path))
     toks = text.split()
     counts, start = header(path, toks, kind, keys)
-    return counts, np.array(toks[start:], dtype=object), text
+    return counts, _objects(toks, start), text
+
+
+def _objects(toks: list[str], start: int) -> np.ndarray:
+    """An object array of the tokens from `start` (fromiter: no per-item type probing)."""
+    return np.fromiter(toks[start:] if start else toks, dtype=object, count=len(toks) - start)
 
 
 def _codes(values: np.ndarray, table: dict[str, int]) -> np.ndarray:
-    """int8 codes of str tokens through one hash lookup (-1 where unknown)."""
-    import pandas as pd
-
-    return pd.Index(list(table)).get_indexer(values).astype(np.int8)
+    """int8 codes of str tokens (-1 where unknown): one vectorised comparison per table entry."""
+    out = np.full(len(values), -1, dtype=np.int8)
+    for name, code in table.items():
+        out[values == name] = code
+    return out
 
 
 def _nth_line(path: Path, pattern: str, n: int) -> int | None:
@@ -77,6 +83,11 @@ def read_aux(path: Path) -> dict[str, Path | None]:
 
 def read_nodes(path: Path):
     """(names, width, height, terminal, terminal_ni) from a `.nodes` file."""
+    return _read_nodes(path)[:5]
+
+
+def _read_nodes(path: Path):
+    """read_nodes plus the names' pandas Index (built once, reused for every name lookup)."""
     counts, body, text = _tokens(path, "nodes", ("NumNodes", "NumTerminals"))
     is_t = body == "terminal"
     is_ni = body == "terminal_NI"
@@ -89,12 +100,12 @@ def read_nodes(path: Path):
             rest = rest[:-1]
     if len(rest) % 3:
         _locate_nodes_error(path)
-    pos = np.cumsum(~flag)[flag]  # rest-tokens up to and including each flag's predecessor
+    pos = np.cumsum(~flag, dtype=np.int64)[flag]  # rest-tokens up to and including each flag's predecessor
     if (pos % 3).any():
         _locate_nodes_error(path)
     names = rest[0::3]
-    width = to_float(path, rest[1::3], "node width")
-    height = to_float(path, rest[2::3], "node height")
+    size = to_float(path, rest[np.flatnonzero(np.arange(len(rest)) % 3)], "node size").reshape(-1, 2)
+    width, height = size[:, 0].copy(), size[:, 1].copy()
     n = len(names)
     terminal = np.zeros(n, dtype=bool)
     terminal_ni = np.zeros(n, dtype=bool)
@@ -110,17 +121,19 @@ def read_nodes(path: Path):
     if (width < 0).any() or (height < 0).any():
         bad = names[(width < 0) | (height < 0)][0]
         raise BookshelfError(path, f"node {bad} has a negative size", line_of_token(path, bad))
-    _check_unique(path, names, "node")
-    return names, width, height, terminal, terminal_ni
+    index = _check_unique(path, names, "node")
+    return names, width, height, terminal, terminal_ni, index
 
 
-def _check_unique(path: Path, names: np.ndarray, what: str) -> None:
+def _check_unique(path: Path, names: np.ndarray, what: str):
+    """The names' pandas Index (reused for lookups); a duplicate name is an error."""
     import pandas as pd
 
-    dup = pd.Index(names).duplicated()
-    if dup.any():
-        bad = names[dup][0]
+    index = pd.Index(names)
+    if not index.is_unique:
+        bad = names[index.duplicated()][0]
         raise BookshelfError(path, f"duplicate {what} name {bad!r}", line_of_token(path, bad))
+    return index
 
 
 def _locate_nodes_error(path: Path) -> None:
@@ -161,9 +174,14 @@ def read_nets(path: Path, node_index):
     degree = to_int(path, body[nd + 2], "net degree") if num_nets else np.zeros(0, np.int64)
     seg_start = nd + 3
     seg_end = np.append(nd[1:], len(body))
+    if num_nets and ((seg_end - nd) == 4 + 5 * degree).all():
+        fast = _regular_nets(path, body, nd, degree)
+        if fast is not None:
+            pin_names, net_names, pin_dir, pin_dx, pin_dy = fast
+            return _finish_nets(path, counts, node_index, degree, pin_names, net_names, pin_dir, pin_dx, pin_dy)
     colon = body == ":"
     colon[nd + 1] = False
-    ccum = np.concatenate([[0], np.cumsum(colon)])
+    ccum = np.concatenate([[0], np.cumsum(colon, dtype=np.int32)])
     k = ccum[seg_end] - ccum[seg_start]
     extra = (seg_end - seg_start) - 2 * degree - 3 * k
     if num_nets and ((extra < 0) | (extra > 1)).any():
@@ -187,10 +205,9 @@ def read_nets(path: Path, node_index):
     rest = body[~structural]
     names_dirs_ok = len(rest) == 2 * int(degree.sum())
     pin_names = rest[0::2]
-    dirs = rest[1::2]
-    pin_dir = _codes(dirs, DIR_CODE)
+    pin_dir = _dir_codes(rest[1::2])
     # an offset colon must follow a direction: an even number of rest tokens before it
-    before = np.cumsum(~structural)[cpos]
+    before = np.cumsum(~structural, dtype=np.int32)[cpos].astype(np.int64)
     if not names_dirs_ok or (before % 2).any() or (pin_dir < 0).any():
         _locate_pin_error(path)
     pin_dx = np.zeros(len(pin_names))
@@ -198,6 +215,34 @@ def read_nets(path: Path, node_index):
     owner = before // 2 - 1
     pin_dx[owner] = to_float(path, body[cpos + 1], "pin offset")
     pin_dy[owner] = to_float(path, body[cpos + 2], "pin offset")
+    net_names = np.empty(num_nets, dtype=object)
+    net_names[has_name] = body[seg_start[has_name]]
+    return _finish_nets(path, counts, node_index, degree, pin_names, net_names, pin_dir, pin_dx, pin_dy)
+
+
+def _dir_codes(dirs: np.ndarray) -> np.ndarray:
+    """int8 pin-direction codes (-1 where not I, O or B)."""
+    return _codes(dirs, DIR_CODE)
+
+
+def _regular_nets(path: Path, body: np.ndarray, nd: np.ndarray, degree: np.ndarray):
+    """Fast path for the normalized layout (every net named, every pin `name dir : dx dy`):
+    token positions follow from the degrees alone. None when the layout does not hold."""
+    pin_net = np.repeat(np.arange(len(nd), dtype=np.int64), degree)
+    start = np.concatenate([[0], np.cumsum(degree)])
+    pos = nd[pin_net] + 4 + 5 * (np.arange(len(pin_net), dtype=np.int64) - start[pin_net])
+    if len(pos) and not (body[pos + 2] == ":").all():
+        return None
+    pin_dir = _dir_codes(body[pos + 1])
+    if (pin_dir < 0).any():
+        _locate_pin_error(path)
+    both = to_float(path, body[(pos[:, None] + np.array([3, 4])).ravel()], "pin offset").reshape(-1, 2)
+    return body[pos], body[nd + 3], pin_dir, both[:, 0], both[:, 1]
+
+
+def _finish_nets(path, counts, node_index, degree, pin_names, net_names, pin_dir, pin_dx, pin_dy):
+    """Map pin names to nodes, name unnamed nets, check the header counts."""
+    num_nets = len(degree)
     net_start = np.concatenate([[0], np.cumsum(degree)]).astype(np.int64)
     pin_node = node_index(pin_names)
     if (pin_node < 0).any():
@@ -206,10 +251,9 @@ def read_nets(path: Path, node_index):
         raise BookshelfError(
             path, f"net {net}: unknown node {pin_names[p]!r}", _nth_line(path, rf"\s*{re.escape(pin_names[p])}\s", 0)
         )
-    net_names = np.empty(num_nets, dtype=object)
-    net_names[has_name] = body[seg_start[has_name]]
-    if (~has_name).any():
-        net_names[~has_name] = np.char.add("n", np.flatnonzero(~has_name).astype(str)).astype(object)
+    unnamed = np.flatnonzero(np.equal(net_names, None))
+    if len(unnamed):
+        net_names[unnamed] = np.char.add("n", unnamed.astype(str)).astype(object)
     if "NumNets" in counts and counts["NumNets"] != num_nets:
         raise BookshelfError(path, f"NumNets says {counts['NumNets']} but the file has {num_nets} nets (truncated?)")
     if "NumPins" in counts and counts["NumPins"] != len(pin_node):
@@ -237,12 +281,12 @@ def _locate_pin_error(path: Path) -> None:
 # ----- .pl -------------------------------------------------------------------------------------
 
 
-def read_pl(path: Path):
+def read_pl(path: Path, check_unique: bool = True):
     """(names, x, y, orient, fixed) from a Bookshelf `.pl` (orientation and header optional)."""
     text = strip_comments(read_text(path))
     toks = text.split()
     start = 3 if toks[:1] == ["UCLA"] else 0
-    body = np.array(toks[start:], dtype=object)
+    body = _objects(toks, start)
     colon = np.flatnonzero(body == ":")
     is_fixed = body == "/FIXED"
     is_fixed_ni = body == "/FIXED_NI"
@@ -254,12 +298,12 @@ def read_pl(path: Path):
     rest = body[~structural]
     if len(rest) % 3:
         _locate_pl_error(path)
-    before_colon = np.cumsum(~structural)[colon]
+    before_colon = np.cumsum(~structural, dtype=np.int32)[colon].astype(np.int64)
     if (before_colon % 3).any():
         _locate_pl_error(path)
     names = rest[0::3]
-    x = to_float(path, rest[1::3], "x")
-    y = to_float(path, rest[2::3], "y")
+    xy = to_float(path, rest[np.flatnonzero(np.arange(len(rest)) % 3)], "position").reshape(-1, 2)
+    x, y = xy[:, 0].copy(), xy[:, 1].copy()
     orient = np.zeros(len(names), dtype=np.int8)
     o = body[colon + 1]
     codes = _codes(o, ORIENT_CODE)
@@ -269,8 +313,9 @@ def read_pl(path: Path):
     orient[before_colon // 3 - 1] = codes
     fixed = np.zeros(len(names), dtype=bool)
     fpos = np.flatnonzero(is_fixed | is_fixed_ni)
-    fixed[np.cumsum(~structural)[fpos] // 3 - 1] = True
-    _check_unique(path, names, "node")
+    fixed[np.cumsum(~structural, dtype=np.int32)[fpos].astype(np.int64) // 3 - 1] = True
+    if check_unique:
+        _check_unique(path, names, "node")
     return names, x, y, orient, fixed
 
 
@@ -389,7 +434,7 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
     for ext in ("nodes", "scl", "nets", "pl"):
         if files.get(ext) is None and not (allow_missing and ext in ("nets", "pl")):
             raise BookshelfError(aux, f"the .{ext} file it names is missing: {files.get(ext + ':name')}", 1)
-    names, width, height, terminal, terminal_ni = read_nodes(files["nodes"])  # type: ignore[arg-type]
+    names, width, height, terminal, terminal_ni, node_index = _read_nodes(files["nodes"])  # type: ignore[arg-type]
     rows = read_scl(files["scl"])  # type: ignore[arg-type]
     n = len(names)
     design = Design(
@@ -409,6 +454,7 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
         rows=rows,
         placement=Placement(np.zeros(n), np.zeros(n), np.zeros(n, np.int8), np.zeros(n, bool)),
         source={k: v for k, v in files.items() if v is not None and ":" not in k},  # type: ignore[misc]
+        _index=node_index,
     )
     if files.get("nets") is not None:
         nn, start, pnode, dx, dy, pdir = read_nets(files["nets"], design.node_index)  # type: ignore[arg-type]
@@ -427,12 +473,18 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
 def read_placement(path: Path, design: Design, require_all: bool = True) -> Placement:
     """A `.pl` mapped onto the design's nodes; with `require_all` every node must be listed."""
     path = Path(path)
-    names, x, y, orient, fixed = read_pl(path)
-    idx = design.node_index(names)
+    names, x, y, orient, fixed = read_pl(path, check_unique=False)
+    if len(names) == design.num_nodes and (names == design.node_names).all():
+        idx = np.arange(len(names), dtype=np.int64)  # the usual case: same order as the .nodes
+    else:
+        idx = design.node_index(names)
     if (idx < 0).any():
         bad = names[idx < 0][0]
         raise BookshelfError(path, f"unknown node {bad!r}", line_of_token(path, bad))
     n = design.num_nodes
+    if len(idx) and np.bincount(idx, minlength=n).max() > 1:
+        bad = design.node_names[np.argmax(np.bincount(idx, minlength=n))]
+        raise BookshelfError(path, f"node {bad!r} listed twice", line_of_token(path, bad))
     p = design.placement
     if require_all and len(idx) != n:
         missing = np.setdiff1d(np.arange(n), idx)
