@@ -66,7 +66,7 @@ def overlap_area(data: HeteroData, pos: torch.Tensor) -> torch.Tensor:
     cap = torch.minimum(s[:, None], s[None])
     ov = torch.minimum(reach - (p[:, None] - p[None]).abs(), cap).clamp_min(0.0)
     area = ov[..., 0] * ov[..., 1]
-    return 0.5 * (area.sum() - area.diagonal().sum())
+    return area.triu(1).sum()
 
 
 def clamp_to_core(data: HeteroData, mov_pos: torch.Tensor) -> torch.Tensor:
