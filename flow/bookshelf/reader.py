@@ -1,8 +1,11 @@
 """Vectorised Bookshelf reader (.aux .nodes .nets .wts .pl .scl, plain or .gz).
 
-Each file is split into tokens once (``str.split``); the structure is then recovered with numpy
-masks and cumulative sums, not a Python loop per line. Errors are located afterwards, on the slow
-path only, so a bad file still names its line.
+Two paths give identical arrays. The fast path (``_fast_*``, on :mod:`flow.bookshelf.scan`) never
+makes a Python string per token: tokens are byte offsets, numbers are parsed from digit bytes,
+names are matched as 8-byte words. The reference path splits each file into str tokens once
+(``str.split``); the structure is then recovered with numpy masks and cumulative sums, not a
+Python loop per line. The fast path declines (``Fallback``) on anything unusual, errors included;
+the reference path then reads the file and locates the error, so a bad file still names its line.
 """
 
 from __future__ import annotations
@@ -13,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flow.bookshelf import scan
+from flow.bookshelf.scan import Fallback, NameTable, Tokens
 from flow.bookshelf.text import header, line_of_token, read_text, resolve_file, strip_comments, to_float, to_int
 from flow.design import DIR_CODE, ORIENT_CODE, Design, Placement, Rows
 from flow.errors import BookshelfError
@@ -83,6 +88,11 @@ def read_aux(path: Path) -> dict[str, Path | None]:
 
 def read_nodes(path: Path):
     """(names, width, height, terminal, terminal_ni) from a `.nodes` file."""
+    if FAST:
+        try:
+            return _fast_nodes(Path(path))[:5]
+        except Fallback:
+            pass
     return _read_nodes(path)[:5]
 
 
@@ -283,6 +293,18 @@ def _locate_pin_error(path: Path) -> None:
 
 def read_pl(path: Path, check_unique: bool = True):
     """(names, x, y, orient, fixed) from a Bookshelf `.pl` (orientation and header optional)."""
+    if FAST:
+        try:
+            tok, name_tok, x, y, orient, fixed = _fast_pl(Path(path))
+            if check_unique:
+                NameTable(tok, name_tok)  # Fallback on a duplicate name
+            return tok.strings(name_tok), x, y, orient, fixed
+        except Fallback:
+            pass
+    return _read_pl_ref(path, check_unique)
+
+
+def _read_pl_ref(path: Path, check_unique: bool = True):
     text = strip_comments(read_text(path))
     toks = text.split()
     start = 3 if toks[:1] == ["UCLA"] else 0
@@ -434,7 +456,15 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
     for ext in ("nodes", "scl", "nets", "pl"):
         if files.get(ext) is None and not (allow_missing and ext in ("nets", "pl")):
             raise BookshelfError(aux, f"the .{ext} file it names is missing: {files.get(ext + ':name')}", 1)
-    names, width, height, terminal, terminal_ni, node_index = _read_nodes(files["nodes"])  # type: ignore[arg-type]
+    table = None
+    if FAST:
+        try:
+            names, width, height, terminal, terminal_ni, table = _fast_nodes(files["nodes"])  # type: ignore[arg-type]
+            node_index = None  # a pandas Index only when some lookup needs one (Design.node_index)
+        except Fallback:
+            pass
+    if table is None:
+        names, width, height, terminal, terminal_ni, node_index = _read_nodes(files["nodes"])  # type: ignore[arg-type]
     rows = read_scl(files["scl"])  # type: ignore[arg-type]
     n = len(names)
     design = Design(
@@ -457,7 +487,16 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
         _index=node_index,
     )
     if files.get("nets") is not None:
-        nn, start, pnode, dx, dy, pdir = read_nets(files["nets"], design.node_index)  # type: ignore[arg-type]
+        nets = None
+        if FAST:
+            try:
+                table = table if table is not None else NameTable.from_names(names)
+                nets = _fast_nets(files["nets"], table)  # type: ignore[arg-type]
+            except Fallback:
+                pass
+        if nets is None:
+            nets = read_nets(files["nets"], design.node_index)  # type: ignore[arg-type]
+        nn, start, pnode, dx, dy, pdir = nets
         design.net_names, design.net_start, design.pin_node = nn, start, pnode
         design.pin_dx, design.pin_dy, design.pin_dir = dx, dy, pdir
         design.net_weight = np.ones(len(nn))
@@ -466,14 +505,23 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
             if node_w is not None:
                 design.node_weight = np.pad(node_w, (0, max(0, n - len(node_w))))
     if files.get("pl") is not None:
-        design.placement = read_placement(files["pl"], design)  # type: ignore[arg-type]
+        design.placement = _read_placement(files["pl"], design, True, table)  # type: ignore[arg-type]
     return design
 
 
 def read_placement(path: Path, design: Design, require_all: bool = True) -> Placement:
     """A `.pl` mapped onto the design's nodes; with `require_all` every node must be listed."""
-    path = Path(path)
-    names, x, y, orient, fixed = read_pl(path, check_unique=False)
+    return _read_placement(Path(path), design, require_all, None)
+
+
+def _read_placement(path: Path, design: Design, require_all: bool, table: NameTable | None) -> Placement:
+    if FAST:
+        try:
+            table = table if table is not None else NameTable.from_names(design.node_names)
+            return _fast_placement(path, design, table, require_all)
+        except Fallback:
+            pass
+    names, x, y, orient, fixed = _read_pl_ref(path, check_unique=False)
     if len(names) == design.num_nodes and (names == design.node_names).all():
         idx = np.arange(len(names), dtype=np.int64)  # the usual case: same order as the .nodes
     else:
@@ -493,6 +541,203 @@ def read_placement(path: Path, design: Design, require_all: bool = True) -> Plac
             f"lists {len(idx)} of {n} nodes; node {design.node_names[missing[0]]!r} "
             f"(and {len(missing) - 1} more) missing",
         )
+    px = p.x.copy() if len(p.x) == n else np.zeros(n)
+    py = p.y.copy() if len(p.y) == n else np.zeros(n)
+    po = p.orient.copy() if len(p.orient) == n else np.zeros(n, np.int8)
+    pf = p.fixed_flag.copy() if len(p.fixed_flag) == n else np.zeros(n, bool)
+    px[idx], py[idx], po[idx], pf[idx] = x, y, orient, fixed
+    return Placement(px, py, po, pf)
+
+
+# ----- fast path (flow.bookshelf.scan): identical arrays, Fallback on anything unusual ---------
+
+FAST = True  # False: every file through the reference path (the tests compare the two)
+
+
+def _fast_header(path: Path, tok: Tokens, kind: str, keys: tuple[str, ...]) -> tuple[dict[str, int], int]:
+    head = tok.head(64)
+    try:
+        counts, start = header(path, head, kind, keys)
+    except BookshelfError:
+        raise Fallback from None
+    if len(head) < len(tok) and start + 6 > len(head):
+        raise Fallback  # a header longer than the tokens looked at
+    return counts, start
+
+
+def _fast_int(tok: Tokens, sel: np.ndarray) -> np.ndarray:
+    f = tok.floats(sel)
+    if (f != np.round(f)).any() or (f < 0).any():
+        raise Fallback
+    return f.astype(np.int64)
+
+
+def _fast_nodes(path: Path):
+    """_read_nodes on the scanner; the last item is a NameTable instead of a pandas Index."""
+    tok = Tokens(scan.read_bytes(path))
+    counts, start = _fast_header(path, tok, "nodes", ("NumNodes", "NumTerminals"))
+    is_t = tok.equals("terminal")[start:]
+    is_ni = tok.equals("terminal_NI")[start:]
+    flag = is_t | is_ni
+    rest = np.flatnonzero(~flag) + start
+    if len(rest) % 3 == 1:
+        last = len(tok) - 1
+        gap = tok.data[int(tok.end[last - 1]) : int(tok.start[last])]
+        if rest[-1] == last and (b"\n" in gap or b"\r" in gap):  # alone on the last non-empty line
+            log.warning("%s: last line %r has no size: skipped", path, tok.head(last + 1)[-1])
+            rest = rest[:-1]
+    if len(rest) % 3:
+        raise Fallback
+    pos = np.cumsum(~flag, dtype=np.int64)[flag]
+    if (pos % 3).any():
+        raise Fallback
+    name_tok = rest[0::3]
+    size = tok.floats(rest[np.flatnonzero(np.arange(len(rest)) % 3)]).reshape(-1, 2)
+    width, height = size[:, 0].copy(), size[:, 1].copy()
+    n = len(name_tok)
+    terminal = np.zeros(n, dtype=bool)
+    terminal_ni = np.zeros(n, dtype=bool)
+    idx = pos // 3 - 1
+    terminal[idx] = True
+    terminal_ni[idx[is_ni[flag]]] = True
+    if "NumNodes" in counts and counts["NumNodes"] != n:
+        raise Fallback
+    if "NumTerminals" in counts and counts["NumTerminals"] != int(terminal.sum()):
+        raise Fallback
+    if (width < 0).any() or (height < 0).any():
+        raise Fallback
+    table = NameTable(tok, name_tok)  # Fallback on a duplicate name
+    return tok.strings(name_tok), width, height, terminal, terminal_ni, table
+
+
+def _fast_nets(path: Path, table: NameTable):
+    """read_nets on the scanner, pin names matched against `table`."""
+    tok = Tokens(scan.read_bytes(path))
+    counts, start = _fast_header(path, tok, "nets", ("NumNets", "NumPins"))
+    nb = len(tok) - start
+    nd = np.flatnonzero(tok.equals("NetDegree")[start:])
+    if nb and (len(nd) == 0 or nd[0] != 0):
+        raise Fallback
+    num_nets = len(nd)
+    if num_nets and (nd[-1] + 2 >= nb):
+        raise Fallback
+    colon = tok.equals(":")[start:]
+    if num_nets and not colon[nd + 1].all():
+        raise Fallback
+    degree = _fast_int(tok, nd + 2 + start) if num_nets else np.zeros(0, np.int64)
+    seg_start = nd + 3
+    seg_end = np.append(nd[1:], nb)
+    if num_nets and ((seg_end - nd) == 4 + 5 * degree).all():
+        pin_net = np.repeat(np.arange(num_nets, dtype=np.int64), degree)
+        first = np.concatenate([[0], np.cumsum(degree)])
+        pos = nd[pin_net] + 4 + 5 * (np.arange(len(pin_net), dtype=np.int64) - first[pin_net])
+        if not len(pos) or colon[pos + 2].all():
+            pos += start
+            pin_dir = tok.codes(pos + 1, DIR_CODE)
+            if (pin_dir < 0).any():
+                raise Fallback
+            both = tok.floats((pos[:, None] + np.array([3, 4])).ravel()).reshape(-1, 2)
+            net_names = tok.strings(nd + 3 + start)
+            return _fast_finish(counts, table, tok, degree, pos, net_names, pin_dir, both[:, 0], both[:, 1])
+    colon[nd + 1] = False
+    ccum = np.concatenate([[0], np.cumsum(colon, dtype=np.int32)])
+    k = ccum[seg_end] - ccum[seg_start]
+    extra = (seg_end - seg_start) - 2 * degree - 3 * k
+    if num_nets and ((extra < 0) | (extra > 1)).any():
+        raise Fallback
+    has_name = extra == 1
+    structural = np.zeros(nb, dtype=bool)
+    structural[nd] = structural[nd + 1] = structural[nd + 2] = True
+    structural[seg_start[has_name]] = True
+    cpos = np.flatnonzero(colon)
+    structural[cpos] = True
+    if len(cpos) and (cpos[-1] + 2 >= nb):
+        raise Fallback
+    structural[cpos + 1] = structural[cpos + 2] = True
+    rest = np.flatnonzero(~structural) + start
+    if len(rest) != 2 * int(degree.sum()):
+        raise Fallback
+    pin_tok = rest[0::2]
+    pin_dir = tok.codes(rest[1::2], DIR_CODE)
+    before = np.cumsum(~structural, dtype=np.int32)[cpos].astype(np.int64)
+    if (before % 2).any() or (pin_dir < 0).any():
+        raise Fallback
+    pin_dx = np.zeros(len(pin_tok))
+    pin_dy = np.zeros(len(pin_tok))
+    owner = before // 2 - 1
+    pin_dx[owner] = tok.floats(cpos + 1 + start)
+    pin_dy[owner] = tok.floats(cpos + 2 + start)
+    net_names = np.empty(num_nets, dtype=object)
+    net_names[has_name] = tok.strings(seg_start[has_name] + start)
+    return _fast_finish(counts, table, tok, degree, pin_tok, net_names, pin_dir, pin_dx, pin_dy)
+
+
+def _fast_finish(counts, table, tok, degree, pin_tok, net_names, pin_dir, pin_dx, pin_dy):
+    num_nets = len(degree)
+    net_start = np.concatenate([[0], np.cumsum(degree)]).astype(np.int64)
+    pin_node = table.lookup(tok, pin_tok)
+    if (pin_node < 0).any():
+        raise Fallback
+    unnamed = np.flatnonzero(np.equal(net_names, None))
+    if len(unnamed):
+        net_names[unnamed] = np.char.add("n", unnamed.astype(str)).astype(object)
+    if "NumNets" in counts and counts["NumNets"] != num_nets:
+        raise Fallback
+    if "NumPins" in counts and counts["NumPins"] != len(pin_node):
+        raise Fallback
+    return net_names, net_start, pin_node, pin_dx, pin_dy, pin_dir
+
+
+def _fast_pl(path: Path):
+    """read_pl on the scanner: (tokens, name token indices, x, y, orient, fixed)."""
+    tok = Tokens(scan.read_bytes(path))
+    start = 3 if len(tok) and tok.equals("UCLA", np.zeros(1, np.int64))[0] else 0
+    if start > len(tok):
+        raise Fallback
+    nb = len(tok) - start
+    colon = np.flatnonzero(tok.equals(":")[start:])
+    fixed_any = tok.equals("/FIXED")[start:] | tok.equals("/FIXED_NI")[start:]
+    structural = fixed_any.copy()
+    structural[colon] = True
+    if len(colon) and colon[-1] + 1 >= nb:
+        raise Fallback
+    structural[colon + 1] = True
+    rest = np.flatnonzero(~structural) + start
+    if len(rest) % 3:
+        raise Fallback
+    cs = np.cumsum(~structural, dtype=np.int32)
+    before_colon = cs[colon].astype(np.int64)
+    if (before_colon % 3).any():
+        raise Fallback
+    name_tok = rest[0::3]
+    xy = tok.floats(rest[np.flatnonzero(np.arange(len(rest)) % 3)]).reshape(-1, 2)
+    x, y = xy[:, 0].copy(), xy[:, 1].copy()
+    orient = np.zeros(len(name_tok), dtype=np.int8)
+    codes = tok.codes(colon + 1 + start, ORIENT_CODE)
+    if (codes < 0).any():
+        raise Fallback
+    orient[before_colon // 3 - 1] = codes
+    fixed = np.zeros(len(name_tok), dtype=bool)
+    fixed[cs[np.flatnonzero(fixed_any)].astype(np.int64) // 3 - 1] = True
+    return tok, name_tok, x, y, orient, fixed
+
+
+def _fast_placement(path: Path, design: Design, table: NameTable, require_all: bool) -> Placement:
+    tok, name_tok, x, y, orient, fixed = _fast_pl(path)
+    n = design.num_nodes
+    if len(table) != n:
+        raise Fallback
+    if table.same_order(tok, name_tok):
+        idx = np.arange(len(name_tok), dtype=np.int64)
+    else:
+        idx = table.lookup(tok, name_tok)
+    if (idx < 0).any():
+        raise Fallback
+    if len(idx) and np.bincount(idx, minlength=n).max() > 1:
+        raise Fallback
+    if require_all and len(idx) != n:
+        raise Fallback
+    p = design.placement
     px = p.x.copy() if len(p.x) == n else np.zeros(n)
     py = p.y.copy() if len(p.y) == n else np.zeros(n)
     po = p.orient.copy() if len(p.orient) == n else np.zeros(n, np.int8)

@@ -1,0 +1,155 @@
+"""The byte-level fast path (flow.bookshelf.scan) gives arrays bit-identical to the reference path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flow.bookshelf import reader, write_design
+from flow.bookshelf.reader import read_design, read_nodes, read_pl
+from flow.bookshelf.scan import Fallback, NameTable, Tokens
+from flow.generate import generate_design
+from tests.bookshelf.tinyfiles import NETS, NODES, PL, write_tiny
+from tests.conftest import bench_aux
+
+ARRAYS = (
+    "node_names",
+    "width",
+    "height",
+    "terminal",
+    "terminal_ni",
+    "net_names",
+    "net_start",
+    "pin_node",
+    "pin_dx",
+    "pin_dy",
+    "pin_dir",
+    "net_weight",
+    "node_weight",
+)
+
+
+def identical(a, b) -> bool:
+    """Same dtype, shape and bits (float64 compared as int64, so -0.0 != 0.0 and NaNs compare)."""
+    if a is None or b is None:
+        return a is None and b is None
+    a, b = np.asarray(a), np.asarray(b)
+    if a.dtype != b.dtype or a.shape != b.shape:
+        return False
+    if a.dtype.kind == "f":
+        return np.array_equal(a.view(np.int64), b.view(np.int64))
+    return bool(np.array_equal(a, b))
+
+
+def assert_identical(ref, fast):
+    for f in ARRAYS:
+        assert identical(getattr(ref, f), getattr(fast, f)), f
+    for f in ("x", "y", "orient", "fixed_flag"):
+        assert identical(getattr(ref.placement, f), getattr(fast.placement, f)), f
+    for f in ("y", "height", "site_width", "site_spacing", "x0", "num_sites", "orient", "symmetry"):
+        assert identical(getattr(ref.rows, f), getattr(fast.rows, f)), f
+
+
+def read_both(aux, monkeypatch, **kw):
+    monkeypatch.setattr(reader, "FAST", False)
+    ref = read_design(aux, **kw)
+    monkeypatch.setattr(reader, "FAST", True)
+    return ref, read_design(aux, **kw)
+
+
+def assert_fast_path_taken(aux):
+    """Each file of the design goes through the fast path (no Fallback)."""
+    files = reader.read_aux(aux)
+    names, *_, table = reader._fast_nodes(files["nodes"])
+    if files.get("nets") is not None:
+        reader._fast_nets(files["nets"], table)
+    if files.get("pl") is not None:
+        reader._fast_pl(files["pl"])
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    d, _ = generate_design(cells=1500, macros=8, pads=30, seed=5, name="fastgen")
+    return write_design(d, tmp_path_factory.mktemp("fastgen"))
+
+
+@pytest.mark.parametrize("rel", ["iccad04/ibm01/ibm01.aux", "ispd02/ibm01/ibm01.aux"])
+def test_ibm01_fast_equals_reference(rel, monkeypatch):
+    aux = bench_aux(rel)
+    assert_fast_path_taken(aux)
+    assert_identical(*read_both(aux, monkeypatch))
+
+
+def test_generated_fast_equals_reference(generated, monkeypatch):
+    assert_fast_path_taken(generated)
+    assert_identical(*read_both(generated, monkeypatch))
+
+
+def test_ispd2005_partial_fast_equals_reference(monkeypatch):
+    aux = bench_aux("ispd2005-partial/adaptec1/adaptec1.aux")
+    assert_identical(*read_both(aux, monkeypatch, allow_missing=True))
+
+
+def test_tiny_and_variants_fast_equals_reference(tmp_path, monkeypatch):
+    variants = {
+        "plain": {},
+        "crlf": {k: v.replace("\n", "\r\n") for k, v in dict(nodes=NODES, nets=NETS, pl=PL).items()},
+        "non-ascii name": dict(
+            nodes=NODES.replace(" a ", " \u00e4 "),
+            nets=NETS.replace(" a I", " \u00e4 I"),
+            pl=PL.replace("a ", "\u00e4 "),
+        ),
+        "pl out of order": dict(pl=PL.replace("a    10   12  : N\n", "") + "a 10 12 : N\n"),
+        "long names": dict(
+            nodes=NODES.replace(" m1 ", " macro_with_a_very_long_hierarchical_name/m1 "),
+            nets=NETS.replace(" m1 ", " macro_with_a_very_long_hierarchical_name/m1 "),
+            pl=PL.replace("m1 ", "macro_with_a_very_long_hierarchical_name/m1 "),
+        ),
+    }
+    for name, override in variants.items():
+        aux = write_tiny(tmp_path / name.replace(" ", "_"), **override)
+        assert_identical(*read_both(aux, monkeypatch))
+
+
+def test_mms_stray_last_line_fast(caplog):
+    names, w, h, term, _ = read_nodes(bench_aux("mms-partial/adaptec1/adaptec1.nodes"))
+    assert len(names) == 211447 and int(term.sum()) == 480
+    assert "has no size" in caplog.text
+    reader._fast_nodes(bench_aux("mms-partial/adaptec1/adaptec1.nodes"))  # handled without a Fallback
+
+
+def test_floats_identical_to_float():
+    words = [
+        "0", "-0", "+0", "1", "-671", "+5", "5.", ".5", "-.5", "0.1", "3.14159265358979", "-11.5",
+        "1.77636e-15", "1E5", "123456789012345678", "9007199254740993", "0.30000000000000004",
+        "12345678", "1234567.8", "99999999.5", "-0.000001", "4503599627370497.5", "1e-320", "2.5e+3",
+    ]  # fmt: skip
+    tok = Tokens(" ".join(words).encode())
+    got = tok.floats(np.arange(len(words)))
+    want = np.array([float(w) for w in words])
+    assert got.view(np.int64).tolist() == want.view(np.int64).tolist()
+    rng = np.random.default_rng(0)
+    many = [f"{v:.{p}f}" for v, p in zip(rng.normal(0, 1e4, 5000), rng.integers(0, 12, 5000), strict=True)]
+    tok = Tokens("\n".join(many).encode())
+    assert tok.floats(np.arange(len(many))).tolist() == [float(w) for w in many]
+    for bad in ("abc", "nan", "1x6", "-", "."):
+        with pytest.raises(Fallback):
+            Tokens(f"1 {bad} 2".encode()).floats(np.arange(3))
+
+
+def test_name_table_lookup_exact():
+    names = np.array(["a", "b", "o12", "p1234567", "p12345678", "p123456789", "x" * 40], dtype=object)
+    table = NameTable.from_names(names)
+    query = ["p123456789", "a", "zz", "x" * 40, "x" * 41, "p12345678", "p1234567", "o1", "o12"]
+    tok = Tokens(" ".join(query).encode())
+    assert table.lookup(tok, np.arange(len(query))).tolist() == [5, 0, -1, 6, -1, 4, 3, -1, 2]
+    with pytest.raises(Fallback):
+        NameTable.from_names(np.array(["a", "b", "a"], dtype=object))
+
+
+def test_read_pl_fast_equals_reference(monkeypatch):
+    path = bench_aux("iccad04/ibm01/ibm01.pl")
+    fast = read_pl(path)
+    monkeypatch.setattr(reader, "FAST", False)
+    ref = read_pl(path)
+    assert all(identical(a, b) for a, b in zip(ref, fast, strict=True))
