@@ -1,9 +1,13 @@
-"""Electrostatic density (ePlace): charges on a bin grid, Poisson solved spectrally with torch.fft.
+"""Electrostatic density (ePlace): charges on a bin grid, Poisson solved spectrally.
 
 Movable nodes narrower than sqrt(2) bins are stretched to sqrt(2) bins with their area preserved.
 Fixed objects inside the core are pre-accumulated (exact overlap) as obstacles. The field is the
 negative gradient of the potential; the density gradient of a node is minus its charge-weighted
 field, gathered with the same overlap stencil that scattered its charge.
+
+The charges are scattered into a grid padded by one bin on each side (the part of a stretched node
+outside the core lands in the padding and is dropped), so the stencil needs no bounds masks; the
+Poisson solve uses length-N real FFTs (Makhoul's reordering) for the DCT / DST passes.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ SQRT2 = math.sqrt(2.0)
 
 
 def _dct(x: torch.Tensor) -> torch.Tensor:
-    """DCT-II along the last dim: X_u = sum_i x_i cos(pi u (2i+1) / 2N)."""
+    """DCT-II along the last dim: X_u = sum_i x_i cos(pi u (2i+1) / 2N) (reference version)."""
     n = x.shape[-1]
     f = torch.fft.fft(x, n=2 * n)[..., :n]
     k = torch.arange(n, device=x.device, dtype=x.dtype)
@@ -26,7 +30,7 @@ def _dct(x: torch.Tensor) -> torch.Tensor:
 
 
 def _synth(a: torch.Tensor, sine: bool) -> torch.Tensor:
-    """y_i = sum_u a_u cos (or sin) (pi u (2i+1) / 2N) along the last dim."""
+    """y_i = sum_u a_u cos (or sin) (pi u (2i+1) / 2N) along the last dim (reference version)."""
     n = a.shape[-1]
     k = torch.arange(n, device=a.device, dtype=a.dtype)
     z = a * torch.polar(torch.ones_like(k), math.pi * k / (2 * n))
@@ -34,11 +38,59 @@ def _synth(a: torch.Tensor, sine: bool) -> torch.Tensor:
     return y.imag if sine else y.real
 
 
+class Spectral1D:
+    """DCT-II, cosine and sine synthesis along the last dim of length n (even) by one real FFT of
+    length n each (Makhoul): v = x reordered (even samples, then odd ones reversed)."""
+
+    def __init__(self, n: int, device: torch.device, dtype: torch.dtype):
+        if n % 2:
+            raise ValueError("Spectral1D needs an even length")
+        self.n, self.h = n, n // 2
+        cd = torch.complex128 if dtype == torch.float64 else torch.complex64
+        k = torch.arange(self.h + 1, dtype=torch.float64, device=device)
+        self.tw_f = torch.polar(torch.ones_like(k), -math.pi * k / (2 * n)).to(cd)
+        tb = torch.polar(torch.ones_like(k), math.pi * k / (2 * n)) * (n / 2)
+        tb[0] = tb[0] * 2
+        self.tw_b = tb.to(cd)
+        self.perm = torch.cat([torch.arange(0, n, 2, device=device), torch.arange(n - 1, 0, -2, device=device)])
+        self.iperm = torch.argsort(self.perm)
+        self.alt = torch.tensor([1.0, -1.0], dtype=dtype, device=device).repeat(self.h)
+
+    def dct(self, x: torch.Tensor) -> torch.Tensor:
+        """X_u = sum_i x_i cos(pi u (2i+1) / 2n)."""
+        z = torch.fft.rfft(x.index_select(-1, self.perm)) * self.tw_f
+        return torch.cat([z.real, z.imag[..., 1 : self.h].flip(-1).neg()], -1)
+
+    def _from_w(self, re: torch.Tensor, im: torch.Tensor) -> torch.Tensor:
+        v = torch.fft.irfft(torch.complex(re, im) * self.tw_b, n=self.n)
+        return v.index_select(-1, self.iperm)
+
+    def cos_synth(self, a: torch.Tensor) -> torch.Tensor:
+        """y_i = sum_u a_u cos(pi u (2i+1) / 2n)."""
+        h = self.h
+        im = torch.cat([torch.zeros_like(a[..., :1]), a[..., h:].flip(-1).neg()], -1)
+        return self._from_w(a[..., : h + 1].contiguous(), im)
+
+    def sin_synth(self, a: torch.Tensor) -> torch.Tensor:
+        """y_i = sum_u a_u sin(pi u (2i+1) / 2n) = (-1)^i cos_synth(b), b_0 = 0, b_u = a_{n-u}."""
+        h = self.h
+        z = torch.zeros_like(a[..., :1])
+        re = torch.cat([z, a[..., h:].flip(-1)], -1)
+        im = torch.cat([z, a[..., 1 : h + 1].neg()], -1)
+        return self._from_w(re, im) * self.alt
+
+
 def auto_bins(n_movable: int) -> int:
     """Power of two nearest 2 sqrt(n), 16 to 512 (1024 above 400K nodes): 256 for the ICCAD04
     designs, 512 for adaptec1, as DREAMPlace's test settings."""
     b = 2 ** round(math.log2(max(2.0 * math.sqrt(max(n_movable, 1)), 1.0)))
     return int(min(max(b, 16), 512 if n_movable <= 400_000 else 1024))
+
+
+class _Group:
+    """Nodes sharing a stencil of kx x ky bins, with their per-node constants."""
+
+    __slots__ = ("idx", "kx", "ky", "c0", "size", "sa", "base0", "off", "ar0x", "ar1x", "ar0y", "ar1y", "n")
 
 
 class ElectroDensity:
@@ -72,17 +124,27 @@ class ElectroDensity:
         norm = (cu.unsqueeze(1) * cv.unsqueeze(0)) / (nbx * nby)
         self.k_psi = (norm * inv).to(dtype)
         self.wu, self.wv = wu.to(dtype), wv.to(dtype)
-        # up to 512 bins a side, dense DCT matrices (BLAS) beat the FFT on the CPU
-        self.dense = max(nbx, nby) <= 512
-        if self.dense:
-            def mats(n):
-                k = torch.arange(n, dtype=torch.float64, device=device)
-                ang = math.pi * k.view(-1, 1) * (2 * k.view(1, -1) + 1) / (2 * n)
-                return torch.cos(ang).to(dtype), torch.sin(ang).to(dtype)
+        # solve weights with the 1/bin_area of the charge map folded in
+        self._k_q = self.k_psi / self.bin_area
+        self._kx_q = self._k_q * self.wu
+        self._ky_q = self._k_q * self.wv
+        # small grids (or odd sizes): dense DCT matrices (BLAS); else real FFTs of length n
+        self.dense = max(nbx, nby) <= 64 or nbx % 2 == 1 or nby % 2 == 1
+        k = torch.arange(max(nbx, nby), dtype=torch.float64, device=device)
 
-            self.cx, self.sx = mats(nbx)
-            self.cy, self.sy = mats(nby)
+        def mats(n):
+            ang = math.pi * k[:n].view(-1, 1) * (2 * k[:n].view(1, -1) + 1) / (2 * n)
+            return torch.cos(ang).to(dtype), torch.sin(ang).to(dtype)
+
+        self.cx, self.sx = mats(nbx)
+        self.cy, self.sy = mats(nby)
+        if nbx % 2 == 0 and nby % 2 == 0:
+            self.fx = Spectral1D(nbx, device, dtype)
+            self.fy = Spectral1D(nby, device, dtype)
+        # padded grid: one bin on each side; flat index = (ix + 1) * pny + (iy + 1)
+        self.pnx, self.pny = nbx + 2, nby + 2
         self.groups: list = []
+        self._g: list[_Group] = []
 
     # ----- maps --------------------------------------------------------------------------------
     def _exact_map(self, boxes: np.ndarray) -> np.ndarray:
@@ -108,105 +170,146 @@ class ElectroDensity:
 
     def set_nodes(self, w: torch.Tensor, h: torch.Tensor, n_real: int | None = None) -> None:
         """Stretched sizes, charge scales and stencil groups (by bins spanned) of the density nodes;
-        nodes from `n_real` on are fillers (kept in groups of their own)."""
+        nodes from `n_real` on are fillers (their charge goes to a map of its own)."""
+        dev, dt = self.device, self.dtype
         sw = torch.clamp(w, min=SQRT2 * self.bw)
         sh = torch.clamp(h, min=SQRT2 * self.bh)
         self.sw, self.sh = sw, sh
         self.scale = (w * h) / (sw * sh)
+        n = len(w)
+        n_real = n if n_real is None else n_real
+        self.n_nodes = n
         kx = torch.ceil(sw / self.bw).long() + 1
         ky = torch.ceil(sh / self.bh).long() + 1
-        kx = torch.where(kx > 4, 2 ** torch.ceil(torch.log2(kx.double())).long(), kx).clamp(max=self.nbx)
-        ky = torch.where(ky > 4, 2 ** torch.ceil(torch.log2(ky.double())).long(), ky).clamp(max=self.nby)
-        n_real = len(w) if n_real is None else n_real
-        filler = (torch.arange(len(w), device=w.device) >= n_real).long()
-        key = (filler * 10**10 + kx * 100000 + ky).cpu().numpy()
+        kx = torch.where(kx > 4, 2 ** torch.ceil(torch.log2(kx.double())).long(), kx).clamp(max=self.pnx)
+        ky = torch.where(ky > 4, 2 ** torch.ceil(torch.log2(ky.double())).long(), ky).clamp(max=self.pny)
+        filler = (torch.arange(n, device=w.device) >= n_real)
+        # one region per map (movable nodes, fillers): padded grid plus slack for the stencils
+        kmx, kmy = int(kx.max()) if n else 1, int(ky.max()) if n else 1
+        self.np_ = self.pnx * self.pny
+        self.region = self.np_ + kmx * self.pny + kmy
+        key = (kx * 100000 + ky).cpu().numpy()
+        fill_np = filler.cpu().numpy()
         self.groups = []
+        self._g = []
+        swb = (sw / self.bw).to(dt)
+        shb = (sh / self.bh).to(dt)
         for k in np.unique(key):
-            idx = torch.as_tensor(np.flatnonzero(key == k), device=self.device)
-            self.groups.append((idx, int(k % 10**10 // 100000), int(k % 100000), bool(k >= 10**10)))
-        self._per_group = {id(g[0]): (self.sw[g[0]], self.sh[g[0]], self.scale[g[0]].view(-1, 1, 1))
-                           for g in self.groups}
+            sel = np.flatnonzero(key == k)
+            idx = torch.as_tensor(sel, device=dev)
+            g = _Group()
+            g.idx, g.kx, g.ky, g.n = idx, int(k // 100000), int(k % 100000), len(sel)
+            sb = torch.stack([swb[idx], shb[idx]])  # stretched size in bins
+            origin = torch.tensor([[self.xl / self.bw], [self.yl / self.bh]], dtype=torch.float64, device=dev)
+            g.c0 = (origin + 0.5 * sb.double()).to(dt)  # t = c / bin - c0: lower-left in bins
+            g.size = sb
+            g.sa = ((w[idx] * h[idx]).double() / (sb[0].double() * sb[1].double())).to(dt)
+            reg = torch.as_tensor(fill_np[sel].astype(np.float64) * self.region, device=dev)
+            g.base0 = (reg + self.pny + 1).to(dt) if self.region < 2**24 else (reg + self.pny + 1)
+            a = torch.arange(g.kx, device=dev)
+            b = torch.arange(g.ky, device=dev)
+            g.off = (a.view(-1, 1) * self.pny + b.view(1, -1)).view(-1, 1)
+            g.ar0x, g.ar1x = a.to(dt).view(-1, 1), (a + 1).to(dt).view(-1, 1)
+            g.ar0y, g.ar1y = b.to(dt).view(-1, 1), (b + 1).to(dt).view(-1, 1)
+            self._g.append(g)
+            self.groups.append((idx, g.kx, g.ky, bool(fill_np[sel[0]])))
 
-    def _stencil(self, cx, cy, idx, kx, ky):
-        """Flat bin ids and overlap areas (n x kx x ky) of nodes `idx`."""
-        pg = self._per_group.get(id(idx))
-        sw, sh, sc = pg if pg is not None else (self.sw[idx], self.sh[idx], self.scale[idx].view(-1, 1, 1))
-        lx = torch.index_select(cx, 0, idx) - 0.5 * sw
-        ly = torch.index_select(cy, 0, idx) - 0.5 * sh
-        ix0 = torch.floor((lx - self.xl) / self.bw).long()
-        iy0 = torch.floor((ly - self.yl) / self.bh).long()
-        ix = ix0.unsqueeze(1) + torch.arange(kx, device=self.device)
-        iy = iy0.unsqueeze(1) + torch.arange(ky, device=self.device)
-        bxl = self.xl + ix.to(cx.dtype) * self.bw
-        byl = self.yl + iy.to(cx.dtype) * self.bh
-        ox = (torch.minimum(bxl + self.bw, (lx + sw).unsqueeze(1)) - torch.maximum(bxl, lx.unsqueeze(1))).clamp(min=0)
-        oy = (torch.minimum(byl + self.bh, (ly + sh).unsqueeze(1)) - torch.maximum(byl, ly.unsqueeze(1))).clamp(min=0)
-        okx = (ix >= 0) & (ix < self.nbx)
-        oky = (iy >= 0) & (iy < self.nby)
-        ox = ox * okx
-        oy = oy * oky
-        ov = ox.unsqueeze(2) * oy.unsqueeze(1) * sc
-        flat = ix.clamp(0, self.nbx - 1).unsqueeze(2) * self.nby + iy.clamp(0, self.nby - 1).unsqueeze(1)
+    def _stencil(self, v: torch.Tensor, g: _Group):
+        """Flat padded-bin ids (kx*ky x n) and charges (kx*ky x n) of group `g` at centres v (2 x N).
+        Component-major layout (the node index innermost) keeps every broadcast vectorised."""
+        c = v.index_select(1, g.idx)
+        t = torch.addcmul(-g.c0, c, self._inv_b(c))
+        i0 = torch.floor(t)
+        i0[0].clamp_(-1.0, float(self.nbx))
+        i0[1].clamp_(-1.0, float(self.nby))
+        f = t - i0
+        e = f + g.size
+        ox = (torch.minimum(g.ar1x, e[0]) - torch.maximum(g.ar0x, f[0])).clamp_(min=0) * g.sa
+        oy = (torch.minimum(g.ar1y, e[1]) - torch.maximum(g.ar0y, f[1])).clamp_(min=0)
+        ov = (ox.unsqueeze(1) * oy.unsqueeze(0)).view(-1, g.n)
+        base = torch.addcmul(g.base0 + i0[1].to(g.base0.dtype), i0[0].to(g.base0.dtype), self._pny_t(g.base0))
+        flat = base.long() + g.off
         return flat, ov
+
+    def _inv_b(self, c: torch.Tensor) -> torch.Tensor:
+        ib = getattr(self, "_ib", None)
+        if ib is None or ib.dtype != c.dtype:
+            ib = torch.tensor([[1.0 / self.bw], [1.0 / self.bh]], dtype=c.dtype, device=self.device)
+            self._ib = ib
+        return ib
+
+    def _pny_t(self, like: torch.Tensor) -> torch.Tensor:
+        return torch.tensor(float(self.pny), dtype=like.dtype, device=self.device)
+
+    def _interior(self, buf: torch.Tensor, region: int) -> torch.Tensor:
+        s = region * self.region
+        return buf[s : s + self.np_].view(self.pnx, self.pny)[1:-1, 1:-1]
 
     def charge_map(self, cx: torch.Tensor, cy: torch.Tensor, upto: int | None = None) -> torch.Tensor:
         """Movable (and filler) area per bin; `upto` limits to the first nodes (no fillers)."""
-        m = torch.zeros(self.nbx * self.nby, dtype=cx.dtype, device=self.device)
-        for idx, kx, ky, _ in self.groups:
+        v = torch.stack([cx, cy])
+        buf = torch.zeros(2 * self.region, dtype=cx.dtype, device=self.device)
+        for g in self._g:
+            flat, ov = self._stencil(v, g)
             if upto is not None:
-                idx = idx[idx < upto]
-                if len(idx) == 0:
-                    continue
-            flat, ov = self._stencil(cx, cy, idx, kx, ky)
-            m.index_add_(0, flat.reshape(-1), ov.reshape(-1))
-        return m.view(self.nbx, self.nby)
+                keep = g.idx < upto
+                flat, ov = flat[:, keep], ov[:, keep]
+            buf = buf.index_add(0, flat.reshape(-1), ov.reshape(-1))
+        return self._interior(buf, 0) + self._interior(buf, 1)
 
     # ----- Poisson ------------------------------------------------------------------------------
     def solve(self, rho: torch.Tensor, potential: bool = False):
         """(field_x, field_y[, potential]) of a density map (area per bin / bin area).
 
         b = a / (wu^2 + wv^2); ex = S_x[wu C_y b], ey = S_y[wv C_x b]: four 1-D passes."""
+        return self._solve(rho, self.k_psi, self.k_psi * self.wu, self.k_psi * self.wv, potential)
+
+    def _solve(self, rho, k, kx, ky, potential: bool):
         if self.dense:
-            b = (self.cx @ rho @ self.cy.T) * self.k_psi
-            cyb = b @ self.cy  # [u, j]
-            cxb = self.cx.T @ b  # [i, v]
-            ex = self.sx.T @ (cyb * self.wu)
-            ey = (cxb * self.wv) @ self.sy
+            a = self.cx @ rho @ self.cy.T
+            ex = self.sx.T @ (a * kx) @ self.cy
+            ey = self.cx.T @ (a * ky) @ self.sy
             if potential:
-                return ex, ey, self.cx.T @ cyb
+                return ex, ey, self.cx.T @ (a * k) @ self.cy
             return ex, ey
-        a = _dct(_dct(rho).transpose(0, 1)).transpose(0, 1)
-        b = a * self.k_psi
-        cyb = _synth(b, False)  # along y
-        cxb = _synth(b.transpose(0, 1), False)  # along x, (nby, nbx)
-        ex = _synth((cyb * self.wu).transpose(0, 1), True).transpose(0, 1)
-        ey = _synth((cxb * self.wv.transpose(0, 1)).transpose(0, 1), True)
+        fx, fy = self.fx, self.fy
+        a = fx.dct(fy.dct(rho).T).T  # DCT along y, then along x
+        ex = fx.sin_synth(fy.cos_synth(a * kx).T).T
+        ey = fy.sin_synth(fx.cos_synth((a * ky).T).T)
         if potential:
-            return ex, ey, _synth(cyb.transpose(0, 1), False).transpose(0, 1)
+            return ex, ey, fx.cos_synth(fy.cos_synth(a * k).T).T
         return ex, ey
+
+    def energy_grad_v(self, v: torch.Tensor, energy: bool = False):
+        """(energy or None, dD/dc (2 x N), map of the non-filler nodes) at centres v (2 x N)."""
+        buf = torch.zeros(2 * self.region, dtype=v.dtype, device=self.device)
+        st = []
+        for g in self._g:
+            flat, ov = self._stencil(v, g)
+            fl = flat.view(-1)
+            buf.index_add_(0, fl, ov.view(-1))
+            st.append((g, fl, ov))
+        m_real = self._interior(buf, 0)
+        q = m_real + self._interior(buf, 1) + self.fixed_t
+        res = self._solve(q, self._k_q, self._kx_q, self._ky_q, energy)
+        ex, ey = res[0], res[1]
+        e = 0.5 * float((q * res[2]).sum()) if energy else None
+        fxb = torch.zeros(2 * self.region, dtype=v.dtype, device=self.device)
+        fyb = torch.zeros(2 * self.region, dtype=v.dtype, device=self.device)
+        for r in (0, 1):
+            self._interior(fxb, r).copy_(ex)
+            self._interior(fyb, r).copy_(ey)
+        grad = torch.empty_like(v)
+        for g, fl, ov in st:
+            gx = (ov * fxb.index_select(0, fl).view_as(ov)).sum(0)
+            gy = (ov * fyb.index_select(0, fl).view_as(ov)).sum(0)
+            grad.index_copy_(1, g.idx, torch.stack([gx, gy]).neg_())
+        return e, grad, m_real
 
     def energy_grad(self, cx: torch.Tensor, cy: torch.Tensor, energy: bool = False):
         """(energy or None, dD/dcx, dD/dcy, map of the non-filler nodes)."""
-        nb = self.nbx * self.nby
-        m_real = torch.zeros(nb, dtype=cx.dtype, device=self.device)
-        m_fill = torch.zeros(nb, dtype=cx.dtype, device=self.device)
-        st = []
-        for idx, kx, ky, fill in self.groups:
-            flat, ov = self._stencil(cx, cy, idx, kx, ky)
-            (m_fill if fill else m_real).index_add_(0, flat.reshape(-1), ov.reshape(-1))
-            st.append((idx, flat, ov))
-        q = (m_real + m_fill).view(self.nbx, self.nby) + self.fixed_t
-        res = self.solve(q / self.bin_area, potential=energy)
-        ex, ey = res[0], res[1]
-        e = 0.5 * float((q * res[2]).sum()) if energy else None
-        gx = torch.empty_like(cx)
-        gy = torch.empty_like(cy)
-        fx, fy = ex.reshape(-1), ey.reshape(-1)
-        for idx, flat, ov in st:
-            fl = flat.reshape(-1)
-            gx[idx] = -(ov * torch.index_select(fx, 0, fl).view_as(ov)).sum((1, 2))
-            gy[idx] = -(ov * torch.index_select(fy, 0, fl).view_as(ov)).sum((1, 2))
-        return e, gx, gy, m_real.view(self.nbx, self.nby)
+        e, g, m = self.energy_grad_v(torch.stack([cx, cy]), energy)
+        return e, g[0], g[1], m
 
     def overflow(self, real_map: torch.Tensor, real_area: float) -> float:
         """Sum over bins of the movable area above the free capacity, over the movable area."""

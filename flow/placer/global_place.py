@@ -114,24 +114,24 @@ def global_place(design: Design, placement: Placement, movable: np.ndarray, para
 
     def grads(v: torch.Tensor):
         wl, gwx, gwy, hp = wirelength_grad(fnets, v[0], v[1], state["gamma"])
-        e, gdx, gdy, mreal = dens.energy_grad(v[0], v[1])
-        return gwx, gwy, gdx, gdy, hp, mreal
+        e, gd, mreal = dens.energy_grad_v(v)
+        return gwx, gwy, gd, hp, mreal
 
     def grad_fn(v: torch.Tensor) -> torch.Tensor:
-        gwx, gwy, gdx, gdy, hp, mreal = grads(v)
+        gwx, gwy, gd, hp, mreal = grads(v)
         lam = state["lam"]
-        g = lam * torch.stack([gdx, gdy])
+        g = gd.mul_(lam)
         g[0, :n_mov] += gwx
         g[1, :n_mov] += gwy
-        pre = (pins_all + lam * area_all).clamp(min=1.0)
+        pre = torch.add(pins_all, area_all, alpha=lam).clamp_(min=1.0)
         state["hpwl"] = hp
         state["overflow"] = dens.overflow(mreal, mov_area)
-        return g / pre
+        return g.div_(pre)
 
     v0 = project(v0)
-    gwx, gwy, gdx, gdy, hp, mreal = grads(v0)
+    gwx, gwy, gd, hp, mreal = grads(v0)
     gw1 = float(gwx.abs().sum() + gwy.abs().sum())
-    gd1 = float(gdx[:n_mov].abs().sum() + gdy[:n_mov].abs().sum() + gdx[n_mov:].abs().sum() + gdy[n_mov:].abs().sum())
+    gd1 = float(gd.abs().sum())
     state["lam"] = p.density_weight * gw1 / max(gd1, 1e-30) if lam_init is None else lam_init
     state["overflow"] = dens.overflow(mreal, mov_area)
     state["gamma"] = p.gamma * bin_size * 10 ** (p.gamma_k * state["overflow"] + p.gamma_b)

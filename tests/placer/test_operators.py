@@ -7,7 +7,7 @@ import math
 import numpy as np
 import torch
 
-from flow.placer.density import ElectroDensity, _dct, _synth
+from flow.placer.density import ElectroDensity, Spectral1D, _dct, _synth
 from flow.placer.netlist import build_netlist
 from flow.placer.wirelength import FlatNets, WAWirelength, wa_flat, wirelength_grad
 from tests.placer.tiny import tiny_design
@@ -71,6 +71,21 @@ def test_netlist_wirelength_gradient_vs_finite_differences():
         assert abs(float((up - dn) / (2 * eps)) - float(gx[i])) < 1e-5 * max(1.0, abs(float(gx[i])))
 
 
+def test_fft_transforms_match_matrices():
+    for dt, tol in ((torch.float64, 1e-9), (torch.float32, 2e-4)):
+        for n in (16, 256):
+            t = Spectral1D(n, torch.device("cpu"), dt)
+            x = torch.randn(3, n, dtype=dt)
+            i = torch.arange(n, dtype=torch.float64)
+            c = torch.cos(math.pi * i.view(-1, 1) * (2 * i + 1) / (2 * n)).to(dt)
+            s = torch.sin(math.pi * i.view(-1, 1) * (2 * i + 1) / (2 * n)).to(dt)
+            scale = float((x @ c).abs().max())
+            assert float((t.dct(x) - x @ c.T).abs().max()) < tol * scale
+            assert float((t.cos_synth(x) - x @ c).abs().max()) < tol * scale
+            assert float((t.sin_synth(x) - x @ s).abs().max()) < tol * scale
+            assert float((t.dct(x.T.contiguous().T) - x @ c.T).abs().max()) < tol * scale
+
+
 def test_spectral_transforms_match_matrices():
     n = 16
     x = torch.randn(3, n, dtype=torch.float64)
@@ -119,6 +134,7 @@ def test_density_field_is_the_potential_gradient():
 def test_dense_and_fft_poisson_agree():
     dens = ElectroDensity((0.0, 0.0, 100.0, 50.0), 64, 32, 1.0, np.zeros((0, 4)), torch.device("cpu"), torch.float64)
     rho = torch.rand(64, 32, dtype=torch.float64)
+    dens.dense = True
     a = dens.solve(rho, potential=True)
     dens.dense = False
     b = dens.solve(rho, potential=True)
