@@ -91,7 +91,7 @@ def read_nodes(path: Path):
     if FAST:
         try:
             return _fast_nodes(Path(path))[:5]
-        except Fallback:
+        except _DECLINED:
             pass
     return _read_nodes(path)[:5]
 
@@ -299,7 +299,7 @@ def read_pl(path: Path, check_unique: bool = True):
             if check_unique:
                 NameTable(tok, name_tok)  # Fallback on a duplicate name
             return tok.strings(name_tok), x, y, orient, fixed
-        except Fallback:
+        except _DECLINED:
             pass
     return _read_pl_ref(path, check_unique)
 
@@ -461,7 +461,7 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
         try:
             names, width, height, terminal, terminal_ni, table = _fast_nodes(files["nodes"])  # type: ignore[arg-type]
             node_index = None  # a pandas Index only when some lookup needs one (Design.node_index)
-        except Fallback:
+        except _DECLINED:
             pass
     if table is None:
         names, width, height, terminal, terminal_ni, node_index = _read_nodes(files["nodes"])  # type: ignore[arg-type]
@@ -492,7 +492,7 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
             try:
                 table = table if table is not None else NameTable.from_names(names)
                 nets = _fast_nets(files["nets"], table)  # type: ignore[arg-type]
-            except Fallback:
+            except _DECLINED:
                 pass
         if nets is None:
             nets = read_nets(files["nets"], design.node_index)  # type: ignore[arg-type]
@@ -519,7 +519,7 @@ def _read_placement(path: Path, design: Design, require_all: bool, table: NameTa
         try:
             table = table if table is not None else NameTable.from_names(design.node_names)
             return _fast_placement(path, design, table, require_all)
-        except Fallback:
+        except _DECLINED:
             pass
     names, x, y, orient, fixed = _read_pl_ref(path, check_unique=False)
     if len(names) == design.num_nodes and (names == design.node_names).all():
@@ -552,6 +552,9 @@ def _read_placement(path: Path, design: Design, require_all: bool, table: NameTa
 # ----- fast path (flow.bookshelf.scan): identical arrays, Fallback on anything unusual ---------
 
 FAST = True  # False: every file through the reference path (the tests compare the two)
+# what makes a file go through the reference path: the fast path's own refusal, or an input shape
+# it trips on unforeseen (the reference path then reads the file and reports what is wrong)
+_DECLINED = (Fallback, IndexError, KeyError, TypeError, ValueError, ArithmeticError)
 
 
 def _fast_header(path: Path, tok: Tokens, kind: str, keys: tuple[str, ...]) -> tuple[dict[str, int], int]:
@@ -582,7 +585,7 @@ def _fast_nodes(path: Path):
     rest = np.flatnonzero(~flag) + start
     if len(rest) % 3 == 1:
         last = len(tok) - 1
-        gap = tok.data[int(tok.end[last - 1]) : int(tok.start[last])]
+        gap = tok.text(int(tok.start[last - 1] + tok.length[last - 1]), int(tok.start[last]))
         if rest[-1] == last and (b"\n" in gap or b"\r" in gap):  # alone on the last non-empty line
             log.warning("%s: last line %r has no size: skipped", path, tok.head(last + 1)[-1])
             rest = rest[:-1]

@@ -27,6 +27,7 @@ class Fallback(Exception):
 # 2 anything the fast path leaves to the reference reader (other control bytes, non-ASCII)
 _CLASS = bytes(0 if b in (9, 10, 13, 32) else 2 if (b < 32 or b >= 127) else 1 for b in range(256))
 _COMMENT = re.compile(rb"#[^\n]*")
+_CHUNK = 1 << 22  # bytes per tokenizing chunk
 _PAD = 264  # zero bytes after the data, so that fixed-width gathers never run off the end
 _P10_INT = 10 ** np.arange(19, dtype=np.int64)
 _P10_FLOAT = np.array([10.0**k for k in range(23)])  # exact: 10**22 is the largest exact power
@@ -51,23 +52,40 @@ class Tokens:
     def __init__(self, data: bytes):
         if b"#" in data:
             data = _COMMENT.sub(b"", data)
-        cls = data.translate(_CLASS)
-        if b"\x02" in cls:
-            raise Fallback
-        c = np.frombuffer(cls, dtype=np.int8)
-        edges = np.flatnonzero(c[1:] != c[:-1]) + 1
-        if len(c) and c[0]:
-            edges = np.concatenate([[0], edges])
-        if len(c) and c[-1]:
-            edges = np.append(edges, len(c))
-        self.data = data
+        starts, lengths = [], []
+        a = 0
+        while a < len(data):  # chunks that end at a line break: small temporaries, whole tokens
+            b = data.find(b"\n", a + _CHUNK)
+            b = len(data) if b < 0 else b
+            cls = data[a:b].translate(_CLASS)
+            if b"\x02" in cls:
+                raise Fallback
+            c = np.frombuffer(cls, dtype=np.int8)
+            edges = np.flatnonzero(c[1:] != c[:-1])
+            edges += 1
+            if c[0]:
+                edges = np.concatenate([[0], edges])
+            if c[-1]:
+                edges = np.append(edges, len(c))
+            starts.append(edges[0::2] + a)
+            lengths.append((edges[1::2] - edges[0::2]).astype(np.int32))
+            a = b
+        self.start = np.concatenate(starts) if starts else np.zeros(0, np.int64)
+        self.length = np.concatenate(lengths) if lengths else np.zeros(0, np.int32)
+        del starts, lengths
         self.buf = np.frombuffer(data + bytes(_PAD), dtype=np.uint8)
+        self.size = len(data)
         # the 8 bytes from every offset, as one little-endian uint64 (an unaligned, overlapping view)
         self.u64 = np.ndarray(shape=(len(self.buf) - 7,), dtype="<u8", buffer=self.buf, strides=(1,))
-        self.start = edges[0::2].copy()
-        self.end = edges[1::2].copy()
-        self.length = self.end - self.start
         self.first = self.buf[self.start]
+
+    @property
+    def end(self) -> np.ndarray:
+        return self.start + self.length
+
+    def text(self, a: int, b: int) -> bytes:
+        """The bytes from offset a to b."""
+        return self.buf[a:b].tobytes()
 
     def __len__(self) -> int:
         return len(self.start)
@@ -93,8 +111,14 @@ class Tokens:
     def codes(self, sel: np.ndarray, table: dict[str, int]) -> np.ndarray:
         """int8 codes of the tokens `sel` (-1 where not in table)."""
         out = np.full(len(sel), -1, dtype=np.int8)
+        if max(map(len, table)) > 8:
+            for name, code in table.items():
+                out[self.equals(name, sel)] = code
+            return out
+        keys = self.words(sel, 1)[:, 0]  # names of up to 8 bytes: one exact key per token
         for name, code in table.items():
-            out[self.equals(name, sel)] = code
+            out[keys == np.uint64(int.from_bytes(name.encode("ascii"), "little"))] = code
+        out[self.length[sel] > 8] = -1
         return out
 
     # ----- strings -----------------------------------------------------------------------------
@@ -115,8 +139,8 @@ class Tokens:
     def head(self, k: int) -> list[str]:
         """The first k tokens as a list of str."""
         k = min(k, len(self))
-        ends = self.end[:k].tolist()
-        return [self.data[s : ends[i]].decode("ascii") for i, s in enumerate(self.start[:k].tolist())]
+        ends = (self.start[:k] + self.length[:k]).tolist()
+        return [self.text(s, ends[i]).decode("ascii") for i, s in enumerate(self.start[:k].tolist())]
 
     # ----- numbers -----------------------------------------------------------------------------
     def floats(self, sel: np.ndarray) -> np.ndarray:
@@ -188,10 +212,12 @@ class Tokens:
             nw = max(1, (int(length.max()) + 7) // 8 if len(sel) else 1)
         if nw * 8 + 8 > _PAD:
             raise Fallback
+        if nw == 1:
+            return (self.u64[s] & _MASK[np.minimum(length, 8)])[:, None]
         out = np.empty((len(sel), nw), dtype=np.uint64)
         for j in range(nw):
-            rem = length - 8 * j if j else length
-            out[:, j] = self.u64[s + 8 * j if j else s] & _MASK[np.clip(rem, 0, 8)]
+            rem = np.minimum(np.maximum(length - 8 * j, 0), 8)
+            out[:, j] = self.u64[s + 8 * j] & _MASK[rem]
         return out
 
 
