@@ -1,4 +1,6 @@
-"""`flow bench --suite io`: Bookshelf I/O benchmark on generated ISPD2005-scale designs.
+"""`flow bench --suite io`: Bookshelf I/O benchmark on generated ISPD2005-scale designs;
+`flow bench --suite placer --mode fixed|mixed --designs ibm01,...`: the built-in placer against
+DREAMPlace's reference runs (see flow.placer.bench).
 
 For each design (adaptec1-like from the real adaptec1 nodes/rows/fixed objects; with `--large` a
 synthetic bigblue4-scale design of ~2.2M nodes and 8.9M pins), generated once and cached under
@@ -225,23 +227,83 @@ def default_like() -> Path | None:
     return next((p for p in candidates if p.exists()), None)
 
 
+def run_placer(designs: list[str], mode: str, work: Path, seed: int, device: str) -> dict:
+    """The placer suite: `flow.placer.bench.run_placer_bench` (one fresh `flow place` process per
+    design, 1 thread) against DREAMPlace's reference runs."""
+    from flow.placer.bench import run_placer_bench
+
+    rows = run_placer_bench(designs, mode, seed=seed, device=device, work=work)
+    import platform
+
+    return {
+        "suite": "placer",
+        "mode": mode,
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
+        "limits": {"hpwl_ratio": 1.03 if mode == "fixed" else 1.05, "wall_ratio": 3.0},
+        "results": rows,
+    }
+
+
+def placer_table(result: dict) -> str:
+    head = ("design", "mode", "HPWL", "DREAMPlace", "ratio", "legal", "wall s", "CPU s", "DP wall s", "wall x",
+            "CPU x")
+    lines = ["  ".join(f"{h:>11s}" if i else f"{h:<8s}" for i, h in enumerate(head))]
+    for r in result["results"]:
+        if not r.get("ok"):
+            lines.append(f"{r['design']:<8s}  {r['mode']:>11s}  FAILED after {r['wall_s']:.1f} s: {r.get('error', '')}")
+            continue
+
+        def f(v, fmt):
+            return format(v, fmt) if isinstance(v, int | float) else "-"
+
+        cells = [f"{r['design']:<8s}", f"{r['mode']:>11s}", f"{f(r.get('hpwl'), '.6g'):>11s}",
+                 f"{f(r.get('dreamplace_hpwl'), '.6g'):>11s}", f"{f(r.get('hpwl_ratio'), '.4f'):>11s}",
+                 f"{str(r.get('legal')):>11s}", f"{f(r.get('wall_s'), '.2f'):>11s}", f"{f(r.get('cpu_s'), '.2f'):>11s}",
+                 f"{f(r.get('dreamplace_wall_s'), '.2f'):>11s}", f"{f(r.get('wall_ratio'), '.2f'):>11s}",
+                 f"{f(r.get('cpu_ratio'), '.2f'):>11s}"]
+        lines.append("  ".join(cells))
+    return "\n".join(lines)
+
+
 @click.command()
-@click.option("--suite", type=click.Choice(["io"]), default="io", show_default=True, help="Which benchmark.")
+@click.option("--suite", type=click.Choice(["io", "placer"]), default="io", show_default=True, help="Which benchmark.")
 @click.option("--large", is_flag=True, help="Also the bigblue4-scale design (~2.2M nodes, 8.9M pins; minutes, GBs).")
 @click.option("--no-adaptec1", is_flag=True, help="Skip the adaptec1-like design.")
 @click.option("--like", type=click.Path(dir_okay=False, exists=True), default=None,
               help="adaptec1 .aux (default: found under $FLOW_BENCHMARKS).")
 @click.option("--work", type=click.Path(file_okay=False), default="runs/bench", show_default=True,
-              help="Cache folder for the generated designs.")
+              help="Cache folder for the generated designs (placer suite: its placements and logs).")
 @click.option("--repeat", default=3, show_default=True, type=click.IntRange(min=1), help="Best of N timings.")
 @click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--mode", type=click.Choice(["fixed", "mixed"]), default="fixed", show_default=True,
+              help="Placer suite: cells around DREAMPlace's macros (fixed) or mixed-size placement.")
+@click.option("--designs", default="ibm01,ibm02,ibm03,ibm04,ibm06", show_default=True,
+              help="Placer suite: comma-separated designs.")
+@click.option("--device", default="cpu", show_default=True, help="Placer suite: torch device.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None,
-              help="Where to write the JSON result (default: WORK/bench_io.json).")
-def bench(suite, large, no_adaptec1, like, work, repeat, seed, json_path) -> None:
-    """Time `flow info` (read + summary) against str.split() of the same files, HPWL, peak memory."""
+              help="Where to write the JSON result (default: WORK/bench_io.json or WORK/bench_placer_MODE.json).")
+def bench(suite, large, no_adaptec1, like, work, repeat, seed, mode, designs, device, json_path) -> None:
+    """I/O suite: time `flow info` (read + summary) against str.split() of the same files, HPWL, peak
+    memory. Placer suite: the built-in placer against DREAMPlace's reference runs (HPWL, legality,
+    wall and CPU seconds of a fresh 1-thread `flow place` process, ratios)."""
     from flow.bookshelf.text import atomic_write_text
 
     work_dir = Path(work)
+    if suite == "placer":
+        names = [d.strip() for d in designs.split(",") if d.strip()]
+        result = run_placer(names, mode, work_dir / "placer", seed, device)
+        out = Path(json_path) if json_path else work_dir / f"bench_placer_{mode}.json"
+        atomic_write_text(out, json.dumps(result, indent=2) + "\n")
+        click.echo(placer_table(result))
+        click.echo(f"json: {out}")
+        lim = result["limits"]
+        bad = [r["design"] for r in result["results"]
+               if not r.get("ok") or not r.get("legal") or r.get("hpwl_ratio", 9) > lim["hpwl_ratio"]
+               or r.get("wall_ratio", 9) > lim["wall_ratio"]]
+        if bad:
+            click.echo(f"outside the targets (HPWL x{lim['hpwl_ratio']:g}, wall x{lim['wall_ratio']:g}, legal): "
+                       f"{', '.join(bad)}")
+        return
     like_path = None if no_adaptec1 else (Path(like) if like else default_like())
     result = run_io(work_dir, like_path, large, repeat, seed)
     out = Path(json_path) if json_path else work_dir / "bench_io.json"

@@ -11,11 +11,43 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from flow.design import Design, Placement
 from flow.metrics.hpwl import oriented_offsets
 from flow.placer.legalize import row_segments
+
+
+def _load_lsap():
+    """scipy's linear_sum_assignment from its compiled module alone: `import scipy.optimize`
+    costs about 0.4 s of start-up (it loads scipy.linalg, sparse, ...); the extension needs none
+    of it. Falls back to the package import."""
+    try:
+        import glob
+        import importlib.machinery
+        import importlib.util
+        import os
+
+        spec = importlib.util.find_spec("scipy")
+        found = glob.glob(os.path.join(os.path.dirname(spec.origin), "optimize", "_lsap.*"))
+        path = next(f for f in found if f.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES)))
+        loader = importlib.machinery.ExtensionFileLoader("scipy.optimize._lsap", path)
+        mod = importlib.util.module_from_spec(importlib.util.spec_from_loader("scipy.optimize._lsap", loader))
+        loader.exec_module(mod)
+        return mod.linear_sum_assignment
+    except Exception:  # noqa: BLE001 - any layout change: the public import
+        from scipy.optimize import linear_sum_assignment
+
+        return linear_sum_assignment
+
+
+_LSAP = None
+
+
+def linear_sum_assignment(cost: np.ndarray):
+    global _LSAP
+    if _LSAP is None:
+        _LSAP = _load_lsap()
+    return _LSAP(cost)
 
 
 @dataclass

@@ -86,3 +86,25 @@ def test_place_fails_clearly_when_cells_do_not_fit(tmp_path):
     with pytest.raises(PlacementError, match="exceeds"):
         place(d, seed=0, device="cpu", params=FAST, log_path=tmp_path / "f.log")
     assert "FAILED" in (tmp_path / "f.log").read_text()
+
+
+def test_bench_suite_placer_table(monkeypatch, tmp_path):
+    """`flow bench --suite placer` passes mode/designs through and prints one row per design."""
+    import flow.placer.bench as pb
+    from flow.commands.bench import bench
+
+    seen = {}
+
+    def fake(designs, mode="fixed", **kw):
+        seen.update(designs=list(designs), mode=mode)
+        return [{"design": d, "mode": mode, "ok": True, "hpwl": 2.4e6, "dreamplace_hpwl": 2.368e6, "hpwl_ratio": 1.0135,
+                 "legal": True, "wall_s": 12.0, "cpu_s": 9.0, "dreamplace_wall_s": 10.1, "wall_ratio": 1.19,
+                 "cpu_ratio": 0.89} for d in designs]
+
+    monkeypatch.setattr(pb, "run_placer_bench", fake)
+    r = CliRunner().invoke(bench, ["--suite", "placer", "--mode", "mixed", "--designs", "ibm01,ibm02", "--work",
+                                   str(tmp_path)])
+    assert r.exit_code == 0, r.output + repr(r.exception)
+    assert seen == {"designs": ["ibm01", "ibm02"], "mode": "mixed"}
+    assert "ibm02" in r.output and "1.0135" in r.output and "1.19" in r.output
+    assert (tmp_path / "bench_placer_mixed.json").exists()
