@@ -258,6 +258,23 @@ def _parse_keys(keys: np.ndarray) -> np.ndarray:
     return val
 
 
+def _numbered(keys: np.ndarray, length: np.ndarray, prefix: int) -> tuple[np.ndarray, np.ndarray]:
+    """(ok, number) for one-word names `prefix` + a canonical decimal (no leading zero): ok where
+    a name has that form; number its value (0 where not ok)."""
+    b = keys.astype("<u8", copy=False).view(np.uint8).reshape(-1, 8)
+    ok = (b[:, 0] == prefix) & (length >= 2) & (length <= 8) & ((b[:, 1] != 48) | (length == 2))
+    if 48 <= prefix <= 57:
+        ok[:] = False
+    num = np.zeros(len(keys), dtype=np.int64)
+    for k in range(1, int(min(8, length.max())) if len(keys) else 1):
+        active = length > k
+        d = b[:, k] - np.uint8(48)
+        ok &= ~active | (d < 10)
+        num = np.where(active, num * 10 + d, num)
+    num[~ok] = 0
+    return ok, num
+
+
 def word_hash(words: np.ndarray) -> np.ndarray:
     """A 64-bit hash of each row of `words` (exact when one word)."""
     h = words[:, 0].copy()
@@ -274,6 +291,17 @@ class NameTable:
         import pandas as pd
 
         self.words = tok.words(sel)
+        self.dense = None  # (prefix byte, number -> index) when every name is one letter + a number
+        if self.words.shape[1] == 1 and len(sel):
+            prefix = int(self.words[0, 0] & np.uint64(0xFF))
+            ok, num = _numbered(self.words[:, 0], tok.length[sel], prefix)
+            if ok.all() and int(num.max()) < 4 * len(num) + 64:
+                number_to_index = np.full(int(num.max()) + 1, -1, dtype=np.int64)
+                number_to_index[num] = np.arange(len(num), dtype=np.int64)
+                if np.count_nonzero(number_to_index >= 0) != len(num):
+                    raise Fallback  # a duplicate name: the reference reports it
+                self.dense = (prefix, number_to_index)
+                return
         self.index = pd.Index(word_hash(self.words))
         if not self.index.is_unique:
             raise Fallback  # a duplicate name (an error the reference reports) or a hash collision
@@ -301,6 +329,13 @@ class NameTable:
         if len(sel) == 0 or len(self) == 0:
             return np.full(len(sel), -1, dtype=np.int64)
         w = tok.words(sel, nw)
+        if self.dense is not None:  # names like o123: the number is the key, no hashing
+            prefix, number_to_index = self.dense
+            ok, num = _numbered(w[:, 0], tok.length[sel], prefix)
+            ok &= num < len(number_to_index)
+            idx = np.full(len(sel), -1, dtype=np.int64)
+            idx[ok] = number_to_index[num[ok]]
+            return idx
         idx = np.asarray(self.index.get_indexer(word_hash(w)), dtype=np.int64)
         idx[tok.length[sel] > nw * 8] = -1  # longer than every name
         if nw > 1:  # one word is its own exact key; several: check every word

@@ -153,3 +153,16 @@ def test_read_pl_fast_equals_reference(monkeypatch):
     monkeypatch.setattr(reader, "FAST", False)
     ref = read_pl(path)
     assert all(identical(a, b) for a, b in zip(ref, fast, strict=True))
+
+
+def test_name_table_numbered_names():
+    rng = np.random.default_rng(3)
+    names = np.array([f"o{i}" for i in rng.permutation(100)], dtype=object)
+    table = NameTable.from_names(names)
+    assert table.dense is not None  # one letter + a number: looked up by the number
+    query = ["o0", "o01", "o99", "o100", "p5", "o5x", "o", "o123456789", "o00", str(names[7])]
+    tok = Tokens(" ".join(query).encode())
+    where = {n: i for i, n in enumerate(names)}
+    assert table.lookup(tok, np.arange(len(query))).tolist() == [where.get(q, -1) for q in query]
+    with pytest.raises(Fallback):
+        NameTable.from_names(np.array(["o1", "o2", "o1"], dtype=object))
