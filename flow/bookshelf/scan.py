@@ -258,13 +258,11 @@ def _parse_keys(keys: np.ndarray) -> np.ndarray:
     return val
 
 
-def _numbered(keys: np.ndarray, length: np.ndarray, prefix: int) -> tuple[np.ndarray, np.ndarray]:
-    """(ok, number) for one-word names `prefix` + a canonical decimal (no leading zero): ok where
-    a name has that form; number its value (0 where not ok)."""
+def _numbered(keys: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ok, number) for one-word names: ok where a name is one non-digit byte and a canonical
+    decimal (no leading zero); number its value (0 where not ok)."""
     b = keys.astype("<u8", copy=False).view(np.uint8).reshape(-1, 8)
-    ok = (b[:, 0] == prefix) & (length >= 2) & (length <= 8) & ((b[:, 1] != 48) | (length == 2))
-    if 48 <= prefix <= 57:
-        ok[:] = False
+    ok = ((b[:, 0] - np.uint8(48)) >= 10) & (length >= 2) & (length <= 8) & ((b[:, 1] != 48) | (length == 2))
     num = np.zeros(len(keys), dtype=np.int64)
     for k in range(1, int(min(8, length.max())) if len(keys) else 1):
         active = length > k
@@ -273,6 +271,25 @@ def _numbered(keys: np.ndarray, length: np.ndarray, prefix: int) -> tuple[np.nda
         num = np.where(active, num * 10 + d, num)
     num[~ok] = 0
     return ok, num
+
+
+def _dense_table(keys: np.ndarray, length: np.ndarray):
+    """(base, size, number_to_index) when every name is a letter + a number and the numbers of
+    each letter are dense enough; None otherwise; Fallback on a duplicate name."""
+    ok, num = _numbered(keys, length)
+    if not ok.all():
+        return None
+    letter = (keys & np.uint64(0xFF)).astype(np.intp)
+    size = np.zeros(256, dtype=np.int64)
+    np.maximum.at(size, letter, num + 1)
+    if int(size.sum()) > 4 * len(keys) + 64:
+        return None
+    base = np.concatenate([[0], np.cumsum(size)[:-1]])
+    number_to_index = np.full(int(size.sum()), -1, dtype=np.int64)
+    number_to_index[base[letter] + num] = np.arange(len(keys), dtype=np.int64)
+    if np.count_nonzero(number_to_index >= 0) != len(keys):
+        raise Fallback  # a duplicate name: the reference reports it
+    return base, size, number_to_index
 
 
 def word_hash(words: np.ndarray) -> np.ndarray:
@@ -291,16 +308,10 @@ class NameTable:
         import pandas as pd
 
         self.words = tok.words(sel)
-        self.dense = None  # (prefix byte, number -> index) when every name is one letter + a number
+        self.dense = None  # when every name is a letter + a number (o123, c7, p12): (base, size, map)
         if self.words.shape[1] == 1 and len(sel):
-            prefix = int(self.words[0, 0] & np.uint64(0xFF))
-            ok, num = _numbered(self.words[:, 0], tok.length[sel], prefix)
-            if ok.all() and int(num.max()) < 4 * len(num) + 64:
-                number_to_index = np.full(int(num.max()) + 1, -1, dtype=np.int64)
-                number_to_index[num] = np.arange(len(num), dtype=np.int64)
-                if np.count_nonzero(number_to_index >= 0) != len(num):
-                    raise Fallback  # a duplicate name: the reference reports it
-                self.dense = (prefix, number_to_index)
+            self.dense = _dense_table(self.words[:, 0], tok.length[sel])
+            if self.dense is not None:
                 return
         self.index = pd.Index(word_hash(self.words))
         if not self.index.is_unique:
@@ -329,12 +340,13 @@ class NameTable:
         if len(sel) == 0 or len(self) == 0:
             return np.full(len(sel), -1, dtype=np.int64)
         w = tok.words(sel, nw)
-        if self.dense is not None:  # names like o123: the number is the key, no hashing
-            prefix, number_to_index = self.dense
-            ok, num = _numbered(w[:, 0], tok.length[sel], prefix)
-            ok &= num < len(number_to_index)
+        if self.dense is not None:  # names like o123: (letter, number) is the key, no hashing
+            base, size, number_to_index = self.dense
+            ok, num = _numbered(w[:, 0], tok.length[sel])
+            letter = (w[:, 0] & np.uint64(0xFF)).astype(np.intp)
+            ok &= num < size[letter]
             idx = np.full(len(sel), -1, dtype=np.int64)
-            idx[ok] = number_to_index[num[ok]]
+            idx[ok] = number_to_index[base[letter[ok]] + num[ok]]
             return idx
         idx = np.asarray(self.index.get_indexer(word_hash(w)), dtype=np.int64)
         idx[tok.length[sel] > nw * 8] = -1  # longer than every name

@@ -157,10 +157,11 @@ def test_read_pl_fast_equals_reference(monkeypatch):
 
 def test_name_table_numbered_names():
     rng = np.random.default_rng(3)
-    names = np.array([f"o{i}" for i in rng.permutation(100)], dtype=object)
+    names = np.array([f"o{i}" for i in range(100)] + [f"p{i}" for i in range(1, 8)], dtype=object)
+    names = names[rng.permutation(len(names))]
     table = NameTable.from_names(names)
-    assert table.dense is not None  # one letter + a number: looked up by the number
-    query = ["o0", "o01", "o99", "o100", "p5", "o5x", "o", "o123456789", "o00", str(names[7])]
+    assert table.dense is not None  # a letter + a number: looked up by (letter, number)
+    query = ["o0", "o01", "o99", "o100", "p5", "p0", "p8", "q1", "o5x", "o", "o123456789", "o00", "1", str(names[7])]
     tok = Tokens(" ".join(query).encode())
     where = {n: i for i, n in enumerate(names)}
     assert table.lookup(tok, np.arange(len(query))).tolist() == [where.get(q, -1) for q in query]
