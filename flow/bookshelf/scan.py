@@ -28,6 +28,7 @@ class Fallback(Exception):
 _CLASS = bytes(0 if b in (9, 10, 13, 32) else 2 if (b < 32 or b >= 127) else 1 for b in range(256))
 _COMMENT = re.compile(rb"#[^\n]*")
 _CHUNK = 1 << 22  # bytes per tokenizing chunk
+_BATCH = 1 << 20  # tokens per batch of number parsing / name lookup
 _PAD = 264  # zero bytes after the data, so that fixed-width gathers never run off the end
 _P10_INT = 10 ** np.arange(19, dtype=np.int64)
 _P10_FLOAT = np.array([10.0**k for k in range(23)])  # exact: 10**22 is the largest exact power
@@ -110,6 +111,8 @@ class Tokens:
 
     def codes(self, sel: np.ndarray, table: dict[str, int]) -> np.ndarray:
         """int8 codes of the tokens `sel` (-1 where not in table)."""
+        if len(sel) > _BATCH:
+            return _batched(lambda part: self.codes(part, table), sel, np.int8)
         out = np.full(len(sel), -1, dtype=np.int8)
         if max(map(len, table)) > 8:
             for name, code in table.items():
@@ -151,6 +154,8 @@ class Tokens:
         import pandas as pd
 
         sel = np.asarray(sel, dtype=np.int64)
+        if len(sel) > _BATCH:
+            return _batched(self.floats, sel, np.float64)
         val = np.empty(len(sel))
         if len(sel) == 0:
             return val
@@ -219,6 +224,15 @@ class Tokens:
             rem = np.minimum(np.maximum(length - 8 * j, 0), 8)
             out[:, j] = self.u64[s + 8 * j] & _MASK[rem]
         return out
+
+
+def _batched(fn, sel: np.ndarray, dtype) -> np.ndarray:
+    """fn over slices of `sel`: temporaries small enough for the allocator to reuse (a fresh
+    page costs more than the arithmetic on it)."""
+    out = np.empty(len(sel), dtype=dtype)
+    for a in range(0, len(sel), _BATCH):
+        out[a : a + _BATCH] = fn(sel[a : a + _BATCH])
+    return out
 
 
 def _float(t) -> float:
@@ -336,6 +350,8 @@ class NameTable:
 
     def lookup(self, tok: Tokens, sel: np.ndarray) -> np.ndarray:
         """Indices of the tokens `sel` of `tok` (-1 where unknown)."""
+        if len(sel) > _BATCH:
+            return _batched(lambda part: self.lookup(tok, part), sel, np.int64)
         nw = self.words.shape[1]
         if len(sel) == 0 or len(self) == 0:
             return np.full(len(sel), -1, dtype=np.int64)

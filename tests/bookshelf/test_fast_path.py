@@ -167,3 +167,14 @@ def test_name_table_numbered_names():
     assert table.lookup(tok, np.arange(len(query))).tolist() == [where.get(q, -1) for q in query]
     with pytest.raises(Fallback):
         NameTable.from_names(np.array(["o1", "o2", "o1"], dtype=object))
+
+
+def test_batched_and_chunked_fast_path(monkeypatch):
+    """Small batches and tokenizing chunks (as on ISPD2005-scale files) give the same arrays."""
+    from flow.bookshelf import scan
+
+    aux = bench_aux("iccad04/ibm01/ibm01.aux")
+    monkeypatch.setattr(scan, "_BATCH", 1000)
+    monkeypatch.setattr(scan, "_CHUNK", 1 << 12)
+    assert_fast_path_taken(aux)
+    assert_identical(*read_both(aux, monkeypatch))
