@@ -274,8 +274,13 @@ class ElectroDensity:
             return ex, ey
         fx, fy = self.fx, self.fy
         a = fx.dct(fy.dct(rho).T).T  # DCT along y, then along x
-        ex = fx.sin_synth(fy.cos_synth(a * kx).T).T
-        ey = fy.sin_synth(fx.cos_synth((a * ky).T).T)
+        if self.nbx == self.nby:  # both fields in one batch of each pass
+            r = fy.cos_synth(torch.stack([a * kx, (a * ky).T]))
+            s = fx.sin_synth(r.transpose(1, 2))
+            ex, ey = s[0].T, s[1]
+        else:
+            ex = fx.sin_synth(fy.cos_synth(a * kx).T).T
+            ey = fy.sin_synth(fx.cos_synth((a * ky).T).T)
         if potential:
             return ex, ey, fx.cos_synth(fy.cos_synth(a * k).T).T
         return ex, ey

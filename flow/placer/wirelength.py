@@ -19,6 +19,13 @@ def _seg_max(v: torch.Tensor, seg: torch.Tensor, n: int, lengths: torch.Tensor |
     return out.scatter_reduce_(0, seg, v, "amax", include_self=True)
 
 
+def _seg_min(v: torch.Tensor, seg: torch.Tensor, n: int, lengths: torch.Tensor | None = None) -> torch.Tensor:
+    if lengths is not None:
+        return torch.segment_reduce(v, "min", lengths=lengths)
+    out = torch.full((n,), torch.inf, dtype=v.dtype, device=v.device)
+    return out.scatter_reduce_(0, seg, v, "amin", include_self=True)
+
+
 def _g(v: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     return torch.index_select(v, 0, idx)
 
@@ -33,7 +40,7 @@ def wa_flat(p: torch.Tensor, seg: torch.Tensor, n: int, gamma: float, weight: to
     when `seg` is sorted). Returns (value, dWL/dp, exact HPWL of the same groups)."""
     inv = 1.0 / gamma
     pmax = _seg_max(p, seg, n, lengths)
-    pmin = -_seg_max(-p, seg, n, lengths)
+    pmin = _seg_min(p, seg, n, lengths)
     ea = torch.exp((p - _g(pmax, seg)) * inv)
     eb = torch.exp((_g(pmin, seg) - p) * inv)
     sa = _seg_sum(ea, seg, n)

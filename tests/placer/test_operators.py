@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import torch
 
 from flow.placer.density import ElectroDensity, Spectral1D, _dct, _synth
@@ -131,9 +132,11 @@ def test_density_field_is_the_potential_gradient():
     assert e2 < e
 
 
-def test_dense_and_fft_poisson_agree():
-    dens = ElectroDensity((0.0, 0.0, 100.0, 50.0), 64, 32, 1.0, np.zeros((0, 4)), torch.device("cpu"), torch.float64)
-    rho = torch.rand(64, 32, dtype=torch.float64)
+@pytest.mark.parametrize("nbx,nby", [(64, 32), (128, 128)])
+def test_dense_and_fft_poisson_agree(nbx, nby):
+    dens = ElectroDensity((0.0, 0.0, 100.0, 50.0), nbx, nby, 1.0, np.zeros((0, 4)), torch.device("cpu"),
+                          torch.float64)
+    rho = torch.rand(nbx, nby, dtype=torch.float64)
     dens.dense = True
     a = dens.solve(rho, potential=True)
     dens.dense = False
