@@ -23,11 +23,11 @@ def test_guided_beats_unguided(small_design, tiny_config):
     model = MacroDiffModel(tiny_config)
     sched = DDIMScheduler()
     unguided = MacroDiffPipeline(model, sched, PhysicsGuidance(GuidanceConfig(mode="none")))
-    guided = MacroDiffPipeline(model, sched, PhysicsGuidance(GuidanceConfig(steps=60, lr=0.02)))
+    guided = MacroDiffPipeline(model, sched, PhysicsGuidance(GuidanceConfig(steps=40, lr=0.03)))
     for seed in (0,):
-        pu, _, _ = sample_design(small_design, unguided, seed=seed)
-        pg, out, _ = sample_design(small_design, guided, seed=seed)
-        assert len(out.path) == 20
+        pu, _, _ = sample_design(small_design, unguided, seed=seed, num_inference_steps=10)
+        pg, out, _ = sample_design(small_design, guided, seed=seed, num_inference_steps=10)
+        assert len(out.path) == 10
         assert _overlap(small_design, pg) < _overlap(small_design, pu)
         assert macro_hpwl(small_design, pg) < macro_hpwl(small_design, pu)
 

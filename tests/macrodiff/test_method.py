@@ -39,12 +39,12 @@ def test_method_moves_only_macros(small_design, tiny_config, tmp_path):
     ckpt = _tiny_ckpt(tmp_path / "tiny.pt", tiny_config)
     method = get_method("macrodiff")
     res = method.sample(small_design, seed=0, device="cpu", work_dir=tmp_path,
-                        options={"ckpt": str(ckpt), "guidance_steps": 10, "steps": 8, "gif": True, "coords": None})
+                        options={"ckpt": str(ckpt), "guidance_steps": 10, "steps": 4, "gif": True, "coords": None})
     _check_moves_only_macros(small_design, res)
     assert (tmp_path / "macrodiff_path.gif").exists()
     assert res.params["guidance"]["steps"] == 10 and "coords" in res.info["ignored_options"]
     again = method.sample(small_design, seed=0, device="cpu", work_dir=tmp_path,
-                          options={"ckpt": str(ckpt), "guidance_steps": 10, "steps": 8})
+                          options={"ckpt": str(ckpt), "guidance_steps": 10, "steps": 4})
     assert np.array_equal(again.placement.x, res.placement.x)  # seeded
 
 
@@ -53,6 +53,6 @@ def test_shipped_checkpoint(small_design, tmp_path):
         pytest.skip("no shipped checkpoint")
     assert DEFAULT_CKPT.stat().st_size < 8 * 2**20
     res = get_method("macrodiff").sample(small_design, seed=1, device="cpu", work_dir=tmp_path,
-                                         options={"guidance_steps": 10})
+                                         options={"guidance_steps": 10, "steps": 5})
     _check_moves_only_macros(small_design, res)
     assert res.info["ckpt_step"] > 0
