@@ -123,27 +123,29 @@ class _Netlist:
                     rounds: int = 3) -> np.ndarray:
         """Luby: groups (>= 0 in `group_of_node`) whose random priority beats every group they share
         a net with; `rounds` more passes add groups none of whose nets holds a selected group.
-        Returns a bool mask over groups."""
+        Returns a bool mask over groups. Works on the pins of grouped nodes only (in net order)."""
         prio = rng.permutation(n_groups).astype(np.int64)
         g = group_of_node[self.node]
-        on = g >= 0
-        gs = np.maximum(g, 0)
+        on = np.flatnonzero(g >= 0)
         chosen = np.zeros(n_groups, bool)
+        if len(on) == 0:
+            return chosen
         alive = np.ones(n_groups, bool)
         g_on, net_on = g[on], self.net[on]
+        first = np.flatnonzero(np.r_[True, net_on[1:] != net_on[:-1]])  # nets with a grouped pin
+        cnet = np.cumsum(np.r_[False, net_on[1:] != net_on[:-1]])  # compact net id of each pin
+        prio_on = prio[g_on]
         for _ in range(max(1, rounds)):
-            pp = np.where(on & alive[gs], prio[gs], -1)
-            net_max = np.maximum.reduceat(pp, self.start)
+            pp = np.where(alive[g_on], prio_on, -1)
+            net_max = np.maximum.reduceat(pp, first)
             # a group is a local maximum when none of its nets holds a higher priority
-            beaten = np.bincount(g_on, weights=net_max[net_on] > prio[g_on], minlength=n_groups)
+            beaten = np.bincount(g_on, weights=net_max[cnet] > prio_on, minlength=n_groups)
             new = alive & (beaten == 0)
             chosen |= new
             # nets holding a chosen group block every other group on them
-            hit = np.where(on, chosen[gs], False).astype(np.int64)
-            blocked = np.maximum.reduceat(hit, self.start) > 0
+            blocked = np.maximum.reduceat(chosen[g_on], first)
             touch = np.zeros(n_groups, bool)
-            sel = on & blocked[self.net]
-            touch[g[sel]] = True
+            touch[g_on[blocked[cnet]]] = True
             alive &= ~touch & ~chosen
             if not alive.any():
                 break

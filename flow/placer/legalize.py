@@ -156,21 +156,25 @@ def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, r
     order = np.argsort(x0 + 0.5 * wc, kind="stable")
     ew = np.ones(len(cells)) if weights is None else np.asarray(weights, float)
     assign = np.full(len(cells), -1, np.int64)
+    # plain Python scalars in the per-cell loop (numpy scalar indexing costs a microsecond each)
+    ys_l, row_of_y_l = ys_sorted.tolist(), row_of_y.tolist()
+    x0_l, y0_l, wc_l, ew_l = x0.tolist(), y0.tolist(), wc.tolist(), ew.tolist()
+    inf = math.inf
     for ci in order.tolist():
-        xc, yc, wi, ei = float(x0[ci]), float(y0[ci]), float(wc[ci]), float(ew[ci])
-        best, best_cost = -1, math.inf
-        r0 = int(np.clip(np.searchsorted(ys_sorted, yc), 0, nrows - 1))
+        xc, yc, wi, ei = x0_l[ci], y0_l[ci], wc_l[ci], ew_l[ci]
+        best, best_cost = -1, inf
+        r0 = min(max(bisect.bisect_left(ys_l, yc), 0), nrows - 1)
         # scan rows outward from the nearest
         lo_i, hi_i = r0 - 1, r0
         tried = 0
         while lo_i >= 0 or hi_i < nrows:
-            dlo = abs(ys_sorted[lo_i] - yc) if lo_i >= 0 else math.inf
-            dhi = abs(ys_sorted[hi_i] - yc) if hi_i < nrows else math.inf
+            dlo = abs(ys_l[lo_i] - yc) if lo_i >= 0 else inf
+            dhi = abs(ys_l[hi_i] - yc) if hi_i < nrows else inf
             if dlo <= dhi:
-                ri, dy = int(row_of_y[lo_i]), dlo * dy_factor
+                ri, dy = row_of_y_l[lo_i], dlo * dy_factor
                 lo_i -= 1
             else:
-                ri, dy = int(row_of_y[hi_i]), dhi * dy_factor
+                ri, dy = row_of_y_l[hi_i], dhi * dy_factor
                 hi_i += 1
             if dy >= best_cost or (tried >= 2 * row_search and best >= 0):
                 break
@@ -179,8 +183,9 @@ def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, r
             if not ks:
                 continue
             j = bisect.bisect_right(row_left[ri], xc) - 1
+            nks = len(ks)
             for jj in (j, j + 1, j - 1, j + 2, j - 2):
-                if jj < 0 or jj >= len(ks):
+                if jj < 0 or jj >= nks:
                     continue
                 s = segs[ks[jj]]
                 if s.used + wi > s.xh - s.xl + 1e-9:
