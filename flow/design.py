@@ -87,6 +87,29 @@ class Design:
     _kind: np.ndarray | None = field(default=None, repr=False)
     _index: object = field(default=None, repr=False)
 
+    @classmethod
+    def without_nets(cls, name: str, node_names, width, height, terminal, terminal_ni, rows: Rows,
+                     placement: Placement, **extra) -> Design:
+        """A design with its nodes, rows and placement and an empty netlist (nets are added later)."""
+        return cls(
+            name=name,
+            node_names=np.asarray(node_names, dtype=object),
+            width=np.asarray(width, dtype=np.float64),
+            height=np.asarray(height, dtype=np.float64),
+            terminal=np.asarray(terminal, dtype=bool),
+            terminal_ni=np.asarray(terminal_ni, dtype=bool),
+            net_names=np.zeros(0, dtype=object),
+            net_start=np.zeros(1, dtype=np.int64),
+            pin_node=np.zeros(0, dtype=np.int64),
+            pin_dx=np.zeros(0),
+            pin_dy=np.zeros(0),
+            pin_dir=np.zeros(0, dtype=np.int8),
+            net_weight=np.zeros(0),
+            rows=rows,
+            placement=placement,
+            **extra,
+        )
+
     # ----- sizes -------------------------------------------------------------------------------
     @property
     def num_nodes(self) -> int:

@@ -181,23 +181,7 @@ def generate_design(
 
 
 def _assemble(names, width, height, terminal, terminal_ni, rows: Rows, placement: Placement, name: str) -> Design:
-    return Design(
-        name=name,
-        node_names=np.asarray(names, dtype=object),
-        width=np.asarray(width, dtype=np.float64),
-        height=np.asarray(height, dtype=np.float64),
-        terminal=np.asarray(terminal, dtype=bool),
-        terminal_ni=np.asarray(terminal_ni, dtype=bool),
-        net_names=np.zeros(0, dtype=object),
-        net_start=np.zeros(1, dtype=np.int64),
-        pin_node=np.zeros(0, dtype=np.int64),
-        pin_dx=np.zeros(0),
-        pin_dy=np.zeros(0),
-        pin_dir=np.zeros(0, dtype=np.int8),
-        net_weight=np.zeros(0),
-        rows=rows,
-        placement=placement,
-    )
+    return Design.without_nets(name, names, width, height, terminal, terminal_ni, rows, placement)
 
 
 def _start_placement(design: Design, reference: Placement) -> Placement:

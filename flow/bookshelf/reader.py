@@ -467,23 +467,10 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
         names, width, height, terminal, terminal_ni, node_index = _read_nodes(files["nodes"])  # type: ignore[arg-type]
     rows = read_scl(files["scl"])  # type: ignore[arg-type]
     n = len(names)
-    design = Design(
-        name=aux.stem,
-        node_names=names,
-        width=width,
-        height=height,
-        terminal=terminal,
-        terminal_ni=terminal_ni,
-        net_names=np.zeros(0, dtype=object),
-        net_start=np.zeros(1, dtype=np.int64),
-        pin_node=np.zeros(0, dtype=np.int64),
-        pin_dx=np.zeros(0),
-        pin_dy=np.zeros(0),
-        pin_dir=np.zeros(0, dtype=np.int8),
-        net_weight=np.zeros(0),
-        rows=rows,
-        placement=Placement(np.zeros(n), np.zeros(n), np.zeros(n, np.int8), np.zeros(n, bool)),
-        source={k: v for k, v in files.items() if v is not None and ":" not in k},  # type: ignore[misc]
+    design = Design.without_nets(
+        aux.stem, names, width, height, terminal, terminal_ni, rows,
+        Placement(np.zeros(n), np.zeros(n), np.zeros(n, np.int8), np.zeros(n, bool)),
+        source={k: v for k, v in files.items() if v is not None and ":" not in k},
         _index=node_index,
     )
     if files.get("nets") is not None:
