@@ -118,8 +118,17 @@ def _cell(mean, std, best, scale: float, pm: str) -> str:
     return text
 
 
+def table_exponent(summary: pd.DataFrame, with_paper: bool) -> int:
+    """Unit of the HPWL columns: 1e6 as in the paper's Table 1 (always when the paper's figures are
+    shown), 1e3 or 1 for small designs whose HPWL would otherwise print as 0.09."""
+    means = pd.to_numeric(summary["mean"], errors="coerce").dropna()
+    smallest = float(means.min()) if len(means) else 10.0**EXPONENT
+    if with_paper or smallest >= 10.0**EXPONENT:
+        return EXPONENT
+    return 3 if smallest >= 1e3 else 0
+
+
 def _context(summary: pd.DataFrame, latex: bool) -> dict:
-    scale = 10.0**EXPONENT
     pm = r"$\pm$" if latex else "±"
     esc = (lambda s: str(s).replace("_", r"\_").replace("%", r"\%").replace("&", r"\&")) if latex else str
     designs = list(dict.fromkeys(summary["design"]))
@@ -127,6 +136,8 @@ def _context(summary: pd.DataFrame, latex: bool) -> dict:
     paper = paper_table()
     paper = paper[paper["design"].isin(designs)]
     paper_methods = list(dict.fromkeys(paper["method"]))
+    exponent = table_exponent(summary, with_paper=len(paper) > 0)
+    scale = 10.0**exponent
     columns = [esc(m) for m in methods] + [f"{esc(m)} (paper)" for m in paper_methods]
     rows, ratio_rows = [], []
     for d in designs:
@@ -156,10 +167,10 @@ def _context(summary: pd.DataFrame, latex: bool) -> dict:
                "times": [_num(getattr(r, f"time_{st}_mean"), 1.0, 2) for st in STAGE_NAMES]}
               for r in summary.itertuples()]
     placers = ", ".join(sorted({p for p in summary["placer"] if p and p != "-"})) or "-"
-    return {"title": "HPWL comparison (shaped like the MacroDiff+ paper's Table 1)", "exponent": EXPONENT,
+    return {"title": "HPWL comparison (shaped like the MacroDiff+ paper's Table 1)", "exponent": exponent,
             "columns": columns, "rows": rows, "ratio_rows": ratio_rows, "paper_methods": paper_methods,
             "detail": detail, "time_cols": time_cols, "placers": esc(placers),
-            "caption": f"HPWL ($\\times 10^{EXPONENT}$): mean $\\pm$ sample std (ddof=1) (best)"}
+            "caption": f"HPWL ($\\times 10^{exponent}$): mean $\\pm$ sample std (ddof=1) (best)"}
 
 
 def render_markdown(summary: pd.DataFrame) -> str:

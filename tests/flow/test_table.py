@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from flow.stages.runner import RunConfig, resolve, run_tasks
-from flow.tables import collect, paper_table, summarize, write_tables
+from flow.tables import collect, paper_table, render_markdown, summarize, table_exponent, write_tables
 
 
 def test_paper_reference_packaged():
@@ -43,5 +43,9 @@ def test_collect_summarize_render(gen_aux, ref_pl, trivial_placer, tmp_path):
     md = paths["md"].read_text()
     assert "ddof=1" in md and "MacroDiff+ (paper)" in md and "69.10 ± 1.00 (68.10)" in md
     assert "0.00 ± 0.00 (0.00)" in md  # ours, x1e6
+    small = s[s.design == "tiny"]  # no paper figures: a unit that keeps the digits
+    assert table_exponent(small, with_paper=False) == 0
+    md_small = render_markdown(small)
+    assert "HPWL x1e0" in md_small and "113.33 ± 15.28 (100.00)" in md_small
     tex = paths["tex"].read_text()
     assert r"\begin{tabular}" in tex and r"$\pm$" in tex and "ddof=1" in tex
