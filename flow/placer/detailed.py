@@ -307,14 +307,18 @@ class DetailedPlacer:
              + _span(loy[pn], hiy[pn], yj + nl.pair_ymin[pidx], yj + nl.pair_ymax[pidx])) * nl.pair_w[pidx]
         return np.bincount(rep, weights=v, minlength=len(c))
 
+    def _independent_cells(self) -> np.ndarray:
+        """Indices (into self.cells) of a random set of cells that share no net."""
+        n = len(self.cells)
+        g = np.full(self.nl.n_nodes, -1, np.int64)
+        g[self.cells] = np.arange(n)
+        return np.flatnonzero(self.nl.independent(g, n, self.rng))
+
     def global_swap(self) -> int:
         """Swap pairs of same-size, net-disjoint cells when one sits near the other's optimal
         point (rows around it) and the exact gain of the exchange is positive."""
         nl = self.nl
-        n = len(self.cells)
-        g = np.full(nl.n_nodes, -1, np.int64)
-        g[self.cells] = np.arange(n)
-        sel = np.flatnonzero(nl.independent(g, n, self.rng))
+        sel = self._independent_cells()
         if len(sel) < 2:
             return 0
         node = self.cells[sel]
@@ -396,10 +400,7 @@ class DetailedPlacer:
         go = np.lexsort((gl, gy))
         gl, gr, gs, gy = gl[go], gr[go], gs[go], gy[go]
         gkey = gy * 1e7 + gl
-        n = len(self.cells)
-        g = np.full(nl.n_nodes, -1, np.int64)
-        g[self.cells] = np.arange(n)
-        sel = np.flatnonzero(nl.independent(g, n, self.rng))
+        sel = self._independent_cells()
         if len(sel) == 0 or len(gl) == 0:
             return 0
         node = self.cells[sel]
@@ -545,10 +546,7 @@ class DetailedPlacer:
         """Independent-set matching: groups of same-size, net-disjoint cells near each other swap
         positions by an optimal assignment (scipy)."""
         nl = self.nl
-        n = len(self.cells)
-        g = np.full(nl.n_nodes, -1, np.int64)
-        g[self.cells] = np.arange(n)
-        sel = np.flatnonzero(nl.independent(g, n, self.rng))
+        sel = self._independent_cells()
         if len(sel) < 2:
             return 0
         node = self.cells[sel]
@@ -569,7 +567,7 @@ class DetailedPlacer:
         moving = np.zeros(nl.n_nodes, bool)
         moving[node] = True
         lox, hix, loy, hiy = nl.others_bbox(self.x, self.y, moving)
-        cpos = np.full(n, -1, np.int64)
+        cpos = np.full(len(self.cells), -1, np.int64)
         cpos[sel] = np.arange(len(sel))
         pk = cpos[nl.pair_cell] >= 0
         m = cpos[nl.pair_cell[pk]]
