@@ -108,20 +108,14 @@ def _read_nodes(path: Path):
         if last == [rest[-1]]:
             log.warning("%s: last line %r has no size: skipped", path, rest[-1])
             rest = rest[:-1]
-    if len(rest) % 3:
+    flags = _terminal_flags(flag, is_ni, len(rest))
+    if flags is None:
         _locate_nodes_error(path)
-    pos = np.cumsum(~flag, dtype=np.int64)[flag]  # rest-tokens up to and including each flag's predecessor
-    if (pos % 3).any():
-        _locate_nodes_error(path)
+    terminal, terminal_ni = flags
     names = rest[0::3]
     size = to_float(path, rest[np.flatnonzero(np.arange(len(rest)) % 3)], "node size").reshape(-1, 2)
     width, height = size[:, 0].copy(), size[:, 1].copy()
     n = len(names)
-    terminal = np.zeros(n, dtype=bool)
-    terminal_ni = np.zeros(n, dtype=bool)
-    idx = pos // 3 - 1
-    terminal[idx] = True
-    terminal_ni[idx[is_ni[flag]]] = True
     if "NumNodes" in counts and counts["NumNodes"] != n:
         raise BookshelfError(path, f"NumNodes says {counts['NumNodes']} but the file lists {n} nodes (truncated?)")
     if "NumTerminals" in counts and counts["NumTerminals"] != int(terminal.sum()):
@@ -133,6 +127,22 @@ def _read_nodes(path: Path):
         raise BookshelfError(path, f"node {bad} has a negative size", line_of_token(path, bad))
     index = _check_unique(path, names, "node")
     return names, width, height, terminal, terminal_ni, index
+
+
+def _terminal_flags(flag: np.ndarray, is_ni: np.ndarray, n_rest: int):
+    """(terminal, terminal_ni) per node from the `terminal` / `terminal_NI` token masks, given the
+    `n_rest` other tokens (name, width, height per node); None when the layout is not that."""
+    if n_rest % 3:
+        return None
+    pos = np.cumsum(~flag, dtype=np.int64)[flag]  # other tokens up to and including each flag's node
+    if (pos % 3).any() or (pos == 0).any():  # a flag must follow a node's size
+        return None
+    terminal = np.zeros(n_rest // 3, dtype=bool)
+    terminal_ni = np.zeros(n_rest // 3, dtype=bool)
+    idx = pos // 3 - 1
+    terminal[idx] = True
+    terminal_ni[idx[is_ni[flag]]] = True
+    return terminal, terminal_ni
 
 
 def _check_unique(path: Path, names: np.ndarray, what: str):
@@ -576,20 +586,14 @@ def _fast_nodes(path: Path):
         if rest[-1] == last and (b"\n" in gap or b"\r" in gap):  # alone on the last non-empty line
             log.warning("%s: last line %r has no size: skipped", path, tok.head(last + 1)[-1])
             rest = rest[:-1]
-    if len(rest) % 3:
+    flags = _terminal_flags(flag, is_ni, len(rest))
+    if flags is None:
         raise Fallback
-    pos = np.cumsum(~flag, dtype=np.int64)[flag]
-    if (pos % 3).any():
-        raise Fallback
+    terminal, terminal_ni = flags
     name_tok = rest[0::3]
     size = tok.floats(rest[np.flatnonzero(np.arange(len(rest)) % 3)]).reshape(-1, 2)
     width, height = size[:, 0].copy(), size[:, 1].copy()
     n = len(name_tok)
-    terminal = np.zeros(n, dtype=bool)
-    terminal_ni = np.zeros(n, dtype=bool)
-    idx = pos // 3 - 1
-    terminal[idx] = True
-    terminal_ni[idx[is_ni[flag]]] = True
     if "NumNodes" in counts and counts["NumNodes"] != n:
         raise Fallback
     if "NumTerminals" in counts and counts["NumTerminals"] != int(terminal.sum()):
