@@ -10,12 +10,13 @@ Per-design K, eta, TH from ``data/paper_guidance_hyperparameters.csv``; defaults
 from __future__ import annotations
 
 import csv
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
 from torch_geometric.data import HeteroData
 
+from flow.config import StrictConfig
 from macrodiff.errors import MacroDiffError
 from macrodiff.physics import DEFAULT_GAMMA, cell_positions, clamp_to_core, net_hpwl_wa, overlap_area
 
@@ -24,7 +25,10 @@ HYPER_CSV = Path(__file__).parent / "data" / "paper_guidance_hyperparameters.csv
 
 
 @dataclass
-class GuidanceConfig:
+class GuidanceConfig(StrictConfig):
+    what = "guidance config key"  # class attributes (no annotation): not fields
+    error_type = MacroDiffError
+
     mode: str = "full"
     steps: int = 100  # K for designs not in the paper's table (300 cost 3x the time on ibm01, no better)
     lr: float = 0.01  # eta
@@ -43,8 +47,6 @@ class GuidanceConfig:
         if self.steps < 0 or self.lr <= 0:
             raise MacroDiffError(f"guidance steps must be >= 0 and lr > 0 (got {self.steps}, {self.lr})")
 
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 def paper_hyperparameters(path: Path = HYPER_CSV) -> dict[str, dict]:

@@ -13,13 +13,14 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import torch
 from torch import nn
 from torch_geometric.data import HeteroData
 from torch_geometric.nn import GATv2Conv, HeteroConv
 
+from flow.config import StrictConfig
 from macrodiff.errors import MacroDiffError
 from macrodiff.graph import C2N, N2C, dense_movable, graph_index
 from macrodiff.physics import DEFAULT_GAMMA, cell_positions, net_hpwl_exact, net_hpwl_wa
@@ -29,7 +30,10 @@ BRANCH_MODES = ("full", "gnn", "transformer")
 
 
 @dataclass
-class ModelConfig:
+class ModelConfig(StrictConfig):
+    what = "model config key"  # class attributes (no annotation): not fields
+    error_type = MacroDiffError
+
     hidden: int = 32
     gnn_layers: int = 5
     heads: int = 4
@@ -52,16 +56,6 @@ class ModelConfig:
             raise MacroDiffError("--branches transformer has no net branch: use --noise cell")
         if any(w * self.base_width % self.attn_heads for w in self.width_mults):
             raise MacroDiffError("every U-Net width must be divisible by attn_heads")
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> ModelConfig:
-        unknown = set(d) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise MacroDiffError(f"unknown model config keys: {sorted(unknown)}")
-        return cls(**d)
 
 
 def timestep_embedding(t: torch.Tensor, dim: int) -> torch.Tensor:

@@ -6,30 +6,24 @@ steps; ``step`` returns ``(prev_sample, pred_original_sample)``.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import torch
 
+from flow.config import StrictConfig
 from macrodiff.errors import MacroDiffError
 
 
 @dataclass
-class SchedulerConfig:
+class SchedulerConfig(StrictConfig):
+    what = "scheduler config key"  # class attributes (no annotation): not fields
+    error_type = MacroDiffError
+
     num_train_timesteps: int = 200
     beta_start: float = 1e-4
     beta_end: float = 0.02
     clip_sample: bool = True
     clip_range: float = 1.0
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> SchedulerConfig:
-        unknown = set(d) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise MacroDiffError(f"unknown scheduler config keys: {sorted(unknown)}")
-        return cls(**d)
 
 
 class DDIMScheduler:

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 
-from flow.errors import FlowError
+from flow.config import StrictConfig
 
 
 @dataclass
-class PlacerParams:
+class PlacerParams(StrictConfig):
     """Placer settings; `to_dict` / `from_dict` round-trip (unknown keys rejected)."""
+
+    what = "placer parameter"  # class attribute (no annotation): not a field
 
     # global placement
     bins_x: int = 0  # 0: automatic (power of two near sqrt(#movable), 256 for ICCAD04-sized designs)
@@ -45,13 +47,3 @@ class PlacerParams:
     mixed_density_weight_factor: float = 0.5  # else: it starts at this times the first GP's final weight
     dtype: str = "float32"
 
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict) -> PlacerParams:
-        names = {f.name for f in fields(cls)}
-        bad = sorted(set(data) - names)
-        if bad:
-            raise FlowError(f"unknown placer parameter(s): {', '.join(bad)} (known: {', '.join(sorted(names))})")
-        return cls(**data)
