@@ -225,7 +225,7 @@ def read_nets(path: Path, node_index):
     rest = body[~structural]
     names_dirs_ok = len(rest) == 2 * int(degree.sum())
     pin_names = rest[0::2]
-    pin_dir = _dir_codes(rest[1::2])
+    pin_dir = _codes(rest[1::2], DIR_CODE)
     # an offset colon must follow a direction: an even number of rest tokens before it
     before = np.cumsum(~structural, dtype=np.int32)[cpos].astype(np.int64)
     if not names_dirs_ok or (before % 2).any() or (pin_dir < 0).any():
@@ -240,11 +240,6 @@ def read_nets(path: Path, node_index):
     return _finish_nets(path, counts, node_index, degree, pin_names, net_names, pin_dir, pin_dx, pin_dy)
 
 
-def _dir_codes(dirs: np.ndarray) -> np.ndarray:
-    """int8 pin-direction codes (-1 where not I, O or B)."""
-    return _codes(dirs, DIR_CODE)
-
-
 def _regular_nets(path: Path, body: np.ndarray, nd: np.ndarray, degree: np.ndarray):
     """Fast path for the normalized layout (every net named, every pin `name dir : dx dy`):
     token positions follow from the degrees alone. None when the layout does not hold."""
@@ -253,7 +248,7 @@ def _regular_nets(path: Path, body: np.ndarray, nd: np.ndarray, degree: np.ndarr
     pos = nd[pin_net] + 4 + 5 * (np.arange(len(pin_net), dtype=np.int64) - start[pin_net])
     if len(pos) and not (body[pos + 2] == ":").all():
         return None
-    pin_dir = _dir_codes(body[pos + 1])
+    pin_dir = _codes(body[pos + 1], DIR_CODE)
     if (pin_dir < 0).any():
         _locate_pin_error(path)
     both = to_float(path, body[(pos[:, None] + np.array([3, 4])).ravel()], "pin offset").reshape(-1, 2)
