@@ -383,9 +383,9 @@ def read_scl(path: Path) -> Rows:
         toks = list(body[s + 2 : e])
         row = {}
         i = 0
-        while i + 2 < len(toks) + 1 and i < len(toks):
+        while i < len(toks):
             key = toks[i].lower()
-            if key in _ROW_KEYS and i + 2 < len(toks) + 1 and toks[i + 1] == ":":
+            if key in _ROW_KEYS and i + 2 < len(toks) and toks[i + 1] == ":":
                 row[_ROW_KEYS[key]] = toks[i + 2]
                 i += 3
             else:

@@ -56,7 +56,7 @@ def header(path: Path, tokens: list[str], kind: str, keys: tuple[str, ...]) -> t
     counts: dict[str, int] = {}
     i = 3
     lower = {k.lower(): k for k in keys}
-    while i + 2 < len(tokens) + 0 and tokens[i].lower() in lower and tokens[i + 1] == ":":
+    while i + 2 < len(tokens) and tokens[i].lower() in lower and tokens[i + 1] == ":":
         key = lower[tokens[i].lower()]
         try:
             counts[key] = int(tokens[i + 2])
@@ -143,7 +143,7 @@ def join_columns(*cols, sep: str = "\t") -> np.ndarray:
     sdt = np.dtypes.StringDType()
     acc = None
     for c in cols:
-        arr = np.asarray(c, dtype=sdt) if not isinstance(c, str) else np.asarray(c, dtype=sdt)
+        arr = np.asarray(c, dtype=sdt)
         acc = arr if acc is None else np.strings.add(np.strings.add(acc, sep), arr)
     return acc
 

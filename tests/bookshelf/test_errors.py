@@ -30,6 +30,11 @@ CASES = {
     ),
     "truncated nets": (dict(nets=NETS[: NETS.index("  p2 I")]), "tiny.nets:", "net 2"),
     "truncated pl": (dict(pl=PL[: PL.rindex("40")]), "tiny.pl:8", "got 'p2  100'"),
+    "scl field without a value": (
+        dict(scl=SCL.replace(" SubrowOrigin : 0 Numsites : 120\nEnd", "Numsites :\nEnd", 1)),
+        "tiny.scl:3",
+        "unexpected token 'Numsites'",
+    ),
     "truncated scl": (dict(scl=SCL[: SCL.rindex("End")]), "tiny.scl", "truncated"),
     "unknown node in a net": (dict(nets=NETS.replace("  b O", "  zz O")), "tiny.nets:7", "unknown node 'zz'"),
     "non-numeric node size": (dict(nodes=NODES.replace("m2  16", "m2  1x6")), "tiny.nodes:8", "'1x6'"),
