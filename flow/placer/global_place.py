@@ -49,140 +49,193 @@ def _trimmed_mean(a: np.ndarray) -> float:
     return float(s[lo:hi].mean())
 
 
+class GlobalPlacer:
+    """One global placement problem that can run in several legs (``run``), so a caller may move some
+    nodes between legs (``set_centres``): the density weight, gamma, fillers and the iteration count
+    carry over; each leg starts a fresh Nesterov from the current positions.
+
+    The nodes of the bool mask `movable` start at the core centre unless `init` gives lower-left
+    positions; `lam_init` then sets the starting density weight (for a placement already spread).
+    """
+
+    def __init__(self, design: Design, placement: Placement, movable: np.ndarray, params: PlacerParams, *,
+                 seed: int, device: torch.device, logf=None, init: tuple[np.ndarray, np.ndarray] | None = None,
+                 lam_init: float | None = None):
+        self.t0 = time.perf_counter()
+        p = self.params = params
+        self.logf = logf
+        dtype = torch.float64 if p.dtype == "float64" else torch.float32
+        gen = np.random.default_rng(seed)
+        torch.manual_seed(seed)
+        nl = self.netlist = build_netlist(design, placement, movable, ignore_degree=p.ignore_net_degree,
+                                          device=device, dtype=dtype)
+        self.n_mov = n_mov = nl.n_mov
+        self.fnets = FlatNets(nl)
+        self.iterations, self.history, self.best, self.prev_hpwl = 0, [], None, None
+        self.state = {"gamma": 0.0, "lam": 0.0, "hpwl": 0.0, "overflow": 1.0}
+        if n_mov == 0:
+            return
+        xl, yl, xh, yh = design.core
+        nb = auto_bins(n_mov)
+        nbx, nby = p.bins_x or nb, p.bins_y or nb
+        dens = self.dens = ElectroDensity(design.core, nbx, nby, p.target_density,
+                                          fixed_boxes(design, placement, movable), device, dtype)
+        w_np, h_np = nl.mov_w.cpu().numpy().astype(float), nl.mov_h.cpu().numpy().astype(float)
+        self.w_np, self.h_np = w_np, h_np
+        self.mov_area = mov_area = float((w_np * h_np).sum())
+        free = (xh - xl) * (yh - yl) - float(dens.fixed_map.sum())
+        if mov_area > p.target_density * free * 1.0001:
+            raise PlacementError(f"movable area {mov_area:.6g} exceeds target density x free area "
+                                 f"{p.target_density * free:.6g}: no placement can meet the density target")
+        # fillers
+        n_fill, fw, fh = 0, 0.0, 0.0
+        if p.enable_fillers:
+            small = h_np <= design.rows.row_height + 1e-9
+            ref_w = w_np[small] if small.any() else w_np
+            fw, fh = _trimmed_mean(ref_w), design.rows.row_height
+            fill_area = max(0.0, p.target_density * free - mov_area)
+            n_fill = int(fill_area // (fw * fh)) if fw * fh > 0 else 0
+        self.n_all = n_mov + n_fill
+        w_all = torch.cat([nl.mov_w, torch.full((n_fill,), fw, dtype=dtype, device=device)])
+        h_all = torch.cat([nl.mov_h, torch.full((n_fill,), fh, dtype=dtype, device=device)])
+        dens.set_nodes(w_all, h_all, n_mov)
+        self.area_all = w_all * h_all
+        self.pins_all = torch.cat([nl.mov_pins, torch.zeros(n_fill, dtype=dtype, device=device)])
+        self.lo = torch.stack([xl + 0.5 * w_all, yl + 0.5 * h_all])
+        self.hi = torch.maximum(torch.stack([xh - 0.5 * w_all, yh - 0.5 * h_all]), self.lo)
+
+        # initial positions: centre + small noise (DREAMPlace's random centre init); fillers uniform
+        if init is None:
+            cx0 = 0.5 * (xl + xh) + gen.normal(0, p.init_noise * (xh - xl), n_mov)
+            cy0 = 0.5 * (yl + yh) + gen.normal(0, p.init_noise * (yh - yl), n_mov)
+        else:
+            cx0, cy0 = init[0] + 0.5 * w_np, init[1] + 0.5 * h_np
+        fx0 = gen.uniform(xl, xh, n_fill)
+        fy0 = gen.uniform(yl, yh, n_fill)
+        v0 = torch.as_tensor(np.stack([np.concatenate([cx0, fx0]), np.concatenate([cy0, fy0])]), dtype=dtype,
+                             device=device)
+        self.bin_size = 0.5 * (dens.bw + dens.bh)
+        self.state["gamma"] = p.gamma * self.bin_size * 10 ** (p.gamma_k * 1.0 + p.gamma_b)
+        self.v = self.project(v0)
+        gwx, gwy, gd, hp, mreal = self._grads(self.v)
+        gw1 = float(gwx.abs().sum() + gwy.abs().sum())
+        gd1 = float(gd.abs().sum())
+        self.state["lam"] = p.density_weight * gw1 / max(gd1, 1e-30) if lam_init is None else lam_init
+        self.state["overflow"] = dens.overflow(mreal, mov_area)
+        self._update_gamma(self.state["overflow"])
+        if logf:
+            logf.write(f"# GP: {n_mov} movable, {n_fill} fillers ({fw:.3g}x{fh:.3g}), bins {nbx}x{nby}, "
+                       f"lambda0 {self.state['lam']:.4g}, gamma0 {self.state['gamma']:.4g}\n")
+            logf.write("iter hpwl overflow lambda gamma alpha evals\n")
+
+    def project(self, v: torch.Tensor) -> torch.Tensor:
+        return torch.minimum(torch.maximum(v, self.lo), self.hi)
+
+    def _grads(self, v: torch.Tensor):
+        wl, gwx, gwy, hp = wirelength_grad(self.fnets, v[0], v[1], self.state["gamma"])
+        e, gd, mreal = self.dens.energy_grad_v(v)
+        return gwx, gwy, gd, hp, mreal
+
+    def _grad_fn(self, v: torch.Tensor) -> torch.Tensor:
+        gwx, gwy, gd, hp, mreal = self._grads(v)
+        lam = self.state["lam"]
+        g = gd.mul_(lam)
+        g[0, : self.n_mov] += gwx
+        g[1, : self.n_mov] += gwy
+        pre = torch.add(self.pins_all, self.area_all, alpha=lam).clamp_(min=1.0)
+        self.state["hpwl"] = hp
+        self.state["overflow"] = self.dens.overflow(mreal, self.mov_area)
+        return g.div_(pre)
+
+    def _update_gamma(self, overflow: float) -> None:
+        p = self.params
+        self.state["gamma"] = p.gamma * self.bin_size * 10 ** (p.gamma_k * overflow + p.gamma_b)
+
+    def centres(self) -> torch.Tensor:
+        """Current centres [2, n_mov] of the movable nodes (order of ``netlist.mov_idx``)."""
+        return self.v[:, : self.n_mov]
+
+    def set_centres(self, slots: np.ndarray, cx: np.ndarray, cy: np.ndarray) -> None:
+        """Move the movable nodes at ``slots`` (indices into ``netlist.mov_idx``) to centres (cx, cy)."""
+        v = self.v.clone()
+        s = torch.as_tensor(np.asarray(slots), dtype=torch.long, device=v.device)
+        v[0, s] = torch.as_tensor(np.asarray(cx), dtype=v.dtype, device=v.device)
+        v[1, s] = torch.as_tensor(np.asarray(cy), dtype=v.dtype, device=v.device)
+        self.v = self.project(v)
+
+    @property
+    def converged(self) -> bool:
+        return self.state["overflow"] <= self.params.stop_overflow and self.iterations >= self.params.min_iterations
+
+    def run(self, iterations: int, bar=None) -> int:
+        """Up to ``iterations`` more Nesterov iterations (fewer when the stop rule holds); returns how many."""
+        p, state = self.params, self.state
+        if self.n_mov == 0 or iterations <= 0:
+            return 0
+        opt = Nesterov(self.v, self._grad_fn, self.project,
+                       init_step=0.1 * self.bin_size * math.sqrt(2 * self.n_all), max_backtracks=p.max_backtracks)
+        done = 0
+        for _ in range(iterations):
+            self.iterations = it = self.iterations + 1
+            done += 1
+            opt.step()
+            hp, ov = state["hpwl"], state["overflow"]
+            if not math.isfinite(hp) or not math.isfinite(ov):
+                raise PlacementError(f"global placement diverged at iteration {it} (HPWL {hp}, overflow {ov})")
+            self.history.append((it, hp, ov))
+            if self.logf:
+                self.logf.write(f"{it} {hp:.6g} {ov:.4f} {state['lam']:.4g} {state['gamma']:.4g} {opt.alpha:.4g} "
+                                f"{opt.evaluations}\n")
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(hpwl=f"{hp:.4g}", overflow=f"{ov:.3f}")
+            if ov < 0.3 and (self.best is None or ov < self.best[0]):
+                self.best = (ov, opt.u.clone())
+            if ov <= p.stop_overflow and it >= p.min_iterations:
+                break
+            # density weight (ePlace mu rule) and gamma (overflow driven)
+            if self.prev_hpwl is not None:
+                dh = hp - self.prev_hpwl
+                if dh < 0:
+                    mu = p.mu_upper * max(0.9999**it, 0.98)
+                else:
+                    mu = max(p.mu_lower, p.mu_upper * 2.0 ** (-dh / p.ref_hpwl))
+                state["lam"] *= mu
+            self.prev_hpwl = hp
+            self._update_gamma(ov)
+        self.v = opt.u
+        return done
+
+    def result(self) -> GPResult:
+        """Lower-left positions of the movable nodes: the last iterate, or the least-overflow one
+        when the stop rule never held."""
+        nl, state = self.netlist, self.state
+        if self.n_mov == 0:
+            return GPResult(np.zeros(0), np.zeros(0), nl.mov_idx, 0, 0.0, 0.0, 0.0, [])
+        final = self.v if state["overflow"] <= self.params.stop_overflow or self.best is None else self.best[1]
+        c = final.detach().cpu().numpy().astype(float)
+        x = c[0, : self.n_mov] - 0.5 * self.w_np
+        y = c[1, : self.n_mov] - 0.5 * self.h_np
+        secs = time.perf_counter() - self.t0
+        log.info("GP: %d iterations, overflow %.4f, HPWL %.6g, %.2f s", self.iterations, state["overflow"],
+                 state["hpwl"], secs)
+        return GPResult(x, y, nl.mov_idx, self.iterations, float(state["overflow"]), float(state["hpwl"]), secs,
+                        self.history, float(state["lam"]))
+
+
 def global_place(design: Design, placement: Placement, movable: np.ndarray, params: PlacerParams, *,
                  seed: int, device: torch.device, logf=None, progress: bool = False,
                  init: tuple[np.ndarray, np.ndarray] | None = None, lam_init: float | None = None) -> GPResult:
-    """Place the nodes of the bool mask `movable` (centres start at the core centre unless `init`
-    gives lower-left positions; `lam_init` then sets the starting density weight, for a placement
-    that is already spread); every other node is fixed."""
-    t0 = time.perf_counter()
-    p = params
-    dtype = torch.float64 if p.dtype == "float64" else torch.float32
-    gen = np.random.default_rng(seed)
-    torch.manual_seed(seed)
-    nl = build_netlist(design, placement, movable, ignore_degree=p.ignore_net_degree, device=device, dtype=dtype)
-    n_mov = nl.n_mov
-    fnets = FlatNets(nl)
-    if n_mov == 0:
-        return GPResult(np.zeros(0), np.zeros(0), nl.mov_idx, 0, 0.0, 0.0, 0.0, [])
-    xl, yl, xh, yh = design.core
-    nb = auto_bins(n_mov)
-    nbx, nby = p.bins_x or nb, p.bins_y or nb
-    dens = ElectroDensity(design.core, nbx, nby, p.target_density, fixed_boxes(design, placement, movable),
-                          device, dtype)
-    w_np, h_np = nl.mov_w.cpu().numpy().astype(float), nl.mov_h.cpu().numpy().astype(float)
-    mov_area = float((w_np * h_np).sum())
-    free = (xh - xl) * (yh - yl) - float(dens.fixed_map.sum())
-    if mov_area > p.target_density * free * 1.0001:
-        raise PlacementError(f"movable area {mov_area:.6g} exceeds target density x free area "
-                             f"{p.target_density * free:.6g}: no placement can meet the density target")
-    # fillers
-    n_fill, fw, fh = 0, 0.0, 0.0
-    if p.enable_fillers:
-        small = h_np <= design.rows.row_height + 1e-9
-        ref_w = w_np[small] if small.any() else w_np
-        fw, fh = _trimmed_mean(ref_w), design.rows.row_height
-        fill_area = max(0.0, p.target_density * free - mov_area)
-        n_fill = int(fill_area // (fw * fh)) if fw * fh > 0 else 0
-    n_all = n_mov + n_fill
-    w_all = torch.cat([nl.mov_w, torch.full((n_fill,), fw, dtype=dtype, device=device)])
-    h_all = torch.cat([nl.mov_h, torch.full((n_fill,), fh, dtype=dtype, device=device)])
-    dens.set_nodes(w_all, h_all, n_mov)
-    area_all = w_all * h_all
-    pins_all = torch.cat([nl.mov_pins, torch.zeros(n_fill, dtype=dtype, device=device)])
-    lo = torch.stack([xl + 0.5 * w_all, yl + 0.5 * h_all])
-    hi = torch.stack([xh - 0.5 * w_all, yh - 0.5 * h_all])
-    hi = torch.maximum(hi, lo)
-
-    # initial positions: centre + small noise (DREAMPlace's random centre init); fillers uniform
-    if init is None:
-        cx0 = 0.5 * (xl + xh) + gen.normal(0, p.init_noise * (xh - xl), n_mov)
-        cy0 = 0.5 * (yl + yh) + gen.normal(0, p.init_noise * (yh - yl), n_mov)
-    else:
-        cx0, cy0 = init[0] + 0.5 * w_np, init[1] + 0.5 * h_np
-    fx0 = gen.uniform(xl, xh, n_fill)
-    fy0 = gen.uniform(yl, yh, n_fill)
-    v0 = torch.as_tensor(np.stack([np.concatenate([cx0, fx0]), np.concatenate([cy0, fy0])]), dtype=dtype,
-                         device=device)
-
-    def project(v: torch.Tensor) -> torch.Tensor:
-        return torch.minimum(torch.maximum(v, lo), hi)
-
-    bin_size = 0.5 * (dens.bw + dens.bh)
-    state = {"gamma": p.gamma * bin_size * 10 ** (p.gamma_k * 1.0 + p.gamma_b), "lam": 0.0, "hpwl": 0.0,
-             "overflow": 1.0}
-
-    def grads(v: torch.Tensor):
-        wl, gwx, gwy, hp = wirelength_grad(fnets, v[0], v[1], state["gamma"])
-        e, gd, mreal = dens.energy_grad_v(v)
-        return gwx, gwy, gd, hp, mreal
-
-    def grad_fn(v: torch.Tensor) -> torch.Tensor:
-        gwx, gwy, gd, hp, mreal = grads(v)
-        lam = state["lam"]
-        g = gd.mul_(lam)
-        g[0, :n_mov] += gwx
-        g[1, :n_mov] += gwy
-        pre = torch.add(pins_all, area_all, alpha=lam).clamp_(min=1.0)
-        state["hpwl"] = hp
-        state["overflow"] = dens.overflow(mreal, mov_area)
-        return g.div_(pre)
-
-    v0 = project(v0)
-    gwx, gwy, gd, hp, mreal = grads(v0)
-    gw1 = float(gwx.abs().sum() + gwy.abs().sum())
-    gd1 = float(gd.abs().sum())
-    state["lam"] = p.density_weight * gw1 / max(gd1, 1e-30) if lam_init is None else lam_init
-    state["overflow"] = dens.overflow(mreal, mov_area)
-    state["gamma"] = p.gamma * bin_size * 10 ** (p.gamma_k * state["overflow"] + p.gamma_b)
-    opt = Nesterov(v0, grad_fn, project, init_step=0.1 * bin_size * math.sqrt(2 * n_all),
-                   max_backtracks=p.max_backtracks)
-    history = []
-    prev_hpwl = None
+    """Place the nodes of the bool mask `movable` in one leg of :class:`GlobalPlacer`; every other
+    node is fixed."""
+    gp = GlobalPlacer(design, placement, movable, params, seed=seed, device=device, logf=logf, init=init,
+                      lam_init=lam_init)
     bar = None
-    if progress:
+    if progress and gp.n_mov:
         from tqdm import tqdm
 
-        bar = tqdm(total=p.max_iterations, desc="global place", unit="it", leave=False)
-    it = 0
-    if logf:
-        logf.write(f"# GP: {n_mov} movable, {n_fill} fillers ({fw:.3g}x{fh:.3g}), bins {nbx}x{nby}, "
-                   f"lambda0 {state['lam']:.4g}, gamma0 {state['gamma']:.4g}\n")
-        logf.write("iter hpwl overflow lambda gamma alpha evals\n")
-    best = None
-    for it in range(1, p.max_iterations + 1):
-        opt.step()
-        hp, ov = state["hpwl"], state["overflow"]
-        if not math.isfinite(hp) or not math.isfinite(ov):
-            raise PlacementError(f"global placement diverged at iteration {it} (HPWL {hp}, overflow {ov})")
-        history.append((it, hp, ov))
-        if logf:
-            logf.write(f"{it} {hp:.6g} {ov:.4f} {state['lam']:.4g} {state['gamma']:.4g} {opt.alpha:.4g} "
-                       f"{opt.evaluations}\n")
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(hpwl=f"{hp:.4g}", overflow=f"{ov:.3f}")
-        if ov < 0.3 and (best is None or ov < best[0]):
-            best = (ov, opt.u.clone())
-        if ov <= p.stop_overflow and it >= p.min_iterations:
-            break
-        # density weight (ePlace mu rule) and gamma (overflow driven)
-        if prev_hpwl is not None:
-            dh = hp - prev_hpwl
-            if dh < 0:
-                mu = p.mu_upper * max(0.9999**it, 0.98)
-            else:
-                mu = max(p.mu_lower, p.mu_upper * 2.0 ** (-dh / p.ref_hpwl))
-            state["lam"] *= mu
-        prev_hpwl = hp
-        state["gamma"] = p.gamma * bin_size * 10 ** (p.gamma_k * ov + p.gamma_b)
+        bar = tqdm(total=params.max_iterations, desc="global place", unit="it", leave=False)
+    gp.run(params.max_iterations, bar)
     if bar is not None:
         bar.close()
-    final = opt.u if state["overflow"] <= p.stop_overflow or best is None else best[1]
-    c = final.detach().cpu().numpy().astype(float)
-    x = c[0, :n_mov] - 0.5 * w_np
-    y = c[1, :n_mov] - 0.5 * h_np
-    secs = time.perf_counter() - t0
-    log.info("GP: %d iterations, overflow %.4f, HPWL %.6g, %.2f s", it, state["overflow"], state["hpwl"], secs)
-    return GPResult(x, y, nl.mov_idx, it, float(state["overflow"]), float(state["hpwl"]), secs, history,
-                    float(state["lam"]))
+    return gp.result()
