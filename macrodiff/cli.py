@@ -135,3 +135,38 @@ def sample_cmd(design, ckpt, seed, out, gif, guidance, guidance_steps, guidance_
     if gif:
         save_gif(graph, res.path, Path(gif))
         click.echo(f"GIF -> {gif}")
+
+
+@main.command("bench")
+@click.option("--designs", required=True, help="Comma-separated designs (e.g. ibm01,ibm02,ibm03,ibm04,ibm06).")
+@click.option("--seeds", default=5, show_default=True, help="Seeds per column (mixed: --mixed-seeds).")
+@click.option("--mixed-seeds", default=1, show_default=True, help="Seeds of the mixed-size column (slow).")
+@click.option("--columns", default=None,
+              help="Comma-separated subset of unguided,macro-guidance-only,macrodiff,macrodiff-paper,"
+                   "guidance-only,initial,chipdiffusion,mixed (default: all).")
+@click.option("--runs", default="runs/bench", show_default=True, type=click.Path(file_okay=False),
+              help="Runs folder of the flow columns (resumable).")
+@click.option("--out", "out", default="runs/bench/macrodiff_bench.csv", show_default=True,
+              type=click.Path(dir_okay=False), help="Summary CSV (.seeds.csv and .md beside it).")
+@click.option("--placer", type=click.Choice(["auto", "dreamplace", "builtin"]), default="builtin", show_default=True)
+@click.option("--jobs", default=1, show_default=True, help="Parallel seed processes.")
+@click.option("--baselines", default=None, type=click.Path(file_okay=False),
+              help="Folder of ChipDiffusion's <design>.macros.pl (default: ../shared/baselines/... beside the "
+                   "benchmarks).")
+@click.option("--ckpt", default=None, type=click.Path(dir_okay=False), help="Default: the shipped checkpoint.")
+@click.option("--device", default=None, help="cpu | cuda (default: cuda when available).")
+@click.option("--benchmarks", default=None, type=click.Path(file_okay=False))
+def bench_cmd(designs, seeds, mixed_seeds, columns, runs, out, placer, jobs, baselines, ckpt, device,
+              benchmarks) -> None:
+    """Macro-level HPWL and overlap of every sample kind, and final HPWL after the flow, per design."""
+    from macrodiff.bench import DIRECT_COLUMNS, FLOW_COLUMNS, BenchConfig, run_bench
+
+    cols = [c.strip() for c in columns.split(",")] if columns else [*DIRECT_COLUMNS, *FLOW_COLUMNS]
+    bad = set(cols) - {*DIRECT_COLUMNS, *FLOW_COLUMNS}
+    if bad:
+        raise click.BadParameter(f"unknown columns {sorted(bad)}", param_hint="--columns")
+    cfg = BenchConfig(designs=[d.strip() for d in designs.split(",") if d.strip()], seeds=seeds, runs=Path(runs),
+                      placer=placer, jobs=jobs, mixed_seeds=mixed_seeds,
+                      baselines=Path(baselines) if baselines else None, benchmarks=benchmarks, device=device,
+                      ckpt=ckpt, columns=cols)
+    run_bench(cfg, Path(out), log=click.echo)

@@ -33,6 +33,7 @@ from macrodiff.graph import build_graph, placement_from_positions
 from macrodiff.rewire import rewire
 
 REFERENCES = ("auto", "placer", "guided", "pl")
+DATASET_FORMAT = "macrodiff-variant-2"  # plain dicts of tensors (HeteroData.to_dict), read with weights_only=True
 
 
 @dataclass
@@ -132,7 +133,7 @@ def build_variant(task: VariantTask) -> dict:
     graph = build_graph(d, ref)
     meta = {"design": task.design, "index": task.index, "seed": seed, "reference": used,
             "hpwl": hpwl(d, ref), "seconds": round(time.perf_counter() - t0, 3)}
-    atomic_save({"graph": graph, "meta": meta}, path)
+    atomic_save({"format": DATASET_FORMAT, "graph": graph.to_dict(), "meta": meta}, path)
     return {"path": str(path), "skipped": False, **meta}
 
 
@@ -174,9 +175,20 @@ def load_dataset(root: Path) -> list[HeteroData]:
         raise MacroDiffError(f"{root}: no dataset files (*/v*.pt); run `macrodiff dataset build` first")
     graphs = []
     for f in files:
-        try:
-            obj = torch.load(f, weights_only=False)
-        except Exception as exc:  # a truncated or foreign file
-            raise MacroDiffError(f"{f}: cannot read dataset file: {exc}") from None
-        graphs.append(obj["graph"])
+        obj = safe_load(f, "dataset file")
+        if not isinstance(obj, dict) or obj.get("format") != DATASET_FORMAT or not isinstance(obj.get("graph"), dict):
+            raise MacroDiffError(f"{f}: not a {DATASET_FORMAT} dataset file (rebuild: `macrodiff dataset build`)")
+        graphs.append(HeteroData.from_dict(obj["graph"]))
     return graphs
+
+
+def safe_load(path: Path, what: str):
+    """``torch.load(..., weights_only=True)``: tensors and plain containers only, never code.
+
+    A file that needs more (a pickled object, a file from elsewhere that would run code) is refused
+    with an error naming the file."""
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # a truncated file, or one that is not plain tensors and containers
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise MacroDiffError(f"{path}: cannot read {what} safely (weights_only): {first}") from None

@@ -1,8 +1,12 @@
-"""The flow's ``macrodiff`` method: sample macros with a checkpoint (default: the shipped one).
+"""The flow's MacroDiff+ methods: sample macros with a checkpoint (default: the shipped one).
 
-Options: ``ckpt`` (path), ``guidance`` (full|overlap|none), ``guidance_steps`` (K), ``guidance_lr`` (eta),
-``steps`` (DDIM steps, 20), ``gif`` (true: write ``macrodiff_path.gif`` in the work folder). Other
-keys the flow passes (e.g. ``coords``, ``pads``) are ignored and listed in ``info``.
+``macrodiff`` is the product's configuration (cell-aware guidance, ``cells``); ``macrodiff-paper``
+the paper's guidance (``full``) with the same model; ``guidance-only`` the default guidance alone
+from uniform random centres, no model (so the model's own share is visible).
+Options: ``ckpt`` (path), ``guidance`` (cells|macro|full|overlap|none), ``guidance_steps`` (K),
+``guidance_lr`` (eta), ``steps`` (DDIM steps, 20), ``gif`` (true: write ``macrodiff_path.gif`` in
+the work folder). Other keys the flow passes (e.g. ``coords``, ``pads``) are ignored and listed in
+``info``.
 """
 
 from __future__ import annotations
@@ -27,32 +31,63 @@ def resolve_device(device: str | None) -> str:
 
 class MacroDiffMethod:
     name = "macrodiff"
+    guidance = "cells"
+    use_model = True
 
     def sample(self, design: Design, *, seed: int, device: str, work_dir: Path, options: dict) -> MethodResult:
         import torch
 
-        from macrodiff.guidance import PhysicsGuidance, config_for
+        from macrodiff.guidance import make_guidance
         from macrodiff.sampler import MacroDiffPipeline, sample_design, save_gif
         from macrodiff.train import default_device, load_checkpoint
 
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         opts = dict(options or {})
         ckpt = Path(opts.get("ckpt") or DEFAULT_CKPT)
         dev = default_device(resolve_device(device))
         torch.manual_seed(int(seed))
-        model, sched, ck = load_checkpoint(ckpt, dev)
-        gcfg = config_for(design.name, opts.get("guidance", "full"), steps=opts.get("guidance_steps"),
-                          lr=opts.get("guidance_lr"))
-        pipe = MacroDiffPipeline(model, sched, PhysicsGuidance(gcfg))
-        placed, out, graph = sample_design(design, pipe, seed=seed, num_inference_steps=int(opts.get("steps", 20)))
+        mode = opts.get("guidance", self.guidance)
+        steps = int(opts.get("steps", 20))
+        pipe, ck = None, {}
+        if self.use_model:
+            model, sched, ck = load_checkpoint(ckpt, dev)
+            pipe = MacroDiffPipeline(model, sched)
+        guides = []
+
+        def factory(graph):
+            g = make_guidance(design, graph, mode, seed=int(seed), device=str(dev),
+                              **_guidance_overrides(mode, opts))
+            guides.append(g)
+            return g
+
+        placed, out, graph = sample_design(design, pipe, seed=seed, num_inference_steps=steps,
+                                           guidance_factory=factory)
         placed = macros_only(design, placed)
-        info = {"macros": int(graph["cell"].movable.sum()), "ckpt_step": ck.get("step"),
+        info = {"macros": int(graph["cell"].movable.sum()), "ckpt_step": ck.get("step"), "model": self.use_model,
                 "times": {k: round(v, 3) for k, v in out.times.items()},
                 "ignored_options": sorted(set(opts) - KNOWN)}
         if opts.get("gif"):
             work_dir = Path(work_dir)
             info["gif"] = str(save_gif(graph, out.path, work_dir / "macrodiff_path.gif"))
         info["seconds"] = round(time.perf_counter() - t0, 3)
-        params = {"ckpt": str(ckpt), "seed": int(seed), "device": str(dev), "ddim_steps": int(opts.get("steps", 20)),
-                  "guidance": gcfg.to_dict(), "model": ck["config"]["model"]}
+        info["cpu_seconds"] = round(time.process_time() - c0, 3)
+        params = {"ckpt": str(ckpt) if self.use_model else None, "seed": int(seed), "device": str(dev),
+                  "ddim_steps": steps, "guidance_mode": mode, "guidance": guides[0].config.to_dict(),
+                  "model": ck["config"]["model"] if ck else None}
         return MethodResult(placed, params, info)
+
+
+def _guidance_overrides(mode: str, opts: dict) -> dict:
+    if mode == "cells":
+        return {"iterations_per_step": opts.get("guidance_steps")}
+    return {"steps": opts.get("guidance_steps"), "lr": opts.get("guidance_lr")}
+
+
+class MacroDiffPaperMethod(MacroDiffMethod):
+    name = "macrodiff-paper"
+    guidance = "full"
+
+
+class GuidanceOnlyMethod(MacroDiffMethod):
+    name = "guidance-only"
+    use_model = False

@@ -63,13 +63,13 @@ class MacroDiffPipeline:
         path: list[np.ndarray] = []
         switches = []
         x0 = x
-        for t in sched.timesteps.tolist():
+        for i, t in enumerate(sched.timesteps.tolist()):
             t0 = time.perf_counter()
             eps = self.model(data, x, torch.tensor([t], device=dev))
             x0 = sched.pred_original(x, eps, t).clamp(-1.0, 1.0)
             t1 = time.perf_counter()
             if self.guidance is not None:
-                x0, gi = self.guidance(data, x0)
+                x0, gi = self.guidance(data, x0, step=i, num_steps=num_inference_steps)
                 switches.append(gi.get("switch_step"))
             else:
                 x0 = clamp_to_core(data, x0)
@@ -82,13 +82,44 @@ class MacroDiffPipeline:
                             {"steps": num_inference_steps, "guidance_switch_steps": switches})
 
 
-def sample_design(design: Design, pipeline: MacroDiffPipeline, *, seed: int = 0, num_inference_steps: int = 20,
-                  placement: Placement | None = None) -> tuple[Placement, SampleOutput, HeteroData]:
-    """Sample the movable macros of ``design``; returns (placement, output, graph)."""
+def guide_from_random(data: HeteroData, guidance, *, num_steps: int = 20, generator: torch.Generator | None = None,
+                      record_path: bool = True) -> SampleOutput:
+    """The guidance alone, no model: uniform random centres in the core, then ``num_steps`` guidance
+    calls on the previous result, with the schedule of a sampling run of as many DDIM steps."""
+    MacroDiffPipeline.check_inputs(data, num_steps)
+    m = int(data["cell"].movable.sum())
+    x0 = clamp_to_core(data, torch.rand((m, 2), generator=generator) * 2.0 - 1.0)
+    t0 = time.perf_counter()
+    path = []
+    for i in range(num_steps):
+        x0, _ = guidance(data, x0, step=i, num_steps=num_steps)
+        if record_path:
+            path.append(x0.detach().cpu().numpy().copy())
+    return SampleOutput(x0.detach().cpu(), path, {"model_s": 0.0, "guidance_s": time.perf_counter() - t0},
+                        {"steps": num_steps, "model": None})
+
+
+def sample_design(design: Design, pipeline: MacroDiffPipeline | None, *, seed: int = 0,
+                  num_inference_steps: int = 20, placement: Placement | None = None,
+                  guidance_factory=None) -> tuple[Placement, SampleOutput, HeteroData]:
+    """Sample the movable macros of ``design``; returns (placement, output, graph).
+
+    ``guidance_factory(graph)`` builds a per-design guidance that replaces the pipeline's; with no
+    pipeline (no model) the guidance runs alone from random centres (:func:`guide_from_random`).
+    """
     t0 = time.perf_counter()
     graph = build_graph(design, placement)
     gen = torch.Generator().manual_seed(int(seed))
-    out = pipeline(graph, num_inference_steps=num_inference_steps, generator=gen)
+    guidance = guidance_factory(graph) if guidance_factory is not None else None
+    if pipeline is None:
+        if guidance is None:
+            raise MacroDiffError("guidance alone needs a guidance")
+        out = guide_from_random(graph, guidance, num_steps=num_inference_steps, generator=gen)
+    else:
+        if guidance is not None:
+            pipeline.guidance = guidance
+        out = pipeline(graph, num_inference_steps=num_inference_steps, generator=gen)
+    out.times["setup_s"] = round(time.perf_counter() - t0 - sum(out.times.values()), 3)
     placed = placement_from_positions(design, graph, out.positions, placement)
     out.times["total_s"] = time.perf_counter() - t0
     return placed, out, graph

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch_geometric.data import HeteroData
 
-from macrodiff.dataset import atomic_save, load_dataset
+from macrodiff.dataset import atomic_save, load_dataset, safe_load
 from macrodiff.errors import CheckpointError, MacroDiffError
 from macrodiff.graph import C2N, N2C, collate, graph_index
 from macrodiff.model import MacroDiffModel, ModelConfig
@@ -114,9 +114,9 @@ def load_checkpoint(path: Path, device: str | torch.device = "cpu", use_ema: boo
     if not path.exists():
         raise CheckpointError(f"{path}: checkpoint not found")
     try:
-        ck = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:
-        raise CheckpointError(f"{path}: cannot read checkpoint: {exc}") from None
+        ck = safe_load(path, "checkpoint")
+    except MacroDiffError as exc:
+        raise CheckpointError(str(exc)) from None
     if not isinstance(ck, dict) or ck.get("format") != FORMAT or "config" not in ck:
         raise CheckpointError(f"{path}: not a {FORMAT} checkpoint (no config inside)")
     model = MacroDiffModel.from_config(ck["config"]["model"])
@@ -132,7 +132,7 @@ def load_checkpoint(path: Path, device: str | torch.device = "cpu", use_ema: boo
 
 def export_checkpoint(src: Path, dst: Path, half: bool = True) -> Path:
     """A small inference checkpoint: config + EMA weights (fp16 if ``half``) + training summary."""
-    ck = torch.load(src, map_location="cpu", weights_only=False)
+    _, _, ck = load_checkpoint(src)
     w = ck.get("ema") or ck["model"]
     out = {"format": FORMAT, "config": ck["config"], "ema": {k: v.half() if half else v for k, v in w.items()},
            "model": None, "step": ck["step"], "losses": ck["losses"], "info": ck.get("info", {})}

@@ -18,7 +18,12 @@ BUILTIN: dict[str, tuple[str, str]] = {
         "flow.methods.mixed:MixedMethod",
         "analytical mixed-size placement: DREAMPlace when installed, the built-in placer otherwise",
     ),
-    "macrodiff": ("macrodiff.method:MacroDiffMethod", "MacroDiff+ diffusion sampling with guidance (options: ckpt)"),
+    "macrodiff": ("macrodiff.method:MacroDiffMethod",
+                  "MacroDiff+ diffusion sampling with cell-aware guidance (the product's default; options: ckpt)"),
+    "macrodiff-paper": ("macrodiff.method:MacroDiffPaperMethod",
+                        "MacroDiff+ with the paper's guidance (HPWL + overlap of the macros only)"),
+    "guidance-only": ("macrodiff.method:GuidanceOnlyMethod",
+                      "macrodiff's default guidance alone from uniform random macros, no model"),
 }
 PL_DESCRIPTION = "pl:PATH  macros from a placement file (Bookshelf lower-left or MaskPlace/WireMask 'name x y' centres)"
 

@@ -1,0 +1,82 @@
+"""Cell-aware guidance (beyond the paper): the std cells take part as clusters.
+
+The movable std cells are folded into METIS clusters (:mod:`macrodiff.clusters`); clusters and the
+movable macros form one mixed-size global-placement problem solved by the flow's own placer
+operators (:class:`flow.placer.global_place.GlobalPlacer`: WA wirelength over the whole clustered
+netlist, electrostatic density with fillers, Nesterov). The problem lives across the whole
+sampling run: at every DDIM step the macros are set to the model's x0-hat, the placer runs one leg
+of ``iterations_per_step`` iterations (clusters, density weight and gamma carry over), and the
+macros it returns are the guided x0. The last step runs on until the placer's stop rule holds
+(overflow <= stop_overflow) or ``max_iterations`` in all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch_geometric.data import HeteroData
+
+from flow.config import StrictConfig
+from flow.design import Design, Placement
+from flow.placer.global_place import GlobalPlacer
+from flow.placer.params import PlacerParams
+from macrodiff.clusters import cluster_design
+from macrodiff.errors import MacroDiffError
+from macrodiff.graph import core_scale
+
+
+@dataclass
+class CellGuidanceConfig(StrictConfig):
+    what = "cell guidance key"  # class attributes (no annotation): not fields
+    error_type = MacroDiffError
+
+    clusters: int = 0  # 0: about 8 cells a cluster, 64..2,000
+    iterations_per_step: int = 25
+    max_iterations: int = 1500
+    clique_limit: int = 16
+
+
+class CellGuidance:
+    """Callable ``(data, x0, step, num_steps) -> (x0_guided, info)`` for one design."""
+
+    def __init__(self, design: Design, data: HeteroData, placement: Placement | None = None,
+                 config: CellGuidanceConfig | None = None, *, seed: int = 0, device: str | torch.device = "cpu"):
+        self.config = cfg = config or CellGuidanceConfig()
+        self.design = design
+        cd = cluster_design(design, placement, clusters=cfg.clusters or None, seed=seed,
+                            clique_limit=cfg.clique_limit)
+        self.clustered = cd
+        c = cd.design
+        macro_nodes = data["cell"].node[data["cell"].movable].numpy()
+        c_nodes = cd.node_of[macro_nodes]
+        movable = np.zeros(c.num_nodes, dtype=bool)
+        movable[cd.cluster_nodes] = True
+        movable[c_nodes] = True
+        params = PlacerParams(max_iterations=cfg.max_iterations)
+        self.placer = GlobalPlacer(c, c.placement, movable, params, seed=seed, device=torch.device(device))
+        self.slots = np.searchsorted(self.placer.netlist.mov_idx, c_nodes)
+        self.scale = core_scale(design)
+
+    def to_core(self, x: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+        xl, yl, w, h = self.scale
+        a = x.detach().cpu().double().numpy()
+        return xl + (a[:, 0] + 1.0) * 0.5 * w, yl + (a[:, 1] + 1.0) * 0.5 * h
+
+    def from_core(self, cx: np.ndarray, cy: np.ndarray, like: torch.Tensor) -> torch.Tensor:
+        xl, yl, w, h = self.scale
+        out = np.stack([2.0 * (cx - xl) / w - 1.0, 2.0 * (cy - yl) / h - 1.0], 1)
+        return torch.as_tensor(out, dtype=like.dtype, device=like.device)
+
+    def __call__(self, data: HeteroData, x0: torch.Tensor, step: int = 0, num_steps: int = 1
+                 ) -> tuple[torch.Tensor, dict]:
+        cfg, gp = self.config, self.placer
+        self.placer.set_centres(self.slots, *self.to_core(x0))
+        last = step >= num_steps - 1
+        budget = cfg.max_iterations - gp.iterations if last else cfg.iterations_per_step
+        ran = gp.run(max(budget, 0 if not last else 1))
+        c = gp.centres()[:, torch.as_tensor(self.slots, dtype=torch.long)].detach().cpu().double().numpy()
+        info = {"steps": ran, "iterations": gp.iterations, "overflow": round(float(gp.state["overflow"]), 4),
+                "clusters": self.clustered.num_clusters}
+        return self.from_core(c[0], c[1], x0), info
