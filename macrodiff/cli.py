@@ -37,11 +37,14 @@ def dataset() -> None:
 
 
 @dataset.command("build")
-@click.option("--designs", required=True, help="Comma-separated design names or .aux paths (e.g. ibm01,ibm02).")
+@click.option("--designs", required=True,
+              help="Comma-separated design names or .aux paths (e.g. ibm01,ibm02), or 'synthetic' for generated "
+                   "designs with their hidden legal reference.")
 @click.option("--variants", default=8, show_default=True, help="Variants per design (variant 0 = the design).")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Dataset folder.")
 @click.option("--jobs", default=1, show_default=True, help="Parallel worker processes.")
-@click.option("--reference", type=click.Choice(["auto", "placer", "guided", "pl"]), default="auto", show_default=True,
+@click.option("--reference", type=click.Choice(["auto", "placer", "clustered", "guided", "pl"]), default="auto",
+              show_default=True,
               help="Reference placement of each variant (auto: the flow placer when available, else guided).")
 @click.option("--benchmarks", default=None, type=click.Path(file_okay=False), help="Default: $FLOW_BENCHMARKS.")
 @click.option("--placer-params", default=None, help='PlacerParams overrides as JSON, e.g. \'{"max_iterations": 500}\'.')
@@ -78,14 +81,24 @@ def dataset_build(designs: str, variants: int, out: str, jobs: int, reference: s
 @click.option("--threads", default=None, type=int, help="torch CPU threads.")
 @click.option("--export", "export", default=None, type=click.Path(dir_okay=False),
               help="Also write a small fp16 inference checkpoint here.")
-def train_cmd(data, out, steps, batch_size, lr, max_minutes, device, noise, branches, threads, export) -> None:
-    """Train the denoiser on a dataset."""
+@click.option("--holdout", default=None,
+              help="Design sampled every --eval-every steps (macro HPWL unguided and guided -> <out>.eval.csv).")
+@click.option("--eval-every", default=500, show_default=True)
+@click.option("--hidden", default=None, type=int, help="GNN width (new runs; default of ModelConfig).")
+@click.option("--gnn-layers", default=None, type=int, help="GNN layers (new runs).")
+@click.option("--base-width", default=None, type=int, help="U-Net base width (new runs).")
+@click.option("--benchmarks", default=None, type=click.Path(file_okay=False))
+def train_cmd(data, out, steps, batch_size, lr, max_minutes, device, noise, branches, threads, export, holdout,
+              eval_every, hidden, gnn_layers, base_width, benchmarks) -> None:
+    """Train the denoiser on a dataset (resumes from --out when it exists)."""
     _threads(threads)
     from macrodiff.model import ModelConfig
     from macrodiff.train import TrainConfig, export_checkpoint, train
 
-    cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, max_minutes=max_minutes)
-    res = train([Path(d) for d in data], Path(out), model_config=ModelConfig(noise=noise, branches=branches),
+    cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, max_minutes=max_minutes, holdout=holdout,
+                      eval_every=eval_every, benchmarks=benchmarks)
+    size = {k: v for k, v in (("hidden", hidden), ("gnn_layers", gnn_layers), ("base_width", base_width)) if v}
+    res = train([Path(d) for d in data], Path(out), model_config=ModelConfig(noise=noise, branches=branches, **size),
                 config=cfg, device=device, log=click.echo)
     click.echo(f"trained to step {res['step']} (loss {res['final_loss']:.4f}) in {res['elapsed_s']} s -> {out}")
     if export:

@@ -83,8 +83,8 @@ def partition(adj: sparse.csr_matrix, parts: int, seed: int = 0) -> np.ndarray:
     adj.sort_indices()
     w = np.maximum(1, np.rint(adj.data * 60)).astype(np.int64)
     opts = pymetis.Options(seed=int(seed))
-    _, membership = pymetis.part_graph(parts, xadj=adj.indptr.astype(np.int64), adjncy=adj.indices.astype(np.int64),
-                                       eweights=w, options=opts)
+    csr = pymetis.CSRAdjacency(adj.indptr.astype(np.int64), adj.indices.astype(np.int64))
+    _, membership = pymetis.part_graph(parts, csr, eweights=w, options=opts)
     labels = np.asarray(membership, dtype=np.int64)
     _, labels = np.unique(labels, return_inverse=True)  # drop empty parts
     return labels

@@ -4,8 +4,16 @@ One file per variant (``<out>/<design>/v0003.pt``: the graph with ``cell.pos`` =
 plus metadata), written atomically; existing files are skipped (resumable); variants are built in
 parallel with a ProcessPoolExecutor. Variant 0 is the design itself, variants >= 1 are rewired.
 
-Reference placements (``reference``):
+Designs: benchmark names / .aux paths (variant 0 = the design, >= 1 rewired), or ``synthetic``:
+variant i is a design made by ``flow.generate.generate_design`` with seeded random size (10-400
+macros, 1,000-6,000 cells, 16-200 pads, utilization 0.5-0.85); its reference is the generator's
+hidden legal placement, around which the nets were drawn (a good placement by construction).
+
+Reference placements (``reference``) of benchmark variants:
 - ``placer``: ``flow.placer.place(design, mixed=True, seed=...)``, the flow's mixed-size placer;
+- ``clustered``: the flow's global placer on the clustered netlist (std cells as METIS clusters,
+  macros from uniform random centres; :mod:`macrodiff.cellguide`), then the flow's macro
+  legalizer: a mixed-size reference in seconds, independent of the design's own .pl;
 - ``guided``: the design's own .pl macro positions refined for the rewired netlist by the physics
   guidance (HPWL + overlap, Adam) -- a fast macro-level stand-in when the placer is absent or slow;
 - ``pl``: the design's own .pl macro positions unchanged;
@@ -32,7 +40,9 @@ from macrodiff.errors import MacroDiffError
 from macrodiff.graph import build_graph, placement_from_positions
 from macrodiff.rewire import rewire
 
-REFERENCES = ("auto", "placer", "guided", "pl")
+REFERENCES = ("auto", "placer", "clustered", "guided", "pl")
+SYNTHETIC = "synthetic"
+HELD_OUT = frozenset({"ibm06"})
 DATASET_FORMAT = "macrodiff-variant-2"  # plain dicts of tensors (HeteroData.to_dict), read with weights_only=True
 
 
@@ -100,6 +110,33 @@ def guided_reference(design: Design, seed: int, steps: int = 400) -> Placement:
     return placement_from_positions(design, g, x)
 
 
+def clustered_reference(design: Design, seed: int) -> Placement:
+    """Mixed-size placement of the clustered netlist from random macro centres, macros legalized."""
+    from flow.macro_legalizer import legalize_macros
+    from macrodiff.guidance import make_guidance
+    from macrodiff.sampler import guide_from_random
+
+    g = build_graph(design)
+    out = guide_from_random(g, make_guidance(design, g, "cells", seed=seed), num_steps=1,
+                            generator=torch.Generator().manual_seed(seed), record_path=False)
+    placed = placement_from_positions(design, g, out.positions)
+    return legalize_macros(design, placed, movable=design.macro_mask & design.movable).placement
+
+
+def synthetic_design(index: int) -> tuple[Design, Placement]:
+    """Synthetic variant ``index``: a generated design and its hidden legal reference placement."""
+    import numpy as np
+
+    from flow.generate import generate_design
+
+    rng = np.random.default_rng(variant_seed(SYNTHETIC, index))
+    macros = int(np.exp(rng.uniform(np.log(10), np.log(400))))
+    cells = int(rng.integers(1000, 6001))
+    return generate_design(cells=cells, macros=macros, pads=int(rng.integers(16, 201)),
+                           utilization=float(rng.uniform(0.5, 0.85)), seed=int(rng.integers(2**31)),
+                           name=f"synth{index:05d}")
+
+
 def reference_placement(design: Design, seed: int, reference: str, placer_params: dict | None = None
                         ) -> tuple[Placement, str]:
     """(reference placement, name of the method that made it)."""
@@ -110,6 +147,8 @@ def reference_placement(design: Design, seed: int, reference: str, placer_params
 
         params = PlacerParams.from_dict(placer_params) if placer_params else None
         return place(design, mixed=True, seed=seed, params=params).placement, "placer"
+    if reference == "clustered":
+        return clustered_reference(design, seed), "clustered"
     if reference == "guided":
         return guided_reference(design, seed), "guided"
     if reference == "pl":
@@ -124,10 +163,14 @@ def build_variant(task: VariantTask) -> dict:
     if path.exists():
         return {"path": str(path), "skipped": True}
     t0 = time.perf_counter()
-    base = _load(task.design, task.benchmarks)
     seed = variant_seed(design_key(task.design), task.index)
-    d = base if task.index == 0 else rewire(base, seed=seed, name=f"{base.name}_rw{task.index}")
-    ref, used = reference_placement(d, seed, task.reference, task.placer_params)
+    if task.design == SYNTHETIC:
+        d, ref = synthetic_design(task.index)
+        used = "generated"
+    else:
+        base = _load(task.design, task.benchmarks)
+        d = base if task.index == 0 else rewire(base, seed=seed, name=f"{base.name}_rw{task.index}")
+        ref, used = reference_placement(d, seed, task.reference, task.placer_params)
     from flow.metrics import hpwl
 
     graph = build_graph(d, ref)
@@ -144,6 +187,10 @@ def build_dataset(designs: list[str], variants: int, out: Path, *, jobs: int = 1
         raise MacroDiffError("variants must be >= 1")
     if reference not in REFERENCES:
         raise MacroDiffError(f"reference must be one of {REFERENCES}, got {reference!r}")
+    held = sorted({design_key(d) for d in designs} & HELD_OUT)
+    if held:
+        raise MacroDiffError(f"{', '.join(held)} is held out of every training set (the check that the model "
+                             "does not only remember); leave it out of --designs")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tasks = [VariantTask(d, k, out, reference, benchmarks, placer_params) for d in designs for k in range(variants)]

@@ -40,6 +40,9 @@ class TrainConfig:
     log_every: int = 20
     seed: int = 0
     max_minutes: float | None = None
+    holdout: str | None = None  # a design (name or .aux) sampled every eval_every steps, never trained on
+    eval_every: int = 500
+    benchmarks: str | None = None
 
 
 def default_device(device: str | None = None) -> torch.device:
@@ -140,6 +143,36 @@ def export_checkpoint(src: Path, dst: Path, half: bool = True) -> Path:
     return Path(dst)
 
 
+def holdout_eval(model: MacroDiffModel, sched: DDIMScheduler, design, step: int, seed: int = 0) -> dict:
+    """Sample quality of the held-out design: macro-level HPWL of the unguided sample and of the
+    sample with the default (cell-aware) guidance, with the design's own .pl beside them."""
+    from flow.metrics import macro_hpwl
+    from macrodiff.bench import macro_overlap_pct
+    from macrodiff.guidance import DEFAULT_MODE, GuidanceConfig, PhysicsGuidance, make_guidance
+    from macrodiff.sampler import MacroDiffPipeline, sample_design
+
+    t0 = time.perf_counter()
+    model.eval()
+    pipe = MacroDiffPipeline(model, sched, PhysicsGuidance(GuidanceConfig(mode="none")))
+    unguided, _, _ = sample_design(design, pipe, seed=seed)
+    guided, _, _ = sample_design(design, pipe, seed=seed,
+                                 guidance_factory=lambda g: make_guidance(design, g, DEFAULT_MODE, seed=seed))
+    return {"step": step, "design": design.name, "unguided_macro_hpwl": macro_hpwl(design, unguided),
+            "guided_macro_hpwl": macro_hpwl(design, guided), "guided_overlap_pct": macro_overlap_pct(design, guided),
+            "initial_macro_hpwl": macro_hpwl(design), "seconds": round(time.perf_counter() - t0, 2)}
+
+
+def append_csv(path: Path, row: dict) -> None:
+    import csv
+
+    new = not path.exists()
+    with open(path, "a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(row))
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
 def train(data_dir: Path | list[Path], out: Path, *, model_config: ModelConfig | None = None,
           sched_config: SchedulerConfig | None = None, config: TrainConfig | None = None,
           device: str | None = None, log=print) -> dict:
@@ -187,6 +220,23 @@ def train(data_dir: Path | list[Path], out: Path, *, model_config: ModelConfig |
         save_loss_plot(losses, out.with_suffix(".loss.png"))
         out.with_suffix(".json").write_text(json.dumps({k: v for k, v in info.items()}, indent=1, default=str))
 
+    holdout = None
+    if cfg.holdout:
+        from flow.locate import load_design
+
+        holdout = load_design(cfg.holdout, cfg.benchmarks)
+        if holdout.name in info["designs"]:
+            raise MacroDiffError(f"held-out design {holdout.name} is in the training data")
+    eval_csv = out.with_suffix(".eval.csv")
+
+    def evaluate() -> None:
+        row = holdout_eval(ema, sched, holdout, step)
+        append_csv(eval_csv, row)
+        log(f"held-out {row['design']} at step {step}: macro HPWL unguided {row['unguided_macro_hpwl']:.4g}, "
+            f"guided {row['guided_macro_hpwl']:.4g} (.pl {row['initial_macro_hpwl']:.4g})")
+
+    if holdout is not None and not eval_csv.exists():
+        evaluate()
     while step < cfg.steps:
         picks = random.sample(range(len(graphs)), min(cfg.batch_size, len(graphs)))
         gs = [flip(graphs[i], cfg.flip_augment and random.random() < 0.5, cfg.flip_augment and random.random() < 0.5)
@@ -205,6 +255,8 @@ def train(data_dir: Path | list[Path], out: Path, *, model_config: ModelConfig |
                 f"({time.perf_counter() - t_start:.0f}s)")
         if step % cfg.save_every == 0:
             save()
+        if holdout is not None and step % cfg.eval_every == 0:
+            evaluate()
         if cfg.max_minutes is not None and time.perf_counter() - t_start > 60 * cfg.max_minutes:
             log(f"time limit {cfg.max_minutes} min reached at step {step}")
             break

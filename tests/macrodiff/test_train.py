@@ -62,3 +62,47 @@ def test_dataset_train_cli_and_resume(tmp_path):
                              "--device", "cpu"])
     assert r.exit_code == 0 and "resuming" in r.output, r.output
     assert load_checkpoint(ckpt)[2]["step"] == 3
+
+
+def test_synthetic_and_clustered_references(tmp_path):
+    """Synthetic variants carry the generator's legal reference; clustered references are legal and
+    independent of the design's own .pl; the held-out design is refused."""
+    import pytest
+
+    from flow.metrics.legality import check_legality
+    from macrodiff.dataset import build_dataset, clustered_reference, load_dataset, synthetic_design
+    from macrodiff.errors import MacroDiffError
+
+    res = build_dataset(["synthetic"], 2, tmp_path / "syn", log=lambda *_: None)
+    assert all(r["reference"] == "generated" for r in res)
+    graphs = load_dataset(tmp_path / "syn")
+    assert [g.name for g in graphs] == ["synth00000", "synth00001"]
+    d, ref = synthetic_design(0)
+    assert 10 <= int((d.macro_mask & d.movable).sum()) <= 400
+    assert check_legality(d, ref).legal
+    d, _ = generate_design(cells=400, macros=8, pads=16, seed=5, name="mdref")
+    moved = d.placement.copy()
+    moved.x[d.macro_mask] = d.core[0]  # the .pl's macros play no part in the reference
+    a = clustered_reference(d, seed=0)
+    b = clustered_reference(d.with_placement(moved), seed=0)
+    m = d.macro_mask & d.movable
+    assert (a.x[m] == b.x[m]).all()
+    rep = check_legality(d, a)
+    assert rep.macro_macro_overlaps == 0 and rep.outside_core == 0
+    with pytest.raises(MacroDiffError, match="ibm06 is held out"):
+        build_dataset(["ibm06"], 1, tmp_path / "x", log=lambda *_: None)
+
+
+def test_train_writes_the_holdout_curve(tmp_path, tiny_config, small_design):
+    from flow.bookshelf import write_design
+    from macrodiff.dataset import build_dataset
+    from macrodiff.train import TrainConfig, train
+
+    build_dataset(["synthetic"], 2, tmp_path / "syn", log=lambda *_: None)
+    aux = write_design(small_design, tmp_path / "held")
+    ckpt = tmp_path / "m.pt"
+    train([tmp_path / "syn"], ckpt, model_config=tiny_config, device="cpu", log=lambda *_: None,
+          config=TrainConfig(steps=2, batch_size=2, holdout=str(aux), eval_every=2, save_every=2))
+    rows = ckpt.with_suffix(".eval.csv").read_text().splitlines()
+    assert rows[0].startswith("step,design,unguided_macro_hpwl,guided_macro_hpwl")
+    assert [r.split(",")[0] for r in rows[1:]] == ["0", "2"]

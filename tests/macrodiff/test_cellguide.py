@@ -1,0 +1,72 @@
+"""Cell-aware (``cells``) and scale-free macro-level (``macro``) guidance, from random and inside sampling."""
+
+from __future__ import annotations
+
+import torch
+
+from flow.metrics import macro_hpwl
+from macrodiff.graph import build_graph, placement_from_positions
+from macrodiff.guidance import make_guidance
+from macrodiff.model import MacroDiffModel
+from macrodiff.physics import overlap_area
+from macrodiff.sampler import MacroDiffPipeline, guide_from_random, sample_design
+from macrodiff.scheduler import DDIMScheduler
+
+
+def _random_start(design, seed=0):
+    g = build_graph(design)
+    m = int(g["cell"].movable.sum())
+    x = torch.rand((m, 2), generator=torch.Generator().manual_seed(seed)) * 2 - 1
+    return g, placement_from_positions(design, g, x.clamp(-0.9, 0.9))
+
+
+def test_cells_guidance_from_random_spreads_and_shortens(small_design):
+    d = small_design
+    g, start = _random_start(d)
+    guide = make_guidance(d, g, "cells", seed=0)
+    out = guide_from_random(g, guide, num_steps=5, generator=torch.Generator().manual_seed(0))
+    placed = placement_from_positions(d, g, out.positions)
+    assert out.positions.abs().max() <= 1.0
+    assert macro_hpwl(d, placed) < macro_hpwl(d, start)
+    # the placer's stop rule held: clusters and macros spread to the density target
+    assert guide.placer.state["overflow"] <= guide.placer.params.stop_overflow
+    assert len(out.path) == 5
+
+
+def test_cells_guidance_in_sampling_uses_every_step(small_design, tiny_config):
+    torch.manual_seed(0)
+    pipe = MacroDiffPipeline(MacroDiffModel(tiny_config), DDIMScheduler())
+    guides = []
+
+    def factory(graph):
+        guides.append(make_guidance(small_design, graph, "cells", seed=0, iterations_per_step=5))
+        return guides[-1]
+
+    placed, out, g = sample_design(small_design, pipe, seed=0, num_inference_steps=6, guidance_factory=factory)
+    gp = guides[0].placer
+    assert gp.iterations > 5 * 5  # five legs of 5, then the last leg until the stop rule
+    assert gp.state["overflow"] <= gp.params.stop_overflow
+    assert len(out.path) == 6
+    assert "setup_s" in out.times
+
+
+def test_macro_guidance_from_random_beats_the_pl_on_ibm01(ibm01):
+    """The scale-free macro-level guidance alone, from uniform random centres, reaches a lower
+    macro-level HPWL than the design's own .pl, with (almost) no macro overlap."""
+    g = build_graph(ibm01)
+    guide = make_guidance(ibm01, g, "macro", steps=50)
+    out = guide_from_random(g, guide, num_steps=20, generator=torch.Generator().manual_seed(0), record_path=False)
+    placed = placement_from_positions(ibm01, g, out.positions)
+    assert macro_hpwl(ibm01, placed) < macro_hpwl(ibm01)
+    pos = g["cell"].pos.clone()
+    pos[g["cell"].movable] = out.positions
+    assert float(overlap_area(g, pos)) / 4.0 < 1e-3  # < 0.1% of the core
+
+
+def test_paper_mode_ignores_the_macro_schedules(small_design):
+    g = build_graph(small_design)
+    a = make_guidance(small_design, g, "full", steps=10)
+    x0 = g["cell"].pos[g["cell"].movable].clone()
+    x1, _ = a(g, x0, step=0, num_steps=20)
+    x2, _ = a(g, x0, step=19, num_steps=20)
+    assert torch.equal(x1, x2)  # the paper's loop has no schedule over the run
