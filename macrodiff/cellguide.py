@@ -7,7 +7,13 @@ netlist, electrostatic density with fillers, Nesterov). The problem lives across
 sampling run: at every DDIM step the macros are set to the model's x0-hat, the placer runs one leg
 of ``iterations_per_step`` iterations (clusters, density weight and gamma carry over), and the
 macros it returns are the guided x0. The last step runs on until the placer's stop rule holds
-(overflow <= stop_overflow) or ``max_iterations`` in all.
+(overflow <= stop_overflow) or ``max_iterations`` in all, then (``flat_finish``) declusters: every
+std cell starts at its cluster's centre and the flat netlist (cells and macros) is placed on, from
+the clustered run's density weight, until the stop rule holds again (about 30 iterations on
+ICCAD04). The flat leg is what brings the macros to where the real cell mass lets them sit: on
+ibm01 it took the final HPWL from 2.50 / 2.42 to 2.34 / 2.30 (x1e6, seeds 0 / 1).
+Movable macros are placed in orientation N by the flat leg (as the flow's mixed-size mode does);
+the method keeps each macro's orientation, so a rotated macro's centre is what carries over.
 """
 
 from __future__ import annotations
@@ -36,6 +42,9 @@ class CellGuidanceConfig(StrictConfig):
     iterations_per_step: int = 25
     max_iterations: int = 1500
     clique_limit: int = 16
+    flat_finish: bool = True
+    flat_density_factor: float = 1.0  # the flat leg starts at this times the clustered leg's density weight
+    flat_max_iterations: int = 500
 
 
 class CellGuidance:
@@ -58,6 +67,10 @@ class CellGuidance:
         self.placer = GlobalPlacer(c, c.placement, movable, params, seed=seed, device=torch.device(device))
         self.slots = np.searchsorted(self.placer.netlist.mov_idx, c_nodes)
         self.scale = core_scale(design)
+        self.placement = design.placement if placement is None else placement
+        self.macro_nodes = macro_nodes
+        self.seed, self.device = seed, torch.device(device)
+        self.flat: GlobalPlacer | None = None
 
     def to_core(self, x: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
         xl, yl, w, h = self.scale
@@ -79,4 +92,33 @@ class CellGuidance:
         c = gp.centres()[:, torch.as_tensor(self.slots, dtype=torch.long)].detach().cpu().double().numpy()
         info = {"steps": ran, "iterations": gp.iterations, "overflow": round(float(gp.state["overflow"]), 4),
                 "clusters": self.clustered.num_clusters}
+        if last and cfg.flat_finish:
+            cx, cy, flat_its = self.finish_flat(c[0], c[1])
+            c = np.stack([cx, cy])
+            info.update(flat_iterations=flat_its, flat_overflow=round(float(self.flat.state["overflow"]), 4))
         return self.from_core(c[0], c[1], x0), info
+
+    def finish_flat(self, mcx: np.ndarray, mcy: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """Decluster and place the flat netlist on; returns the macros' centres and the iterations."""
+        d, cd, gp = self.design, self.clustered, self.placer
+        cl = gp.centres()[:, torch.as_tensor(np.searchsorted(gp.netlist.mov_idx, cd.cluster_nodes))]
+        cl = cl.detach().cpu().double().numpy()
+        p = self.placement.copy()
+        cells = cd.cells
+        p.x[cells] = cl[0, cd.cell_cluster] - 0.5 * d.width[cells]
+        p.y[cells] = cl[1, cd.cell_cluster] - 0.5 * d.height[cells]
+        macros = self.macro_nodes
+        p.orient[macros] = 0
+        p.x[macros] = mcx - 0.5 * d.width[macros]
+        p.y[macros] = mcy - 0.5 * d.height[macros]
+        movable = np.zeros(d.num_nodes, dtype=bool)
+        movable[cells] = True
+        movable[macros] = True
+        params = PlacerParams(max_iterations=self.config.flat_max_iterations)
+        self.flat = GlobalPlacer(d, p, movable, params, seed=self.seed, device=self.device,
+                                 init=(p.x[movable], p.y[movable]),
+                                 lam_init=gp.state["lam"] * self.config.flat_density_factor)
+        its = self.flat.run(params.max_iterations)
+        c = self.flat.centres()[:, torch.as_tensor(np.searchsorted(self.flat.netlist.mov_idx, macros))]
+        c = c.detach().cpu().double().numpy()
+        return c[0], c[1], its
