@@ -112,32 +112,42 @@ def train_cmd(data, out, steps, batch_size, lr, max_minutes, device, noise, bran
 @click.option("--seed", default=0, show_default=True)
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="Output .pl.")
 @click.option("--gif", default=None, type=click.Path(dir_okay=False), help="GIF of the denoising path.")
-@click.option("--guidance", type=click.Choice(["full", "overlap", "none"]), default="full", show_default=True)
-@click.option("--guidance-steps", default=None, type=int, help="K (default: paper table or 100).")
+@click.option("--guidance", type=click.Choice(["cells", "macro", "full", "overlap", "none"]), default="cells",
+              show_default=True, help="cells: cell-aware (default); macro: scale-free macro-level; full: the paper's.")
+@click.option("--no-model", is_flag=True, help="The guidance alone from uniform random centres (no checkpoint).")
+@click.option("--guidance-steps", default=None, type=int,
+              help="K per DDIM step (default: 25 placer iterations for cells, paper table or 100 otherwise).")
 @click.option("--guidance-lr", default=None, type=float, help="eta (default: paper table or 0.01).")
 @click.option("--steps", default=20, show_default=True, help="DDIM steps.")
 @click.option("--device", default=None, help="cpu | cuda (default: cuda when available).")
 @click.option("--benchmarks", default=None, type=click.Path(file_okay=False))
 @click.option("--threads", default=None, type=int, help="torch CPU threads.")
-def sample_cmd(design, ckpt, seed, out, gif, guidance, guidance_steps, guidance_lr, steps, device, benchmarks,
-               threads) -> None:
+def sample_cmd(design, ckpt, seed, out, gif, guidance, no_model, guidance_steps, guidance_lr, steps, device,
+               benchmarks, threads) -> None:
     """Sample macro positions of DESIGN (name or .aux) and write a .pl (pads and cells as in the design)."""
     _threads(threads)
     from flow.bookshelf import write_pl
     from flow.locate import load_design
     from flow.metrics import hpwl, macro_hpwl
     from macrodiff.graph import build_graph
-    from macrodiff.guidance import PhysicsGuidance, config_for
-    from macrodiff.method import DEFAULT_CKPT, resolve_device
+    from macrodiff.guidance import make_guidance
+    from macrodiff.method import DEFAULT_CKPT, guidance_overrides, resolve_device
     from macrodiff.physics import overlap_area
     from macrodiff.sampler import MacroDiffPipeline, sample_design, save_gif
     from macrodiff.train import default_device, load_checkpoint
 
     d = load_design(design, benchmarks)
-    model, sched, _ = load_checkpoint(Path(ckpt or DEFAULT_CKPT), default_device(resolve_device(device)))
-    gcfg = config_for(d.name, guidance, steps=guidance_steps, lr=guidance_lr)
-    pipe = MacroDiffPipeline(model, sched, PhysicsGuidance(gcfg))
-    placed, res, graph = sample_design(d, pipe, seed=seed, num_inference_steps=steps)
+    dev = default_device(resolve_device(device))
+    pipe = None
+    if not no_model:
+        model, sched, _ = load_checkpoint(Path(ckpt or DEFAULT_CKPT), dev)
+        pipe = MacroDiffPipeline(model, sched)
+    over = guidance_overrides(guidance, {"guidance_steps": guidance_steps, "guidance_lr": guidance_lr})
+
+    def factory(g):
+        return make_guidance(d, g, guidance, seed=seed, device=str(dev), **over)
+
+    placed, res, graph = sample_design(d, pipe, seed=seed, num_inference_steps=steps, guidance_factory=factory)
     write_pl(Path(out), d, placed)
     g2 = build_graph(d, placed)
     ov = float(overlap_area(g2, g2["cell"].pos)) / 4.0

@@ -56,7 +56,7 @@ class MacroDiffMethod:
 
         def factory(graph):
             g = make_guidance(design, graph, mode, seed=int(seed), device=str(dev),
-                              **_guidance_overrides(mode, opts))
+                              **guidance_overrides(mode, opts))
             guides.append(g)
             return g
 
@@ -77,8 +77,14 @@ class MacroDiffMethod:
         return MethodResult(placed, params, info)
 
 
-def _guidance_overrides(mode: str, opts: dict) -> dict:
+def guidance_overrides(mode: str, opts: dict) -> dict:
+    """The guidance settings a user may override (``guidance_steps`` means placer iterations per DDIM
+    step for ``cells``, Adam steps K otherwise)."""
     if mode == "cells":
+        if opts.get("guidance_lr") is not None:
+            from macrodiff.errors import MacroDiffError
+
+            raise MacroDiffError("cells guidance has no learning rate (the placer's Nesterov picks its steps)")
         return {"iterations_per_step": opts.get("guidance_steps")}
     return {"steps": opts.get("guidance_steps"), "lr": opts.get("guidance_lr")}
 
