@@ -24,6 +24,7 @@ COMMANDS = {
     "table": "flow.commands.table:table",
     "bench": "flow.commands.bench:bench",
     "demo": "flow.commands.demo:demo",
+    "doctor": "flow.commands.doctor:doctor",
 }
 
 

@@ -1,7 +1,8 @@
 """The flow's MacroDiff+ methods: sample macros with a checkpoint (default: the shipped one).
 
-``macrodiff`` is the product's configuration (cell-aware guidance, ``cells``); ``macrodiff-paper``
-the paper's guidance (``full``) with the same model; ``guidance-only`` the default guidance alone
+``macrodiff`` is the product's configuration (cell-aware guidance, ``cells``, checkpoint
+``checkpoints/default.pt``); ``macrodiff-paper`` the paper-faithful one (the paper's guidance ``full``
+and the paper's architecture, ``checkpoints/paper.pt``); ``guidance-only`` the default guidance alone
 from uniform random centres, no model (so the model's own share is visible).
 Options: ``ckpt`` (path), ``guidance`` (cells|macro|full|overlap|none), ``guidance_steps`` (K),
 ``guidance_lr`` (eta), ``steps`` (DDIM steps, 20), ``gif`` (true: write ``macrodiff_path.gif`` in
@@ -18,6 +19,7 @@ from flow.design import Design
 from flow.methods.base import MethodResult, macros_only
 
 DEFAULT_CKPT = Path(__file__).parent / "checkpoints" / "default.pt"
+PAPER_CKPT = Path(__file__).parent / "checkpoints" / "paper.pt"  # the paper's architecture (see checkpoints/README)
 KNOWN = {"ckpt", "guidance", "guidance_steps", "guidance_lr", "steps", "gif"}
 
 
@@ -33,6 +35,7 @@ class MacroDiffMethod:
     name = "macrodiff"
     guidance = "cells"
     use_model = True
+    default_ckpt = DEFAULT_CKPT
 
     def sample(self, design: Design, *, seed: int, device: str, work_dir: Path, options: dict) -> MethodResult:
         import torch
@@ -43,7 +46,7 @@ class MacroDiffMethod:
 
         t0, c0 = time.perf_counter(), time.process_time()
         opts = dict(options or {})
-        ckpt = Path(opts.get("ckpt") or DEFAULT_CKPT)
+        ckpt = Path(opts.get("ckpt") or self.default_ckpt)
         dev = default_device(resolve_device(device))
         torch.manual_seed(int(seed))
         mode = opts.get("guidance", self.guidance)
@@ -92,6 +95,7 @@ def guidance_overrides(mode: str, opts: dict) -> dict:
 class MacroDiffPaperMethod(MacroDiffMethod):
     name = "macrodiff-paper"
     guidance = "full"
+    default_ckpt = PAPER_CKPT
 
 
 class GuidanceOnlyMethod(MacroDiffMethod):
