@@ -88,11 +88,14 @@ def _fmt(v, spec: str = ".6g") -> str:
 
 @click.command()
 @click.argument("design")
-@click.option("--method", "-m", required=True, help="Method name (see `flow methods`) or pl:PATH.")
+@click.option("--method", "-m", default="macrodiff", show_default=True,
+              help="Method name (see `flow methods`) or pl:PATH; the default is the product's method, MacroDiff+.")
 @run_options
 @click.option("--quiet", "-q", is_flag=True, help="Only the summary.")
 def run(design: str, method: str, quiet: bool, **kw) -> None:
-    """Run sample -> legalize -> place -> finalize -> evaluate per seed (resumable)."""
+    """Run sample -> legalize -> place -> finalize -> evaluate per seed (resumable).
+
+    The method defaults to macrodiff (MacroDiff+ with cell-aware guidance)."""
     from flow.stages.runner import resolve, run_tasks
 
     cfg = resolve(make_config(method, kw))

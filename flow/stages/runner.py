@@ -320,6 +320,8 @@ def resolve(cfg: RunConfig) -> RunConfig:
     from flow.methods.registry import get_method
     from flow.stages.placers import resolve_placer
 
+    if cfg.method.startswith("pl:") and not Path(cfg.method[3:]).is_file():
+        raise FlowError(f"{cfg.method[3:]}: placement file not found (method {cfg.method})")
     get_method(cfg.method)  # fail fast on an unknown or unimportable method
     placer, why = resolve_placer(cfg.placer) if not cfg.placer_reason else (cfg.placer, cfg.placer_reason)
     return replace(cfg, device=cfg.device or default_device(), placer=placer, placer_reason=why)

@@ -84,3 +84,13 @@ def test_killed_run_resumes_from_last_finished_stage(gen_aux, tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     assert "sample   skipped" in r.stderr and "legalize skipped" in r.stderr and "place    done" in r.stderr
     assert json.loads((folder / "metrics.json").read_text())["legal"] is True
+
+
+def test_run_defaults_to_macrodiff_and_a_missing_pl_is_a_user_error(gen_aux, tmp_path):
+    h = flow_cmd("run", "--help", cwd=tmp_path)
+    assert "default: macrodiff" in h.stdout.replace("\n", " ").replace("  ", " ")
+    for cmd in (["run", str(gen_aux), "--method", "pl:missing.pl"],
+                ["table", "--designs", str(gen_aux), "--methods", "initial,pl:missing.pl"]):
+        r = flow_cmd(*cmd, cwd=tmp_path)
+        assert r.returncode == 1 and "missing.pl: placement file not found" in r.stderr, r.stderr
+        assert not (tmp_path / "runs").exists()  # nothing ran
