@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import platform
+import sys
 import time
 import traceback
 import warnings
@@ -247,6 +248,9 @@ def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placem
     t0 = time.perf_counter()
     res = st.run(ctx, placement)
     seconds = time.perf_counter() - t0
+    for w in res.info.get("warnings", []):  # what a stage dropped or repaired: the user sees it
+        ctx.log.warning("%s: %s", st.name, w)
+        print(f"warning: {design.name} {ctx.cfg.method} seed{ctx.seed} {st.name}: {w}", file=sys.stderr, flush=True)
     outputs = {}
     target = folder / st.output
     if res.placement is not None:

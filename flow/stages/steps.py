@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from flow.design import Placement
+from flow.design import Design, Placement
 from flow.errors import FlowError, PlacementError
 
 if TYPE_CHECKING:
@@ -65,7 +65,29 @@ def run_legalize(ctx: SeedContext, placement: Placement) -> StageOut:
     res = legalize_macros(ctx.design, placement)
     info = {"displacement_total": float(res.displacement_total), "displacement_max": float(res.displacement_max),
             "moved": int(res.moved), "seconds": float(res.seconds)}
+    outside = outside_core(ctx.design, placement)
+    if outside:
+        info["outside_core"] = outside
+        worst = ", ".join(f"{n} by {dist:.6g}" for n, dist in outside[:5])
+        more = f" (and {len(outside) - 5} more)" if len(outside) > 5 else ""
+        info["warnings"] = [f"{len(outside)} macros sampled outside the core were legalized back into it: "
+                            f"{worst}{more}"]
     return StageOut(res.placement, {"movable": "macro_mask & movable"}, info)
+
+
+def outside_core(design: Design, placement: Placement) -> list[tuple[str, float]]:
+    """(name, distance) of the movable macros not wholly inside the core, farthest first; the distance
+    is how far the macro's box reaches past the core (x and y summed)."""
+    d = design
+    m = np.flatnonzero(d.macro_mask & d.movable)
+    w, h = d.oriented_size(placement.orient)
+    xl, yl, xh, yh = d.core
+    x, y = placement.x[m], placement.y[m]
+    dx = np.maximum(xl - x, 0) + np.maximum(x + w[m] - xh, 0)
+    dy = np.maximum(yl - y, 0) + np.maximum(y + h[m] - yh, 0)
+    dist = dx + dy
+    order = np.argsort(-dist, kind="stable")
+    return [(str(d.node_names[m[i]]), float(dist[i])) for i in order if dist[i] > 1e-6]
 
 
 # ----- place -------------------------------------------------------------------------------------

@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -94,3 +95,18 @@ def test_run_defaults_to_macrodiff_and_a_missing_pl_is_a_user_error(gen_aux, tmp
         r = flow_cmd(*cmd, cwd=tmp_path)
         assert r.returncode == 1 and "missing.pl: placement file not found" in r.stderr, r.stderr
         assert not (tmp_path / "runs").exists()  # nothing ran
+
+
+def test_a_macro_far_outside_the_die_is_a_warning_naming_it(gen_aux, tmp_path):
+    from flow.bookshelf import read_design
+
+    d = read_design(gen_aux)
+    m = np.flatnonzero(d.macro_mask & d.movable)[0]
+    lines = [f"{d.node_names[m]} 99999 -5000 : N"]
+    f = tmp_path / "far.pl"
+    f.write_text("UCLA pl 1.0\n" + "\n".join(lines) + "\n")
+    r = flow_cmd("run", str(gen_aux), "--method", f"pl:{f}", "--placer", "builtin", "--no-plots", "-q",
+                 "--device", "cpu", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "macros sampled outside the core were legalized back into it" in r.stderr
+    assert f"{d.node_names[m]} by " in r.stderr
