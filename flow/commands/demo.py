@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-DEFAULT_METHODS = "macrodiff,dreamplace-mixed,initial,random"
+DEFAULT_METHODS = "macrodiff,macrodiff-paper,dreamplace-mixed,initial,random"
 
 
 @click.command()
