@@ -87,13 +87,29 @@ def ema_update(ema: MacroDiffModel, model: MacroDiffModel, decay: float) -> None
             pe.lerp_(pm, 1.0 - decay)
 
 
-def save_loss_plot(losses: list[float], path: Path) -> None:
+def save_loss_plot(losses: list[float], path: Path, eval_csv: Path | None = None) -> None:
+    """The loss curve, and beside it the held-out sample quality against steps when ``eval_csv`` exists."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    held = None
+    if eval_csv is not None and Path(eval_csv).exists():
+        import pandas as pd
+
+        held = pd.read_csv(eval_csv)
+    fig, axes = plt.subplots(1, 2 if held is not None else 1, figsize=(11 if held is not None else 6, 3.5))
+    ax = axes[0] if held is not None else axes
+    if held is not None:
+        bx = axes[1]
+        bx.plot(held.step, held.unguided_macro_hpwl, "o-", label="unguided sample")
+        bx.plot(held.step, held.guided_macro_hpwl, "s-", label="guided sample (cells)")
+        bx.axhline(float(held.initial_macro_hpwl.iloc[0]), color="k", ls="--", lw=1, label="design's .pl")
+        bx.set_xlabel("step")
+        bx.set_ylabel("macro-level HPWL")
+        bx.set_title(f"held out: {held.design.iloc[0]}")
+        bx.legend(fontsize=8)
     y = np.asarray(losses, dtype=float)
     ax.plot(y, lw=0.5, alpha=0.4, label="batch loss")
     if len(y) >= 20:
@@ -217,7 +233,7 @@ def train(data_dir: Path | list[Path], out: Path, *, model_config: ModelConfig |
               "model": model.state_dict(), "ema": ema.state_dict(), "optimizer": opt.state_dict(),
               "step": step, "losses": losses, "info": info}
         atomic_save(ck, out)
-        save_loss_plot(losses, out.with_suffix(".loss.png"))
+        save_loss_plot(losses, out.with_suffix(".loss.png"), out.with_suffix(".eval.csv"))
         out.with_suffix(".json").write_text(json.dumps({k: v for k, v in info.items()}, indent=1, default=str))
 
     holdout = None
