@@ -51,8 +51,10 @@ class MacroDiffPipeline:
 
     @torch.no_grad()
     def __call__(self, data: HeteroData, *, num_inference_steps: int = 20, generator: torch.Generator | None = None,
-                 eta: float = 0.0, record_path: bool = True) -> SampleOutput:
+                 eta: float = 0.0, record_path: bool = True, guidance=None) -> SampleOutput:
+        """One sample; ``guidance`` (e.g. a per-design one) replaces the pipeline's for this call."""
         self.check_inputs(data, num_inference_steps)
+        guidance = self.guidance if guidance is None else guidance
         dev = next(self.model.parameters()).device
         data = data.to(dev)
         sched = self.scheduler
@@ -68,8 +70,8 @@ class MacroDiffPipeline:
             eps = self.model(data, x, torch.tensor([t], device=dev))
             x0 = sched.pred_original(x, eps, t).clamp(-1.0, 1.0)
             t1 = time.perf_counter()
-            if self.guidance is not None:
-                x0, gi = self.guidance(data, x0, step=i, num_steps=num_inference_steps)
+            if guidance is not None:
+                x0, gi = guidance(data, x0, step=i, num_steps=num_inference_steps)
                 switches.append(gi.get("switch_step"))
             else:
                 x0 = clamp_to_core(data, x0)
@@ -116,9 +118,7 @@ def sample_design(design: Design, pipeline: MacroDiffPipeline | None, *, seed: i
             raise MacroDiffError("guidance alone needs a guidance")
         out = guide_from_random(graph, guidance, num_steps=num_inference_steps, generator=gen)
     else:
-        if guidance is not None:
-            pipeline.guidance = guidance
-        out = pipeline(graph, num_inference_steps=num_inference_steps, generator=gen)
+        out = pipeline(graph, num_inference_steps=num_inference_steps, generator=gen, guidance=guidance)
     out.times["setup_s"] = round(time.perf_counter() - t0 - sum(out.times.values()), 3)
     placed = placement_from_positions(design, graph, out.positions, placement)
     out.times["total_s"] = time.perf_counter() - t0
