@@ -119,16 +119,16 @@ def cluster_design(design: Design, placement: Placement | None = None, *, cluste
     pin_new = new_node[d.pin_node]
     net = d.pin_net
     # one pin per (net, cluster); macro and pad pins all kept
-    key = net * (len(kept) + n_cl) + pin_new
+    key = net * (len(kept) + n_cl) + pin_new  # (net, node) as one integer
     first = np.ones(len(key), dtype=bool)
     cl_pins = np.flatnonzero(is_cell_pin)
     _, uniq = np.unique(key[cl_pins], return_index=True)
     first[cl_pins] = False
     first[cl_pins[uniq]] = True
-    distinct = np.bincount(net[first], minlength=d.num_nets)
     # nets with fewer than two distinct nodes after folding carry no wirelength
-    nodes_per_net = _distinct_nodes(net[first], pin_new[first], d.num_nets)
-    keep_net = (nodes_per_net >= 2) & (distinct >= 2)
+    n_all = len(kept) + n_cl
+    nodes_per_net = np.bincount(np.unique(key[first]) // n_all, minlength=d.num_nets)
+    keep_net = nodes_per_net >= 2
     sel = first & keep_net[net]
     new_net_id = np.cumsum(keep_net) - 1
     counts = np.bincount(new_net_id[net[sel]], minlength=int(keep_net.sum()))
@@ -141,7 +141,6 @@ def cluster_design(design: Design, placement: Placement | None = None, *, cluste
     height = np.concatenate([h[kept], side])
     x = np.concatenate([cx, cl_cx]) - 0.5 * width
     y = np.concatenate([cy, cl_cy]) - 0.5 * height
-    n_all = len(kept) + n_cl
     fixed_flag = np.concatenate([p.fixed_flag[kept], np.zeros(n_cl, dtype=bool)])
     placement_c = Placement(x, y, np.zeros(n_all, dtype=np.int8), fixed_flag)
     names = np.concatenate([d.node_names[kept], np.array([f"cluster_{i}" for i in range(n_cl)], dtype=object)])
@@ -156,10 +155,3 @@ def cluster_design(design: Design, placement: Placement | None = None, *, cluste
     cd.net_weight = d.net_weight[keep_net]
     return ClusteredDesign(cd, node_of, len(kept), label, cells)
 
-
-def _distinct_nodes(net: np.ndarray, node: np.ndarray, num_nets: int) -> np.ndarray:
-    """Number of distinct nodes on each net."""
-    if len(net) == 0:
-        return np.zeros(num_nets, dtype=np.int64)
-    pairs = np.unique(np.stack([net, node], 1), axis=0)
-    return np.bincount(pairs[:, 0], minlength=num_nets)

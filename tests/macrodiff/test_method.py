@@ -42,7 +42,8 @@ def test_method_moves_only_macros(small_design, tiny_config, tmp_path):
                         options={"ckpt": str(ckpt), "guidance_steps": 10, "steps": 4, "gif": True, "coords": None})
     _check_moves_only_macros(small_design, res)
     assert (tmp_path / "macrodiff_path.gif").exists()
-    assert res.params["guidance"]["steps"] == 10 and "coords" in res.info["ignored_options"]
+    assert res.params["guidance_mode"] == "cells" and res.params["guidance"]["iterations_per_step"] == 10
+    assert "coords" in res.info["ignored_options"] and res.info["cpu_seconds"] > 0
     again = method.sample(small_design, seed=0, device="cpu", work_dir=tmp_path,
                           options={"ckpt": str(ckpt), "guidance_steps": 10, "steps": 4})
     assert np.array_equal(again.placement.x, res.placement.x)  # seeded
@@ -56,3 +57,15 @@ def test_shipped_checkpoint(small_design, tmp_path):
                                          options={"guidance_steps": 10, "steps": 5})
     _check_moves_only_macros(small_design, res)
     assert res.info["ckpt_step"] > 0
+
+
+def test_paper_and_guidance_only_methods(small_design, tiny_config, tmp_path):
+    ckpt = _tiny_ckpt(tmp_path / "tiny.pt", tiny_config)
+    paper = get_method("macrodiff-paper").sample(small_design, seed=0, device="cpu", work_dir=tmp_path,
+                                                 options={"ckpt": str(ckpt), "guidance_steps": 5, "steps": 3})
+    _check_moves_only_macros(small_design, paper)
+    assert paper.params["guidance_mode"] == "full" and paper.params["guidance"]["steps"] == 5
+    alone = get_method("guidance-only").sample(small_design, seed=0, device="cpu", work_dir=tmp_path,
+                                               options={"steps": 3})
+    _check_moves_only_macros(small_design, alone)
+    assert alone.params["model"] is None and alone.params["ckpt"] is None and alone.info["model"] is False
