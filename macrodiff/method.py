@@ -37,6 +37,11 @@ class MacroDiffMethod:
     use_model = True
     default_ckpt = DEFAULT_CKPT
 
+    @property
+    def input_files(self) -> list[Path]:
+        """Files the flow hashes as inputs of the sample stage: a new default checkpoint reruns it."""
+        return [self.default_ckpt] if self.use_model and self.default_ckpt.is_file() else []
+
     def sample(self, design: Design, *, seed: int, device: str, work_dir: Path, options: dict) -> MethodResult:
         import torch
 
