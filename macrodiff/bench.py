@@ -104,15 +104,18 @@ def unguided_rows(design: Design, cfg: BenchConfig) -> list[dict]:
 
     model, sched, _ = load_checkpoint(Path(cfg.ckpt or DEFAULT_CKPT), default_device(cfg.device))
     pipe = MacroDiffPipeline(model, sched, PhysicsGuidance(GuidanceConfig(mode="none")))
-    rows = []
-    for s in range(cfg.seeds):
-        t, c = time.perf_counter(), time.process_time()
-        placed, _, _ = sample_design(design, pipe, seed=s)
-        rows.append({"design": design.name, "column": "a", "method": "unguided", "seed": s,
-                     "macro_hpwl": macro_hpwl(design, placed), "overlap_pct": macro_overlap_pct(design, placed),
-                     "final_hpwl": np.nan, "legal": None, "sample_wall_s": time.perf_counter() - t,
-                     "sample_cpu_s": time.process_time() - c})
-    return rows
+    return [timed_row(design, "a", "unguided", s, lambda s=s: sample_design(design, pipe, seed=s)[0])
+            for s in range(cfg.seeds)]
+
+
+def timed_row(design: Design, column: str, method: str, seed: int, sample) -> dict:
+    """One direct (non-flow) row: ``sample()`` timed, its macro-level HPWL and overlap."""
+    t, c = time.perf_counter(), time.process_time()
+    placed = sample()
+    wall, cpu = time.perf_counter() - t, time.process_time() - c
+    return {"design": design.name, "column": column, "method": method, "seed": seed,
+            "macro_hpwl": macro_hpwl(design, placed), "overlap_pct": macro_overlap_pct(design, placed),
+            "final_hpwl": np.nan, "legal": None, "sample_wall_s": wall, "sample_cpu_s": cpu}
 
 
 def macro_guidance_rows(design: Design, cfg: BenchConfig) -> list[dict]:
@@ -121,18 +124,13 @@ def macro_guidance_rows(design: Design, cfg: BenchConfig) -> list[dict]:
     from macrodiff.guidance import make_guidance
     from macrodiff.sampler import guide_from_random
 
-    rows = []
-    for s in range(cfg.seeds):
-        t, c = time.perf_counter(), time.process_time()
+    def sample(seed: int):
         g = build_graph(design)
-        gen = torch.Generator().manual_seed(s)
+        gen = torch.Generator().manual_seed(seed)
         out = guide_from_random(g, make_guidance(design, g, "macro"), generator=gen, record_path=False)
-        placed = placement_from_positions(design, g, out.positions)
-        rows.append({"design": design.name, "column": "c", "method": "macro-guidance-only", "seed": s,
-                     "macro_hpwl": macro_hpwl(design, placed), "overlap_pct": macro_overlap_pct(design, placed),
-                     "final_hpwl": np.nan, "legal": None, "sample_wall_s": time.perf_counter() - t,
-                     "sample_cpu_s": time.process_time() - c})
-    return rows
+        return placement_from_positions(design, g, out.positions)
+
+    return [timed_row(design, "c", "macro-guidance-only", s, lambda s=s: sample(s)) for s in range(cfg.seeds)]
 
 
 def flow_rows(design: Design, outcomes: list) -> list[dict]:
