@@ -27,15 +27,14 @@ def _reference(design: str, run: str) -> float:
 def test_fixed_macros_ibm01_matches_the_reference(ibm01, tmp_path):
     """Cells around DREAMPlace's own ibm01 macros: legal, macros untouched, HPWL within 1% of the reference
     run; the adapter's log parser reads the real log."""
-    from flow.bookshelf import read_placement
+    from flow.methods.registry import get_method
     from flow.metrics import hpwl
     from flow.metrics.legality import check_legality
 
-    macros_pl = REFERENCE / "dreamplace-iccad04" / "ibm01.macros.pl"
-    p = read_placement(macros_pl, ibm01)
+    macros_pl = REFERENCE / "dreamplace-iccad04" / "ibm01.macros.pl"  # macros only: the pl: method reads it
+    start = get_method(f"pl:{macros_pl}").sample(ibm01, seed=0, device="cpu", work_dir=tmp_path,
+                                                 options={}).placement
     mac = ibm01.macro_mask
-    start = ibm01.placement.copy()
-    start.x[mac], start.y[mac], start.orient[mac] = p.x[mac], p.y[mac], p.orient[mac]
     res = run_dreamplace(ibm01, start, fixed=ibm01.fixed | mac, work_dir=tmp_path, seed=1, device="cpu", timeout=900)
     assert np.array_equal(res.placement.x[mac], start.x[mac]) and np.array_equal(res.placement.y[mac], start.y[mac])
     assert check_legality(ibm01, res.placement).legal
