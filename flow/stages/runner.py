@@ -11,119 +11,23 @@ inputs and parameters and whose outputs are intact is skipped; otherwise the log
 from __future__ import annotations
 
 import logging
-import platform
 import sys
 import time
 import traceback
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
-
-import numpy as np
 
 from flow.bookshelf import read_placement, write_pl
 from flow.design import Design, Placement
 from flow.errors import FlowError
-from flow.stages.manifest import hash_files, jsonable, read_json, sha256_file, why_rerun, write_json
+from flow.stages.context import RunConfig, SeedContext, SeedOutcome, Stage
+from flow.stages.manifest import jsonable, read_json, sha256_file, why_rerun, write_json
 from flow.stages.render import render_json
+from flow.stages.steps import default_stages
 
 Echo = Callable[[str], None]
-
-
-@dataclass(frozen=True)
-class Stage:
-    index: int
-    name: str
-    output: str
-    run: Callable
-    request: Callable
-    code: Callable | None = None  # ctx -> modules whose source is an input (a code change reruns the stage)
-
-    @property
-    def tag(self) -> str:
-        return f"{self.index:02d}-{self.name}"
-
-
-@dataclass
-class RunConfig:
-    """Everything `flow run` takes besides the design."""
-
-    method: str
-    seeds: int = 1
-    seed_base: int = 0
-    placer: str = "auto"
-    device: str | None = None
-    out: Path = Path("runs")
-    force: bool = False
-    coords: str | None = None
-    pads: str | None = None
-    ckpt: str | None = None
-    placer_params: dict = field(default_factory=dict)
-    plots: bool = True
-    benchmarks: str | None = None
-    timeout: float = 3600.0
-    placer_reason: str = ""
-
-    def method_options(self) -> dict:
-        return {"coords": self.coords, "pads": self.pads, "ckpt": self.ckpt}
-
-    def seed_list(self) -> list[int]:
-        return list(range(self.seed_base, self.seed_base + self.seeds))
-
-
-@dataclass
-class SeedOutcome:
-    design: str
-    method: str
-    seed: int
-    folder: Path
-    status: str  # "ok" | "failed"
-    metrics: dict
-    ran: list[str] = field(default_factory=list)
-    skipped: list[str] = field(default_factory=list)
-    reason: str = ""
-    stage: str = "setup"
-
-
-@dataclass
-class SeedContext:
-    design: Design
-    cfg: RunConfig
-    seed: int
-    device: str
-    folder: Path
-    method: object
-    placer: str
-    placer_reason: str
-    log: logging.Logger
-    stage_info: dict = field(default_factory=dict)
-    stage_seconds: dict = field(default_factory=dict)
-    _hashes: dict | None = None
-
-    def design_files(self) -> dict[str, Path]:
-        return {f"design.{k}": Path(p) for k, p in self.design.source.items() if Path(p).is_file()}
-
-    def input_hashes(self) -> dict[str, str]:
-        if self._hashes is None:
-            files = self.design_files()
-            for p in getattr(self.method, "input_files", []):
-                files[f"method:{p}"] = Path(p)
-            if self.cfg.ckpt and Path(self.cfg.ckpt).is_file():
-                files[f"ckpt:{self.cfg.ckpt}"] = Path(self.cfg.ckpt)
-            self._hashes = hash_files(files)
-        return self._hashes
-
-    def versions(self) -> dict[str, str]:
-        from importlib import metadata
-
-        out = {"python": platform.python_version(), "numpy": np.__version__}
-        for key, dist in (("torch", "torch"), ("flow", "macrodiff-flow")):
-            try:
-                out[key] = metadata.version(dist)
-            except metadata.PackageNotFoundError:
-                out[key] = "not installed"
-        return out
 
 
 def default_device() -> str:
@@ -183,7 +87,6 @@ def _read_back(design: Design, path: Path) -> Placement:
 def run_seed(design: Design, cfg: RunConfig, seed: int, *, echo: Echo | None = None, stages=None) -> SeedOutcome:
     """Run (or resume) every stage of one seed; a FlowError fails the seed, recorded in metrics.json."""
     from flow.methods.registry import get_method
-    from flow.stages.steps import default_stages
 
     stages = stages or default_stages()
     folder = seed_dir(cfg.out, design.name, cfg.method, seed)

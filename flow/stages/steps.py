@@ -14,7 +14,7 @@ from flow.design import Design, Placement
 from flow.errors import FlowError, PlacementError
 
 if TYPE_CHECKING:
-    from flow.stages.runner import SeedContext
+    from flow.stages.context import SeedContext
 
 
 @dataclass
@@ -228,7 +228,7 @@ def place_code(ctx: SeedContext) -> tuple[str, ...]:
 
 
 def default_stages():
-    from flow.stages.runner import Stage
+    from flow.stages.context import Stage
 
     return (
         Stage(1, "sample", "01-sample.pl", run_sample, sample_request, sample_code),
