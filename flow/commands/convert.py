@@ -16,7 +16,7 @@ def convert() -> None:
 def mms(aux: str, out_dir: str) -> None:
     """ISPD2005 -> MMS: in-core terminals become movable macros, other terminals 0x0 fixed pads."""
     from flow.bookshelf import read_design
-    from flow.convert import convert_mms
+    from flow.ispd2005.mms import convert_mms
 
     design = read_design(aux, allow_missing=True)
     if not design.num_nets:

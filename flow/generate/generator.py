@@ -20,8 +20,8 @@ import numpy as np
 
 from flow.design import DIR_CODE, Design, Placement, Rows
 from flow.errors import FlowError, PlacementError
-from flow.generate_geometry import make_rows, pack_cells, place_macros, ring_pads
-from flow.generate_nets import build_nets, pin_sites
+from flow.generate.geometry import make_rows, pack_cells, place_macros, ring_pads
+from flow.generate.nets import build_nets, pin_sites
 
 ROW_HEIGHT = 12.0
 NETS_PER_NODE = 1.05  # ISPD2005: adaptec1 1.046, bigblue4 1.024
