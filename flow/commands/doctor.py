@@ -4,6 +4,7 @@ tiny generated design placed through it to prove it works."""
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import tempfile
 import time
@@ -33,20 +34,41 @@ def build_info(root: Path) -> dict:
     return dict(line.split(" ", 1) for line in f.read_text().splitlines() if " " in line)
 
 
-def probe_run(root: Path) -> dict:
-    """Place a 300-cell generated design with DREAMPlace (macros fixed); legality and HPWL."""
-    from flow.dreamplace import run_dreamplace
+PROBE_PARAMS = {"num_bins_x": 32, "num_bins_y": 32}  # a 150x150 core: 256 bins (the IBM setting) only cost time
+
+
+def probe_design():
+    """The doctor's tiny design: 300 generated cells around 3 macros fixed at the generator's hidden legal
+    reference positions (its own .pl leaves the macros where methods start from: overlapping)."""
     from flow.generate import generate_design
+
+    d, ref = generate_design(cells=300, macros=3, pads=12, seed=0, name="doctor")
+    return d.with_placement(ref)
+
+
+def probe_run(root: Path) -> dict:
+    """Place the tiny design with DREAMPlace (macros fixed); legality, HPWL, seconds. The work folder is
+    kept (and named) when the result is not legal."""
+    from flow.dreamplace import run_dreamplace
+    from flow.errors import ExternalToolError
     from flow.metrics import hpwl
     from flow.metrics.legality import check_legality
 
-    d, _ = generate_design(cells=300, macros=3, pads=12, seed=0, name="doctor")
+    d = probe_design()
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="flow-doctor-") as tmp:
-        res = run_dreamplace(d, d.placement, fixed=d.fixed | d.macro_mask, work_dir=Path(tmp), seed=0,
-                             device="cpu", timeout=600, root=root)
-        rep = check_legality(d, res.placement)
-        return {"hpwl": hpwl(d, res.placement), "legal": bool(rep.legal), "seconds": round(time.perf_counter() - t0, 2)}
+    tmp = Path(tempfile.mkdtemp(prefix="flow-doctor-"))
+    try:
+        res = run_dreamplace(d, d.placement, fixed=d.fixed | d.macro_mask, work_dir=tmp, seed=0, device="cpu",
+                             timeout=600, root=root, overrides=PROBE_PARAMS)
+    except ExternalToolError as exc:
+        return {"legal": False, "error": str(exc), "work_dir": str(tmp)}
+    rep = check_legality(d, res.placement)
+    out = {"hpwl": hpwl(d, res.placement), "legal": bool(rep.legal), "seconds": round(time.perf_counter() - t0, 2)}
+    if rep.legal:
+        shutil.rmtree(tmp, ignore_errors=True)
+    else:
+        out.update(violations={k: v for k, v in rep.violations().items() if v}, work_dir=str(tmp))
+    return out
 
 
 @click.command()
@@ -80,7 +102,10 @@ def doctor(no_run: bool) -> None:
     if no_run:
         return
     r = probe_run(root)
-    verdict = "works" if r["legal"] else "FAILED: illegal result"
+    if "error" in r:
+        click.echo(f"  tiny design (300 cells, 3 macros fixed): FAILED: {r['error']} (work folder {r['work_dir']})")
+        raise SystemExit(1)
+    verdict = "works" if r["legal"] else f"FAILED: illegal result {r['violations']} (work folder {r['work_dir']})"
     click.echo(f"  tiny design (300 cells, 3 macros fixed): HPWL {r['hpwl']:.6g}, legal {r['legal']}, "
                f"{r['seconds']} s -> {verdict}")
     if not r["legal"]:
