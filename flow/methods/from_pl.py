@@ -7,6 +7,8 @@ A file with a header or an orientation column is Bookshelf. A bare 3-column file
 unless the lower-left reading puts every macro on a row boundary and the centre reading does not.
 Pads stay where the design has them (`pads="fixed"`, the default) or take the file's positions
 (`pads="as-given"`); macros the file does not list keep the design's position and are counted.
+Whatever the file gives that is not taken (fixed macros, pads kept fixed, cells) and every movable
+macro it misses is a warning the run prints; a file that places no macro at all is an error.
 """
 
 from __future__ import annotations
@@ -108,10 +110,39 @@ def import_pl(path: Path, design: Design, coords: str | None = "auto", pads: str
         "pads_listed": int(is_pad.sum()),
         "pads_moved_by_file": int((is_pad & moved).sum()),
         "pads_applied": int((is_pad & take).sum()),
+        "fixed_macros_listed": int(((kind == 1) & ~movable).sum()),
         "fixed_macros_ignored": int(((kind == 1) & ~movable & moved).sum()),
         "cells_ignored": int((kind == 0).sum()),
     }
     return p, info
+
+
+def check_import(path: Path, design: Design, info: dict) -> list[str]:
+    """The warnings for what the file gave but the method did not take; raises when it placed no macro."""
+    d = design
+    want = int((d.macro_mask & d.movable).sum())
+    ignored, listed = info["fixed_macros_ignored"], info["fixed_macros_listed"]
+    if info["macros_placed"] == 0 and (want or listed):
+        hint = (f"; its {listed} macros are fixed in {d.name!r} (an original-format ISPD2005 design placed "
+                f"--as-given? without --as-given the flow places its MMS form, where they move)" if listed else "")
+        raise FlowError(f"{path}: placed no macro of {d.name!r} ({want} movable macros; the file lists "
+                        f"{info['lines']} nodes){hint}")
+    warns = []
+    if ignored:
+        warns.append(f"{ignored} macros in {path} are fixed in {d.name!r} and were ignored (they keep the design's "
+                     f"positions)")
+    if info["macros_missed"]:
+        n = info["macros_missed"]
+        more = f" and {n - 5} more" if n > 5 else ""
+        warns.append(f"{n} movable macros are not in {path} and keep the design's positions: "
+                     f"{', '.join(info['macros_missed_names'][:5])}{more}")
+    if info["pads_moved_by_file"] and not info["pads_applied"]:
+        warns.append(f"{info['pads_moved_by_file']} pads {path} puts elsewhere stay where the design has them "
+                     f"(--pads as-given takes the file's)")
+    if info["cells_ignored"]:
+        warns.append(f"{info['cells_ignored']} std-cell lines in {path} ignored (the pl: method takes macros; "
+                     f"the placer places the cells)")
+    return warns
 
 
 def _scatter(base: np.ndarray, idx: np.ndarray, vals: np.ndarray) -> np.ndarray:
@@ -132,4 +163,7 @@ class FromPlMethod:
         coords = options.get("coords") or "auto"
         pads = options.get("pads") or "fixed"
         placement, info = import_pl(self.path, design, coords=coords, pads=pads)
+        warnings = check_import(self.path, design, info)
+        if warnings:
+            info["warnings"] = warnings
         return MethodResult(placement, {"file": str(self.path), "coords": coords, "pads": pads}, info)
