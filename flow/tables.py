@@ -173,10 +173,10 @@ def _context(summary: pd.DataFrame, latex: bool) -> dict:
             "caption": f"HPWL ($\\times 10^{exponent}$): mean $\\pm$ sample std (ddof=1) (best)"}
 
 
-def render_markdown(summary: pd.DataFrame) -> str:
+def render_markdown(summary: pd.DataFrame, notes: list[str] | None = None) -> str:
     from flow.stages.render import render
 
-    return render("table.md.j2", **_context(summary, latex=False))
+    return render("table.md.j2", **_context(summary, latex=False), notes=list(notes or []))
 
 
 def render_latex(summary: pd.DataFrame) -> str:
@@ -185,25 +185,27 @@ def render_latex(summary: pd.DataFrame) -> str:
     return render("table.tex.j2", **_context(summary, latex=True))
 
 
-def write_tables(summary: pd.DataFrame, per_seed: pd.DataFrame, out_csv: Path) -> dict[str, Path]:
-    """table.csv (summary), table.seeds.csv (per seed), table.md, table.tex; all written atomically."""
+def write_tables(summary: pd.DataFrame, per_seed: pd.DataFrame, out_csv: Path,
+                 notes: list[str] | None = None) -> dict[str, Path]:
+    """table.csv (summary), table.seeds.csv (per seed), table.md (with `notes`), table.tex; all atomic."""
     out_csv = Path(out_csv)
     paths = {"csv": out_csv, "seeds": out_csv.with_suffix(".seeds.csv"), "md": out_csv.with_suffix(".md"),
              "tex": out_csv.with_suffix(".tex")}
     atomic_write_text(paths["csv"], summary.to_csv(index=False, float_format="%.6g"))
     atomic_write_text(paths["seeds"], per_seed.to_csv(index=False, float_format="%.6g"))
-    atomic_write_text(paths["md"], render_markdown(summary))
+    atomic_write_text(paths["md"], render_markdown(summary, notes))
     atomic_write_text(paths["tex"], render_latex(summary))
     return paths
 
 
 def build_table(designs: list[str], methods: list[str], cfg: RunConfig, out_csv: Path, jobs: int = 1,
-                progress: bool = True) -> tuple[pd.DataFrame, pd.DataFrame, list[SeedOutcome], dict[str, Path]]:
-    """Run what is missing, collect everything, write the tables."""
+                progress: bool = True, notes: list[str] | None = None,
+                ) -> tuple[pd.DataFrame, pd.DataFrame, list[SeedOutcome], dict[str, Path]]:
+    """Run what is missing, collect everything, write the tables (`notes` go into table.md)."""
     from flow.locate import find_aux
 
     ran = run_missing(designs, methods, cfg, jobs=jobs, progress=progress)
     names = [find_aux(d, cfg.benchmarks).stem for d in designs]
     per_seed = collect(cfg.out, names, methods, cfg.seed_list())
     summary = summarize(per_seed)
-    return summary, per_seed, ran, write_tables(summary, per_seed, out_csv)
+    return summary, per_seed, ran, write_tables(summary, per_seed, out_csv, notes)

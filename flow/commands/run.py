@@ -57,6 +57,11 @@ def run_options(f=None, *, with_out: bool = True):
         click.option("--no-plots", is_flag=True, help="Do not draw a picture per stage."),
         click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
                      help="Seeds run in parallel processes."),
+        click.option("--as-given", is_flag=True,
+                     help="Place an original-format ISPD2005 design as it is (default: its MMS form, as the paper)."),
+        click.option("--mms-dir", type=click.Path(file_okay=False), default=None,
+                     help="Real MMS files (<name>.aux, or <name>.nodes for the macro set) used instead of the "
+                          "flow's own MMS conversion of an original-format ISPD2005 design."),
         benchmarks_option,
     ]
     if with_out:
@@ -78,6 +83,25 @@ def make_config(method: str, kw: dict):
     )
 
 
+def placed_design(design: str, kw: dict, methods: list[str]) -> str:
+    """The design the runner gets: the MMS form of an original-format ISPD2005 design (made once, cached
+    under the runs folder), else the design as named; what was chosen, and why, goes to stderr."""
+    from flow.generate.marker import oracle_note
+    from flow.ispd2005.select import placed_form
+    from flow.locate import find_aux
+
+    choice = placed_form(find_aux(design, kw["benchmarks"]), Path(kw["out"]), kw["as_given"], kw["mms_dir"])
+    for line in choice.lines:
+        click.echo(line, err=True)
+    for w in choice.warnings:
+        click.echo(f"warning: {w}", err=True)
+    if "initial" in methods:
+        note = oracle_note(choice.aux.parent, choice.aux.stem)
+        if note:
+            click.echo(f"warning: method initial on {note}", err=True)
+    return str(choice.aux) if choice.form.startswith("mms") else design
+
+
 def _fmt(v, spec: str = ".6g") -> str:
     if v is None:
         return "-"
@@ -95,10 +119,12 @@ def _fmt(v, spec: str = ".6g") -> str:
 def run(design: str, method: str, quiet: bool, **kw) -> None:
     """Run sample -> legalize -> place -> finalize -> evaluate per seed (resumable).
 
-    The method defaults to macrodiff (MacroDiff+ with cell-aware guidance)."""
+    The method defaults to macrodiff (MacroDiff+ with cell-aware guidance). An original-format ISPD2005
+    design is placed in its MMS form (converted once, cached in <out>/_mms/) unless --as-given."""
     from flow.stages.runner import resolve, run_tasks
 
     cfg = resolve(make_config(method, kw))
+    design = placed_design(design, kw, [method])
     click.echo(f"placer: {cfg.placer} ({cfg.placer_reason}); device: {cfg.device}")
     echo = None if quiet else (lambda s: click.echo(s, err=True))
     results = run_tasks([(design, cfg, s) for s in cfg.seed_list()], jobs=kw["jobs"], echo=echo)

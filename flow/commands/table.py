@@ -6,11 +6,27 @@ from pathlib import Path
 
 import click
 
-from flow.commands.run import make_config, run_options
+from flow.commands.run import make_config, placed_design, run_options
 
 
 def _split(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def _notes(designs: list[str], methods: list[str], kw: dict) -> list[str]:
+    """Lines table.md must carry: `initial` is an oracle on a `generate --like` design."""
+    from flow.generate.marker import oracle_note
+    from flow.locate import find_aux
+
+    if "initial" not in methods:
+        return []
+    notes = []
+    for d in designs:
+        aux = find_aux(d, kw["benchmarks"])
+        note = oracle_note(aux.parent, aux.stem)
+        if note:
+            notes.append(f"`initial` on {note}")
+    return notes
 
 
 @click.command()
@@ -36,8 +52,9 @@ def table(designs: str, methods: str, runs: str, out_csv: str, no_progress: bool
         raise FlowError(f"--out must name a .csv file (got {out_csv})")
     kw = {**kw, "out": runs}
     cfg = make_config("initial", kw)
-    summary, _, ran, paths = build_table(_split(designs), _split(methods), cfg, out_csv, jobs=kw["jobs"],
-                                         progress=not no_progress)
+    names = [placed_design(d, kw, _split(methods)) for d in _split(designs)]
+    summary, _, ran, paths = build_table(names, _split(methods), cfg, out_csv, jobs=kw["jobs"],
+                                         progress=not no_progress, notes=_notes(names, _split(methods), kw))
     failed = [r for r in ran if r.status != "ok"]
     click.echo(f"ran {len(ran)} seeds ({len(failed)} failed); wrote {', '.join(str(p) for p in paths.values())}")
     for r in failed:
