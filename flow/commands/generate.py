@@ -13,6 +13,9 @@ import click
 @click.option("--utilization", default=0.7, show_default=True, type=float, help="Movable area / core area.")
 @click.option("--like", default=None,
               help="Keep this real design's nodes, rows and fixed objects (an .aux path or a name).")
+@click.option("--shuffle-macros", is_flag=True,
+              help="With --like: draw the nets around NEW legal positions of the design's fixed in-core macros "
+                   "(the .pl keeps the real ones), so the nets do not encode the macro answer.")
 @click.option("--nets", type=click.IntRange(min=0), default=None, help="Number of nets (default: ~1.05 per node).")
 @click.option("--pins", type=click.IntRange(min=0), default=None, help="Number of pins (default: 4 per net).")
 @click.option("--max-degree", type=click.IntRange(min=2), default=None, help="Largest net degree.")
@@ -20,13 +23,21 @@ import click
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed (same seed, same design).")
 @click.option("--benchmarks", type=click.Path(file_okay=False), default=None,
               help="Folder searched for --like given by name (default: $FLOW_BENCHMARKS).")
-def generate(out_dir, cells, macros, pads, utilization, like, nets, pins, max_degree, name, seed, benchmarks) -> None:
+def generate(out_dir, cells, macros, pads, utilization, like, shuffle_macros, nets, pins, max_degree, name, seed,
+             benchmarks) -> None:
     """Write a generated Bookshelf design plus <name>.ref.pl / <name>.ref.json (the hidden legal
-    reference placement and its HPWL); prints the .aux path and the reference HPWL."""
+    reference placement and its HPWL); prints the .aux path and the reference HPWL.
+
+    With --like on a design whose macros are fixed (original-format ISPD2005), the nets are drawn around
+    the macros' own positions, so `initial` is an oracle there; --shuffle-macros avoids that."""
+    from flow.errors import FlowError
     from flow.generate import generate_to
 
     params: dict = {"seed": seed, "nets": nets, "pins": pins, "max_degree": max_degree}
+    if shuffle_macros and like is None:
+        raise FlowError("--shuffle-macros needs --like")
     if like is not None:
+        params["shuffle_macros"] = shuffle_macros
         from flow.locate import find_aux
 
         params["like"] = find_aux(like, benchmarks)
@@ -40,3 +51,17 @@ def generate(out_dir, cells, macros, pads, utilization, like, nets, pins, max_de
     click.echo(f"reference HPWL {info['hpwl']:.6g}")
     secs = info["params"]["generate_seconds"]
     click.echo(f"nodes {info['nodes']}  nets {info['nets']}  pins {info['pins']}  ({secs} s)")
+    _say_oracle(info)
+
+
+def _say_oracle(info: dict) -> None:
+    """Whether `initial` (the design's .pl) is an oracle on the design just written."""
+    from flow.generate.marker import ORACLE_NOTE
+
+    gp = info.get("params") or {}
+    if info.get("initial_is_oracle"):
+        click.echo(f"note: {ORACLE_NOTE}", err=True)
+    elif gp.get("shuffle_macros"):
+        click.echo("macros: the nets were drawn around new legal positions of the fixed in-core macros; the .pl "
+                   "keeps the real design's positions, so `initial` is a fair baseline (the reference .ref.pl has "
+                   "the new ones)", err=True)

@@ -81,8 +81,13 @@ def _synthetic_nodes(rng: np.random.Generator, cells: int, macros: int, pads: in
     return names, width, height, terminal, np.zeros(n, dtype=bool), rows, ref_x, ref_y
 
 
-def _like_nodes(rng: np.random.Generator, like: Path):
-    """A real design's nodes, rows and fixed positions; movable macros and cells placed legally."""
+def _like_nodes(rng: np.random.Generator, like: Path, shuffle: bool = False):
+    """A real design's nodes, rows and fixed positions; movable macros and cells placed legally.
+
+    Returns (design, x, y, shuffled): with `shuffle`, the fixed macros inside the core (an original
+    ISPD2005 design's macros) get new legal reference positions too (`shuffled` marks them), so the nets
+    drawn around the reference do not encode the positions the design's `.pl` keeps for them.
+    """
     from flow.bookshelf import read_design
 
     src = read_design(like, allow_missing=True)
@@ -94,19 +99,25 @@ def _like_nodes(rng: np.random.Generator, like: Path):
     x, y = p.x.copy(), p.y.copy()
     core = src.core
     kind = src.kind
-    block = fixed & (kind != 2) & ~src.terminal_ni & (src.width * src.height > 0)
-    boxes = np.column_stack([x, y, x + src.width, y + src.height])[block]
-    tall = ~fixed & (src.height > rh + 1e-9)
+    ow, oh = src.oriented_size()  # fixed objects keep their orientation; movable ones are placed as N
+    ow, oh = np.where(fixed, ow, src.width), np.where(fixed, oh, src.height)
+    shuffled = fixed & (kind == 1) & shuffle
+    block = fixed & (kind != 2) & ~src.terminal_ni & (src.width * src.height > 0) & ~shuffled
+    boxes = np.column_stack([x, y, x + ow, y + oh])[block]
+    tall = (~fixed & (src.height > rh + 1e-9)) | shuffled
     if tall.any():
-        mx, my = place_macros(rng, src.width[tall], src.height[tall], core, rh, obstacles=boxes)
+        try:
+            mx, my = place_macros(rng, ow[tall], oh[tall], core, rh, obstacles=boxes)
+        except PlacementError as exc:
+            raise FlowError(f"{like}: no legal new position for every macro ({exc}); try another --seed") from None
         x[tall], y[tall] = mx, my
-        boxes = np.concatenate([boxes, np.column_stack([mx, my, mx + src.width[tall], my + src.height[tall]])])
+        boxes = np.concatenate([boxes, np.column_stack([mx, my, mx + ow[tall], my + oh[tall]])])
     cell = ~fixed & ~tall
     sp = float(src.rows.site_spacing.max())
     sites = np.ceil(src.width[cell] / sp - 1e-9).astype(np.int64)
     cx, cy = pack_cells(src.rows, sites, boxes, rng)
     x[cell], y[cell] = cx, cy
-    return src, x, y
+    return src, x, y, shuffled
 
 
 def generate_design(
@@ -120,6 +131,7 @@ def generate_design(
     pins: int | None = None,
     name: str | None = "gen",
     max_degree: int | None = None,
+    shuffle_macros: bool = False,
 ) -> tuple[Design, Placement]:
     """A generated design and its hidden legal reference placement (deterministic for a seed).
 
@@ -127,11 +139,17 @@ def generate_design(
     1x1 pads outside the core, rows sized for `utilization`. With `like`, the real design's nodes,
     rows and fixed objects are kept (cells/macros/pads/utilization ignored). `nets` / `pins` default
     to the real design's counts (like) or ~1.05 nets per node and 4 pins per net.
+
+    With `like`, the nets are drawn around the fixed macros' real positions, so on an original-format
+    ISPD2005 design the `.pl` is the answer the nets encode (`initial_is_oracle` in generator_params);
+    `shuffle_macros` draws them around new legal positions of those macros (the `.pl` keeps the real ones).
     """
+    if shuffle_macros and like is None:
+        raise FlowError("--shuffle-macros needs --like (a synthetic design's macros start at the core centre)")
     rng = np.random.default_rng(seed)
-    src = None
+    src, shuffled = None, None
     if like is not None:
-        src, ref_x, ref_y = _like_nodes(rng, Path(like))
+        src, ref_x, ref_y, shuffled = _like_nodes(rng, Path(like), shuffle_macros)
         names, width, height = src.node_names, src.width, src.height
         terminal, terminal_ni, rows = src.terminal, src.terminal_ni, src.rows
         fixed_flag = src.placement.fixed_flag | terminal
@@ -170,12 +188,17 @@ def generate_design(
     design.pin_dir = pin_dir
     design.net_weight = np.ones(nets)
     start = _start_placement(design, reference)
+    oracle = False
     if src is not None:
         design.source = {"like": Path(like)}
+        start.x[shuffled], start.y[shuffled] = src.placement.x[shuffled], src.placement.y[shuffled]
+        oracle = bool((src.fixed & (src.kind == 1)).any()) and not shuffle_macros
     out = design.with_placement(start)
     out.generator_params = {  # read by write_generated for <name>.ref.json
         "seed": seed, "like": None if like is None else str(like), "cells": cells, "macros": macros, "pads": pads,
         "utilization": utilization, "nets": nets, "pins": pins, "max_degree": max_degree, "name": out.name,
+        "shuffle_macros": bool(shuffle_macros), "macros_shuffled": int(shuffled.sum()) if shuffled is not None else 0,
+        "initial_is_oracle": oracle,
     }
     return out, reference
 
@@ -219,7 +242,7 @@ def write_generated(out_dir: Path | str, design: Design, reference: Placement, p
     }
     gp = dict(getattr(design, "generator_params", {}))
     if gp:
-        info.update(seed=gp.get("seed"), params=gp)
+        info.update(seed=gp.get("seed"), params=gp, initial_is_oracle=bool(gp.get("initial_is_oracle")))
     info.update(params or {})
     atomic_write_text(out_dir / f"{name}.ref.json", json.dumps(info, indent=2) + "\n")
     return write_design(design, out_dir, name)

@@ -14,8 +14,15 @@ class InitialMethod:
     name = "initial"
 
     def sample(self, design: Design, *, seed: int, device: str, work_dir: Path, options: dict) -> MethodResult:
+        from flow.generate.marker import oracle_note
+
         movable = design.macro_mask & design.movable
-        return MethodResult(design.placement.copy(), {"source": "design .pl"}, {"macros": int(movable.sum())})
+        info: dict = {"macros": int(movable.sum())}
+        folder = Path(design.source["nodes"]).parent if "nodes" in design.source else None
+        note = oracle_note(folder, design.name) if folder is not None else None
+        if note:  # a `generate --like` design whose .pl is the answer its nets encode
+            info.update(oracle=True, warnings=[note])
+        return MethodResult(design.placement.copy(), {"source": "design .pl"}, info)
 
 
 class RandomMethod:
