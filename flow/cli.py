@@ -14,6 +14,7 @@ import click
 COMMANDS = {
     "info": "flow.commands.info:info",
     "convert": "flow.commands.convert:convert",
+    "fetch": "flow.commands.fetch:fetch",
     "eval": "flow.commands.evaluate:eval_cmd",
     "plot": "flow.commands.plot:plot",
     "generate": "flow.commands.generate:generate",
