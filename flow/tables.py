@@ -44,8 +44,9 @@ def is_complete(folder: Path, placer: str) -> bool:
 
 
 def run_missing(designs: list[str], methods: list[str], cfg: RunConfig, jobs: int = 1,
-                progress: bool = True) -> list[SeedOutcome]:
-    """Run every (design, method, seed) that has no finished metrics.json (all of them with --force)."""
+                progress: bool = True, scheduler: str | None = None) -> list[SeedOutcome]:
+    """Run every (design, method, seed) that has no finished metrics.json (all of them with --force);
+    on Dask with jobs > 1 or a scheduler (flow.stages.grid)."""
     from flow.locate import find_aux
 
     tasks = []
@@ -56,7 +57,7 @@ def run_missing(designs: list[str], methods: list[str], cfg: RunConfig, jobs: in
             for s in mcfg.seed_list():
                 if cfg.force or not is_complete(seed_dir(cfg.out, name, method, s), mcfg.placer):
                     tasks.append((d, mcfg, s))
-    return run_tasks(tasks, jobs=jobs, progress=progress) if tasks else []
+    return run_tasks(tasks, jobs=jobs, progress=progress, scheduler=scheduler) if tasks else []
 
 
 def collect(runs: Path, designs: list[str], methods: list[str], seeds: list[int]) -> pd.DataFrame:
@@ -199,12 +200,13 @@ def write_tables(summary: pd.DataFrame, per_seed: pd.DataFrame, out_csv: Path,
 
 
 def build_table(designs: list[str], methods: list[str], cfg: RunConfig, out_csv: Path, jobs: int = 1,
+                scheduler: str | None = None, *,
                 progress: bool = True, notes: list[str] | None = None,
                 ) -> tuple[pd.DataFrame, pd.DataFrame, list[SeedOutcome], dict[str, Path]]:
     """Run what is missing, collect everything, write the tables (`notes` go into table.md)."""
     from flow.locate import find_aux
 
-    ran = run_missing(designs, methods, cfg, jobs=jobs, progress=progress)
+    ran = run_missing(designs, methods, cfg, jobs=jobs, progress=progress, scheduler=scheduler)
     names = [find_aux(d, cfg.benchmarks).stem for d in designs]
     per_seed = collect(cfg.out, names, methods, cfg.seed_list())
     summary = summarize(per_seed)

@@ -56,7 +56,10 @@ def run_options(f=None, *, with_out: bool = True):
         click.option("--timeout", type=float, default=3600.0, show_default=True, help="External placer timeout (s)."),
         click.option("--no-plots", is_flag=True, help="Do not draw a picture per stage."),
         click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
-                     help="Seeds run in parallel processes."),
+                     help="Seeds in parallel: N > 1 starts a Dask LocalCluster of N single-thread worker processes."),
+        click.option("--scheduler", type=str, default=None, metavar="ADDRESS",
+                     help="Run the seeds on an existing Dask cluster: its scheduler address (tcp://host:8786) or "
+                          "scheduler file (*.json); its workers must see the same files (README: The grid on Dask)."),
         click.option("--as-given", is_flag=True,
                      help="Place an original-format ISPD2005 design as it is (default: its MMS form, as the paper)."),
         click.option("--mms-dir", type=click.Path(file_okay=False), default=None,
@@ -127,7 +130,8 @@ def run(design: str, method: str, quiet: bool, **kw) -> None:
     design = placed_design(design, kw, [method])
     click.echo(f"placer: {cfg.placer} ({cfg.placer_reason}); device: {cfg.device}")
     echo = None if quiet else (lambda s: click.echo(s, err=True))
-    results = run_tasks([(design, cfg, s) for s in cfg.seed_list()], jobs=kw["jobs"], echo=echo)
+    results = run_tasks([(design, cfg, s) for s in cfg.seed_list()], jobs=kw["jobs"], echo=echo,
+                        scheduler=kw["scheduler"])
     click.echo(f"{'seed':>5} {'status':7} {'hpwl':>14} {'legal':6} {'macro_disp':>12} {'seconds':>8}  folder")
     for r in results:
         m = r.metrics

@@ -54,6 +54,7 @@ def table(designs: str, methods: str, runs: str, out_csv: str, no_progress: bool
     cfg = make_config("initial", kw)
     names = [placed_design(d, kw, _split(methods)) for d in _split(designs)]
     summary, _, ran, paths = build_table(names, _split(methods), cfg, out_csv, jobs=kw["jobs"],
+                                         scheduler=kw["scheduler"],
                                          progress=not no_progress, notes=_notes(names, _split(methods), kw))
     failed = [r for r in ran if r.status != "ok"]
     click.echo(f"ran {len(ran)} seeds ({len(failed)} failed); wrote {', '.join(str(p) for p in paths.values())}")

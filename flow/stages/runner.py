@@ -78,6 +78,13 @@ def _plot(ctx: SeedContext, stage: Stage, placement: Placement) -> None:
         ctx.log.warning("%s: picture failed: %s", stage.name, exc)
 
 
+def _clear_temps(folder: Path, log: logging.Logger) -> None:
+    """Remove the temp files (`.<name>.*.tmp`) of an atomic write a killed run left in the seed folder."""
+    for tmp in sorted(folder.glob(".*.tmp")):
+        tmp.unlink(missing_ok=True)
+        log.warning("removed %s, left by an interrupted run", tmp.name)
+
+
 def _read_back(design: Design, path: Path) -> Placement:
     p = read_placement(path, design)
     p.fixed_flag = design.placement.fixed_flag.copy()
@@ -91,6 +98,7 @@ def run_seed(design: Design, cfg: RunConfig, seed: int, *, echo: Echo | None = N
     stages = stages or default_stages()
     folder = seed_dir(cfg.out, design.name, cfg.method, seed)
     log, handler = _seed_logger(folder, f"{design.name}.{folder.parent.name}.seed{seed}")
+    _clear_temps(folder, log)
     say = echo or (lambda s: None)
     out = SeedOutcome(design.name, cfg.method, seed, folder, "ok", {})
     try:
@@ -234,49 +242,27 @@ def resolve(cfg: RunConfig) -> RunConfig:
     return replace(cfg, device=cfg.device or default_device(), placer=placer, placer_reason=why)
 
 
-def _worker(design_ref: str, cfg: RunConfig, seed: int) -> SeedOutcome:
-    try:
-        import torch
-
-        torch.set_num_threads(1)  # seeds run in parallel processes: one thread each
-    except ImportError:
-        pass
-    try:
-        design = load_cached(design_ref, cfg.benchmarks)
-    except FlowError as exc:
-        return SeedOutcome(str(design_ref), cfg.method, seed, Path(), "failed", {"status": "failed",
-                           "reason": str(exc)}, reason=str(exc))
-    return run_seed(design, cfg, seed)
-
-
 def run_tasks(tasks: list[tuple[str, RunConfig, int]], jobs: int = 1, echo: Echo | None = None,
-              progress: bool = False) -> list[SeedOutcome]:
-    """Run (design_ref, resolved cfg, seed) tasks, in `jobs` processes when jobs > 1."""
-    from tqdm import tqdm
+              progress: bool = False, scheduler: str | None = None) -> list[SeedOutcome]:
+    """Run (design_ref, resolved cfg, seed) tasks: here, one after the other, when jobs is 1 and there is
+    no scheduler; else on Dask, one task per seed (flow.stages.grid)."""
+    if jobs > 1 or scheduler:
+        from flow.stages.grid import run_grid
+
+        return run_grid(tasks, jobs=jobs, scheduler=scheduler, echo=echo, progress=progress)
+    from flow.stages.progress import GridProgress
 
     results: list[SeedOutcome] = []
-    bar = tqdm(total=len(tasks), disable=not progress, desc="seeds", unit="seed")
-    if jobs <= 1:
+    with GridProgress(len(tasks), progress) as view:
         for ref, cfg, seed in tasks:
+            view.set_running(1)
             design = load_cached(ref, cfg.benchmarks)
             results.append(run_seed(design, cfg, seed, echo=echo))
-            bar.update()
-    else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            futs = [pool.submit(_worker, ref, cfg, seed) for ref, cfg, seed in tasks]
-            for f in as_completed(futs):
-                r = f.result()
-                results.append(r)
-                if echo:
-                    echo(f"{r.design} {r.method} seed{r.seed}: {r.status} {r.reason}")
-                bar.update()
-    bar.close()
+            view.finished(results[-1].status == "ok")
     return sorted(results, key=lambda r: (r.design, r.method, r.seed))
 
 
-def run_seeds(design_ref: str, cfg: RunConfig, jobs: int = 1, echo: Echo | None = None) -> list[SeedOutcome]:
+def run_seeds(design_ref: str, cfg: RunConfig, jobs: int = 1, echo: Echo | None = None,
+              scheduler: str | None = None) -> list[SeedOutcome]:
     cfg = resolve(cfg)
-    return run_tasks([(design_ref, cfg, s) for s in cfg.seed_list()], jobs=jobs, echo=echo)
+    return run_tasks([(design_ref, cfg, s) for s in cfg.seed_list()], jobs=jobs, echo=echo, scheduler=scheduler)

@@ -1,0 +1,74 @@
+"""What a Dask worker runs for the grid: the file check, and one seed of one (design, method).
+
+Workers read the designs and write the runs through a filesystem they share with the client, at the
+same paths; `missing_paths` is run on each worker before a seed (and on every worker before the grid),
+so a worker that cannot see a file says which file and which worker instead of failing somewhere inside
+a stage.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from pathlib import Path
+
+from flow.errors import FlowError
+from flow.stages.context import RunConfig, SeedOutcome
+from flow.stages.runner import load_cached, run_seed, seed_dir
+
+SHARED_FS = ("the grid needs the design, method and runs files at the same paths on every worker "
+             "(a shared filesystem; see README 'The grid on Dask')")
+
+
+def where() -> str:
+    """This worker's address and host (the client's host outside a worker)."""
+    try:
+        from distributed import get_worker
+
+        address = get_worker().address
+    except ValueError:
+        address = "client"
+    return f"worker {address} (host {socket.gethostname()})"
+
+
+def missing_paths(paths: list[str], writable: list[str]) -> list[str]:
+    """The paths this process cannot see (or, for `writable`, cannot write), with why."""
+    out = [f"{p}: not found" for p in paths if not Path(p).exists()]
+    for d in writable:
+        if not Path(d).is_dir():
+            out.append(f"{d}: folder not found")
+        elif not os.access(d, os.W_OK | os.X_OK):
+            out.append(f"{d}: not writable")
+    return out
+
+
+def visibility_error(problems: list[str], worker: str) -> str:
+    return f"{worker} cannot see {'; '.join(problems)}: {SHARED_FS}"
+
+
+def one_thread() -> None:
+    """Seeds run side by side, one per worker: one torch thread each so placer threads do not fight
+    (the nanny already sets OMP/MKL/OPENBLAS_NUM_THREADS=1)."""
+    try:
+        import torch
+    except ImportError:
+        return
+    if torch.get_num_threads() != 1:
+        torch.set_num_threads(1)
+
+
+def seed_task(ref: str, cfg: RunConfig, seed: int, paths: list[str]) -> SeedOutcome:
+    """Run (or resume, from the stage manifests) one seed on this worker."""
+    one_thread()
+    problems = missing_paths(paths, [str(cfg.out)])
+    if problems:
+        reason = visibility_error(problems, where())
+        return SeedOutcome(Path(ref).stem, cfg.method, seed, seed_dir(cfg.out, Path(ref).stem, cfg.method, seed),
+                           "failed", {"status": "failed", "reason": reason}, reason=reason)
+    try:
+        design = load_cached(ref, cfg.benchmarks)
+    except FlowError as exc:
+        reason = f"{where()}: {exc}"
+        return SeedOutcome(Path(ref).stem, cfg.method, seed, Path(), "failed", {"status": "failed",
+                           "reason": reason}, reason=reason)
+    return run_seed(design, cfg, seed)
