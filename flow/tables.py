@@ -22,7 +22,8 @@ from flow.stages.runner import RunConfig, SeedOutcome, resolve, run_tasks, seed_
 
 STAGE_NAMES = ("sample", "legalize", "place", "finalize", "evaluate")
 SUMMARY_COLUMNS = ["design", "method", "n", "mean", "std", "std_ddof", "best", "worst", "median", "failures",
-                   "missing", "placer", "legal_all", "ratio_to_best"]
+                   "missing", "placer", "legal_all", "repaired", "ratio_to_best"]
+REPAIRED_MARK = "†"  # a cell whose seeds include one repaired in finalize
 EXPONENT = 6
 
 
@@ -71,11 +72,29 @@ def collect(runs: Path, designs: list[str], methods: list[str], seeds: list[int]
                 row = {"design": d, "method": m, "seed": s, "status": met.get("status"), "hpwl": met.get("hpwl"),
                        "hpwl_weighted": met.get("hpwl_weighted"), "macro_hpwl": met.get("macro_hpwl"),
                        "legal": met.get("legal"), "placer": met.get("placer"), "reason": met.get("reason", ""),
-                       "total_seconds": met.get("total_seconds")}
+                       "total_seconds": met.get("total_seconds"), **_repair_row(met)}
                 for st in STAGE_NAMES:
                     row[f"time_{st}"] = (met.get("stage_seconds") or {}).get(st)
                 rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _repair_row(met: dict) -> dict:
+    """The finalize repair of one seed: whether, how many cells moved, total and max displacement."""
+    rep = met.get("repair") or {}
+    return {"repaired": bool(met.get("repaired_in_finalize")), "repair_cells_moved": rep.get("cells_moved"),
+            "repair_displacement_total": rep.get("displacement_total"),
+            "repair_displacement_max": rep.get("displacement_max")}
+
+
+def _repair_summary(ok: pd.DataFrame) -> dict:
+    """Seeds repaired in finalize, cells those repairs moved (summed) and the largest displacement."""
+    if "repaired" not in ok:
+        return {"repaired": 0, "repair_cells_moved": 0, "repair_displacement_max": np.nan}
+    rep = ok[ok["repaired"].eq(True)]
+    return {"repaired": len(rep),
+            "repair_cells_moved": int(pd.to_numeric(rep["repair_cells_moved"], errors="coerce").fillna(0).sum()),
+            "repair_displacement_max": pd.to_numeric(rep["repair_displacement_max"], errors="coerce").max()}
 
 
 def summarize(per_seed: pd.DataFrame) -> pd.DataFrame:
@@ -90,7 +109,8 @@ def summarize(per_seed: pd.DataFrame) -> pd.DataFrame:
                "median": h.median() if len(h) else np.nan, "failures": int((g["status"] == "failed").sum()),
                "missing": int((g["status"] == "missing").sum()),
                "placer": ",".join(sorted({str(p) for p in ok["placer"].dropna()})) or "-",
-               "legal_all": bool(len(ok) and ok["legal"].eq(True).all())}
+               "legal_all": bool(len(ok) and ok["legal"].eq(True).all()),
+               **_repair_summary(ok)}
         for st in STAGE_NAMES:
             row[f"time_{st}_mean"] = pd.to_numeric(ok[f"time_{st}"], errors="coerce").mean()
         row["total_seconds_mean"] = pd.to_numeric(ok["total_seconds"], errors="coerce").mean()
@@ -131,6 +151,7 @@ def table_exponent(summary: pd.DataFrame, with_paper: bool) -> int:
 
 def _context(summary: pd.DataFrame, latex: bool) -> dict:
     pm = r"$\pm$" if latex else "±"
+    mark = r"$^\dagger$" if latex else f" {REPAIRED_MARK}"
     esc = (lambda s: str(s).replace("_", r"\_").replace("%", r"\%").replace("&", r"\&")) if latex else str
     designs = list(dict.fromkeys(summary["design"]))
     methods = list(dict.fromkeys(summary["method"]))
@@ -145,7 +166,7 @@ def _context(summary: pd.DataFrame, latex: bool) -> dict:
         s = summary[summary["design"] == d].set_index("method")
         p = paper[paper["design"] == d].set_index("method")
         cells = [_cell(*(s.loc[m, k] if m in s.index else np.nan for k in ("mean", "std", "best")), scale, pm)
-                 for m in methods]
+                 + (mark if m in s.index and s.loc[m, "repaired"] else "") for m in methods]
         ratios = [_num(s.loc[m, "ratio_to_best"], 1.0, 3) if m in s.index else "-" for m in methods]
         pbest = p["mean"].min() if len(p) else np.nan
         for m in paper_methods:
@@ -163,6 +184,7 @@ def _context(summary: pd.DataFrame, latex: bool) -> dict:
         ratio_rows.append({"design": esc(d), "cells": ratios})
     time_cols = [f"{st} s" for st in STAGE_NAMES]
     detail = [{"design": esc(r.design), "method": esc(r.method), "n": r.n, "failures": r.failures,
+               "repaired": r.repaired,
                "mean": _num(r.mean, scale, 3), "std": _num(r.std, scale, 3), "best": _num(r.best, scale, 3),
                "worst": _num(r.worst, scale, 3), "median": _num(r.median, scale, 3), "placer": r.placer,
                "times": [_num(getattr(r, f"time_{st}_mean"), 1.0, 2) for st in STAGE_NAMES]}
@@ -171,6 +193,9 @@ def _context(summary: pd.DataFrame, latex: bool) -> dict:
     return {"title": "HPWL comparison (shaped like the MacroDiff+ paper's Table 1)", "exponent": exponent,
             "columns": columns, "rows": rows, "ratio_rows": ratio_rows, "paper_methods": paper_methods,
             "detail": detail, "time_cols": time_cols, "placers": esc(placers),
+            "repaired": [f"{esc(r.design)} {esc(r.method)}: {r.repaired} of {r.n} seeds, {r.repair_cells_moved} "
+                         f"cells moved, max displacement {_num(r.repair_displacement_max, 1.0, 0)}"
+                         for r in summary.itertuples() if r.repaired],
             "caption": f"HPWL ($\\times 10^{exponent}$): mean $\\pm$ sample std (ddof=1) (best)"}
 
 

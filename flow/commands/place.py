@@ -42,8 +42,8 @@ def _parse_params(items: tuple[str, ...]) -> dict:
 @click.argument("design")
 @click.option("--fixed-macros", "fixed_macros", type=click.Path(exists=True, dir_okay=False), default=None,
               help="A .pl whose macro positions are taken and kept fixed (pads come from the design).")
-@click.option("--mixed", is_flag=True, help="Mixed-size mode: movable macros move in global placement, "
-              "are legalized, then fixed while the cells are placed again.")
+@click.option("--mixed", is_flag=True, help="Mixed-size mode, one run: movable macros and cells in one global "
+              "placement, the macros legalized, then the cells legalized and detail-placed around them.")
 @click.option("--placer", type=click.Choice(["builtin"]), default="builtin", show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="The .pl to write.")

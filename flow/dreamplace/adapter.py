@@ -40,7 +40,9 @@ TAIL_LINES = 40
 
 @dataclass
 class DreamPlaceResult:
-    """A successful run: the placement read back (fixed nodes exactly as given, movable ones N)."""
+    """A finished run: the placement read back (fixed nodes exactly as given, movable ones N).
+    `illegal` holds DREAMPlace's own illegal-result verdict (one line: kinds, the first log lines), empty for
+    a legal run; it is non-empty only when the caller passed `accept_illegal=True`."""
 
     placement: Placement
     whpwl: float
@@ -50,6 +52,7 @@ class DreamPlaceResult:
     version: str
     params: dict = field(default_factory=dict)
     report: LogReport | None = None
+    illegal: list[str] = field(default_factory=list)
 
 
 def _python() -> str:
@@ -122,8 +125,12 @@ def run_dreamplace(
     timeout: float,
     root: Path | None = None,
     overrides: dict | None = None,
+    accept_illegal: bool = False,
 ) -> DreamPlaceResult:
-    """Place `design` with DREAMPlace, keeping the `fixed` nodes; raises ExternalToolError on any failure."""
+    """Place `design` with DREAMPlace, keeping the `fixed` nodes; raises ExternalToolError on any failure.
+    With `accept_illegal`, a run that finished but whose log declares its result illegal (a legal flag 0,
+    a failed greedy legalization, a macro overlap) is returned with those lines in `illegal`, for the
+    caller to check and repair; a crash, divergence, missing or unreadable result still raises."""
     t0 = time.perf_counter()
     found = find_dreamplace(root)
     if found is None:
@@ -163,13 +170,8 @@ def run_dreamplace(
     if rc != 0:
         why = f"exited with status {rc}" if rc > 0 else f"was killed by {_signal_name(-rc)}"
         raise ExternalToolError(f"DREAMPlace {why}{_fatal_hint(report)}", log_path, tail)
-    if report.illegal:
-        evidence = f"; legality check: {report.check_errors[0]}" if report.check_errors else ""
-        raise ExternalToolError(
-            f"DREAMPlace reported an illegal result ({', '.join(report.illegal_kinds)}; "
-            f"{len(report.illegal)} lines; first: {report.illegal[0].split(': ', 1)[1]}{evidence})",
-            log_path, tail,
-        )
+    if report.illegal and not accept_illegal:
+        raise ExternalToolError(f"DREAMPlace reported an illegal result ({illegal_summary(report)})", log_path, tail)
     if report.diverged:
         raise ExternalToolError(f"DREAMPlace diverged ({report.diverged[0]})", log_path, tail)
     if not out_pl.is_file():
@@ -184,8 +186,18 @@ def run_dreamplace(
     placed = _read_back(design, placement, fixed | design.terminal, out_pl, log_path, tail)
     seconds = time.perf_counter() - t0
     log.info("DREAMPlace: wHPWL %.6e in %.1f s (%s)", report.whpwl, seconds, log_path)
+    illegal = [illegal_summary(report)] if report.illegal else []
+    if illegal:
+        log.info("DREAMPlace reported an illegal result, returned for repair: %s", illegal[0])
     return DreamPlaceResult(placed, float(report.whpwl), log_path, params_path, seconds,
-                            dreamplace_version(found), params, report)
+                            dreamplace_version(found), params, report, illegal)
+
+
+def illegal_summary(report: LogReport) -> str:
+    """DREAMPlace's illegal-result verdict in one line: kinds, count, first verdict line, first check line."""
+    evidence = f"; legality check: {report.check_errors[0]}" if report.check_errors else ""
+    return (f"{', '.join(report.illegal_kinds)}; {len(report.illegal)} lines; first: "
+            f"{report.illegal[0].split(': ', 1)[1]}{evidence}")
 
 
 def _signal_name(sig: int) -> str:

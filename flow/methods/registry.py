@@ -16,7 +16,11 @@ BUILTIN: dict[str, tuple[str, str]] = {
     "random": ("flow.methods.baselines:RandomMethod", "seeded uniform macro positions inside the core (baseline)"),
     "dreamplace-mixed": (
         "flow.methods.mixed:MixedMethod",
-        "analytical mixed-size placement: DREAMPlace when installed, the built-in placer otherwise",
+        "one mixed-size placement run (macros and cells together; DREAMPlace when installed, else built-in)",
+    ),
+    "mixed-macros": (
+        "flow.methods.mixed:MixedMacrosMethod",
+        "the macros of a mixed-size placement run; the flow legalizes them and places the cells again",
     ),
     "macrodiff": ("macrodiff.method:MacroDiffMethod",
                   "MacroDiff+ diffusion sampling with cell-aware guidance (the product's default; options: ckpt)"),

@@ -54,38 +54,47 @@ def _check_input(design: Design, p: Placement) -> None:
 
 
 def place_cells(design: Design, placement: Placement, params: PlacerParams, *, seed: int, device: torch.device,
-                logf, progress: bool, times: dict, init: bool = False, tag: str = "",
-                lam_init: float | None = None) -> tuple[Placement, int]:
+                logf, progress: bool, times: dict) -> tuple[Placement, int]:
     """GP + LG + DP of the movable std cells; every other node stays where `placement` has it."""
     d = design
     cells_mask = d.cell_mask & d.movable
-    cells = np.flatnonzero(cells_mask)
     out = placement.copy()
-    out.orient[cells] = 0
-    if len(cells) == 0:
+    out.orient[cells_mask] = 0
+    if not cells_mask.any():
         return out, 0
     t = time.perf_counter()
-    gp = global_place(d, out, cells_mask, params, seed=seed, device=device, logf=logf, progress=progress,
-                      init=(out.x[cells], out.y[cells]) if init else None, lam_init=lam_init)
+    gp = global_place(d, out, cells_mask, params, seed=seed, device=device, logf=logf, progress=progress)
     out.x[gp.mov_idx], out.y[gp.mov_idx] = gp.x, gp.y
-    times[f"global{tag}"] = time.perf_counter() - t
+    times["global"] = time.perf_counter() - t
+    return finish_cells(d, out, params, seed=seed, logf=logf, progress=progress, times=times), gp.iterations
+
+
+def finish_cells(design: Design, placement: Placement, params: PlacerParams, *, seed: int, logf, progress: bool,
+                 times: dict) -> Placement:
+    """Legalization (Abacus) and detailed placement of the movable std cells from their positions in
+    `placement` (after global placement); every other node is an obstacle and stays."""
+    d = design
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    out = placement.copy()
+    if len(cells) == 0:
+        return out
     h_gp = hpwl(d, out)
     t = time.perf_counter()
     lg = legalize_cells(d, out, cells, row_search=params.lg_row_search, dy_factor=params.lg_dy_weight)
     out.x[cells], out.y[cells] = lg.x, lg.y
-    times[f"legalize{tag}"] = time.perf_counter() - t
+    times["legalize"] = time.perf_counter() - t
     h_lg = hpwl(d, out)
     if logf:
-        logf.write(f"# GP{tag} HPWL {h_gp:.6g}; LG HPWL {h_lg:.6g}, displacement total {lg.displacement_total:.6g} "
+        logf.write(f"# GP HPWL {h_gp:.6g}; LG HPWL {h_lg:.6g}, displacement total {lg.displacement_total:.6g} "
                    f"max {lg.displacement_max:.6g}\n")
     if params.detailed:
         t = time.perf_counter()
-        out, st = detailed_place(d, out, cells, rounds=params.dp_rounds, seed=seed, ism_size=params.dp_ism_size,
-                                 ism_passes=params.dp_ism_passes, reorder_passes=params.dp_reorder_passes,
-                                 shift_passes=params.dp_shift_passes, swap_passes=params.dp_swap_passes,
-                                 logf=logf, progress=progress)
-        times[f"detailed{tag}"] = time.perf_counter() - t
-    return out, gp.iterations
+        out, _ = detailed_place(d, out, cells, rounds=params.dp_rounds, seed=seed, ism_size=params.dp_ism_size,
+                                ism_passes=params.dp_ism_passes, reorder_passes=params.dp_reorder_passes,
+                                shift_passes=params.dp_shift_passes, swap_passes=params.dp_swap_passes,
+                                logf=logf, progress=progress)
+        times["detailed"] = time.perf_counter() - t
+    return out
 
 
 def place(design: Design, placement: Placement | None = None, *, mixed: bool = False, seed: int = 0,
@@ -94,8 +103,9 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
     """Place the std cells (and with `mixed` the movable macros) of `design`.
 
     Without `mixed`, every macro and fixed node stays exactly where `placement` (default: the
-    design's own) has it. With `mixed`, movable macros move in global placement, are legalized by
-    `flow.macro_legalizer.legalize_macros`, then fixed while the cells are placed again.
+    design's own) has it. With `mixed`, one run places both: cells and movable macros in one global
+    placement, the macros legalized by `flow.macro_legalizer.legalize_macros`, then the cells legalized
+    and detail-placed from their global-placement positions around them (as DREAMPlace's mixed mode).
     Raises PlacementError when the cells cannot be legalized.
     """
     from flow.metrics.legality import check_legality
@@ -114,14 +124,9 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
         if mixed:
             from flow.placer.mixed import place_mixed
 
-            p1, it1, lam = place_mixed(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress,
-                                       times=times)
-            iterations += it1
-            # cells placed again around the fixed legal macros, from their spread positions
-            lam2 = None if params.mixed_cells_restart else lam * params.mixed_density_weight_factor
-            out, it2 = place_cells(d, p1, params, seed=seed, device=dev, logf=logf, progress=progress, times=times,
-                                   init=True, tag="_cells", lam_init=lam2)
-            iterations += it2
+            p1, iterations, _ = place_mixed(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress,
+                                            times=times)
+            out = finish_cells(d, p1, params, seed=seed, logf=logf, progress=progress, times=times)
         else:
             out, iterations = place_cells(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress,
                                           times=times)

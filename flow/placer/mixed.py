@@ -1,5 +1,6 @@
-"""Mixed-size mode: cells and movable macros in one global placement, then the macros are
-legalized by the shared macro legalizer and fixed."""
+"""Mixed-size mode, first half: cells and movable macros in one global placement, then the macros are
+legalized by the shared macro legalizer (`flow.placer.api.place` then legalizes and detail-places the
+cells from their global-placement positions around them)."""
 
 from __future__ import annotations
 

@@ -42,8 +42,5 @@ class PlacerParams(StrictConfig):
     dp_reorder_passes: int = 4
     dp_shift_passes: int = 4
     dp_swap_passes: int = 3
-    # mixed-size
-    mixed_cells_restart: bool = False  # True: the cells' second GP starts with the initial density weight
-    mixed_density_weight_factor: float = 0.5  # else: it starts at this times the first GP's final weight
     dtype: str = "float32"
 

@@ -45,8 +45,10 @@ def _dreamplace(design: Design, placement: Placement, *, mixed: bool, seed: int,
     from flow.dreamplace import run_dreamplace
 
     fixed = design.fixed if mixed else (design.fixed | design.macro_mask)
+    # a mixed-size result DREAMPlace calls illegal comes back for the finalize stage to check and repair;
+    # cells placed around fixed macros must be legal as DREAMPlace returns them
     res = run_dreamplace(design, placement, fixed=fixed, work_dir=work_dir, seed=seed, device=device,
-                         timeout=timeout, overrides=dict(placer_params) or None)
+                         timeout=timeout, overrides=dict(placer_params) or None, accept_illegal=mixed)
     out = res.placement.copy()
     keep = fixed  # whatever was fixed stays exactly where it was
     out.x[keep], out.y[keep], out.orient[keep] = placement.x[keep], placement.y[keep], placement.orient[keep]
@@ -59,6 +61,10 @@ def _dreamplace(design: Design, placement: Placement, *, mixed: bool, seed: int,
         pass
     info = {"dreamplace_whpwl": float(res.whpwl), "dreamplace_log": str(res.log_path),
             "dreamplace_seconds": float(res.seconds), "dreamplace_version": str(res.version)}
+    if res.illegal:
+        info["dreamplace_illegal"] = list(res.illegal)
+        info["warnings"] = [f"DREAMPlace reported its mixed-size result illegal ({res.illegal[0]}; log: "
+                            f"{res.log_path}); the finalize stage checks it and repairs what it can"]
     return out, params, info
 
 

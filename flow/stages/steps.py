@@ -12,6 +12,7 @@ import numpy as np
 
 from flow.design import Design, Placement
 from flow.errors import FlowError, PlacementError
+from flow.methods.base import places_cells
 
 if TYPE_CHECKING:
     from flow.stages.context import SeedContext
@@ -45,9 +46,9 @@ def run_sample(ctx: SeedContext, placement: Placement | None) -> StageOut:
     d = ctx.design
     if len(p.x) != d.num_nodes:
         raise PlacementError(f"method {ctx.cfg.method!r} returned {len(p.x)} positions for {d.num_nodes} nodes")
-    macros = d.macro_mask & d.movable
-    if not (np.isfinite(p.x[macros]).all() and np.isfinite(p.y[macros]).all()):
-        raise PlacementError(f"method {ctx.cfg.method!r} returned non-finite macro positions")
+    placed = d.movable & (d.macro_mask | (d.cell_mask if places_cells(ctx.method) else False))
+    if not (np.isfinite(p.x[placed]).all() and np.isfinite(p.y[placed]).all()):
+        raise PlacementError(f"method {ctx.cfg.method!r} returned non-finite positions")
     # a method moves macros only; pads keep the design's position unless it says otherwise (pl: as-given)
     if res.info.get("pads_applied", 0) == 0:
         pads = d.pad_mask
@@ -57,7 +58,28 @@ def run_sample(ctx: SeedContext, placement: Placement | None) -> StageOut:
 
 
 # ----- legalize ----------------------------------------------------------------------------------
+def by_method(ctx: SeedContext) -> str | None:
+    """Why the legalize and place stages pass the sample through, or None when they run."""
+    if not places_cells(ctx.method):
+        return None
+    placer = f" by {ctx.placer}" if getattr(ctx.method, "uses_placer", False) else ""
+    return (f"method {ctx.cfg.method!r} placed macros and cells together{placer} in its sample stage "
+            f"(legalized and detail-placed there); not moved again")
+
+
+def passed_through(ctx: SeedContext, placement: Placement) -> StageOut:
+    return StageOut(placement, {}, {"passed_through": True, "placed_by": "sample", "note": by_method(ctx)})
+
+
+def legalize_request(ctx: SeedContext) -> dict:
+    if by_method(ctx):
+        return {"legalizer": None, "done_by": "sample"}
+    return {"legalizer": "legalize_macros"}
+
+
 def run_legalize(ctx: SeedContext, placement: Placement) -> StageOut:
+    if by_method(ctx):
+        return passed_through(ctx, placement)
     try:
         from flow.macro_legalizer import legalize_macros
     except ImportError as exc:
@@ -92,12 +114,17 @@ def outside_core(design: Design, placement: Placement) -> list[tuple[str, float]
 
 # ----- place -------------------------------------------------------------------------------------
 def place_request(ctx: SeedContext) -> dict:
+    if by_method(ctx):
+        return {"placer": None, "done_by": "sample"}
     return {"placer": ctx.placer, "seed": ctx.seed, "device": ctx.device, "placer_params": ctx.cfg.placer_params,
             "timeout": ctx.cfg.timeout}
 
 
 def run_place(ctx: SeedContext, placement: Placement) -> StageOut:
     from flow.stages.placers import place_cells
+
+    if by_method(ctx):
+        return passed_through(ctx, placement)
 
     d = ctx.design
     out, params, info = place_cells(d, placement, placer=ctx.placer, seed=ctx.seed, device=ctx.device,
@@ -112,37 +139,18 @@ def run_place(ctx: SeedContext, placement: Placement) -> StageOut:
 
 
 # ----- finalize ----------------------------------------------------------------------------------
-REPAIR = "built-in Abacus cell legalizer + one round of detailed placement (flow.placer)"
-
-
-def _violations(rep) -> dict:
-    d = rep.to_dict() if hasattr(rep, "to_dict") else dict(vars(rep))
-    if isinstance(d.get("violations"), dict):
-        return {k: v for k, v in d["violations"].items() if v}
-    return {k: v for k, v in d.items() if k != "legal" and isinstance(v, int | float) and v}
-
-
-def _repair(ctx: SeedContext, placement: Placement) -> Placement:
-    """The built-in Abacus cell legalizer on the std cells (macros and pads stay)."""
-    try:
-        from flow.placer.legalize import legalize_cells
-    except ImportError as exc:
-        raise PlacementError(f"placement not legal after `place` and no cell legalizer to repair it ({exc})") from exc
-    d = ctx.design
-    cells = np.flatnonzero(d.cell_mask & d.movable)
-    res = legalize_cells(d, placement, cells)
-    out = placement.copy()
-    out.x[cells], out.y[cells] = res.x, res.y
-    ctx.log.info("finalize: cell legalizer moved cells by %.6g in total", res.displacement_total)
-    try:
-        from flow.placer.detailed import detailed_place
-    except ImportError:
-        return out
-    out, _ = detailed_place(d, out, cells, rounds=1, seed=ctx.seed)
-    return out
+def _placer_evidence(ctx: SeedContext) -> str:
+    """The placer's own verdict of an illegal result (DREAMPlace's log line), if the run recorded one."""
+    for st in ("sample", "place"):
+        lines = ctx.stage_info.get(st, {}).get("dreamplace_illegal")
+        if lines:
+            return f"DREAMPlace's log ({ctx.stage_info[st].get('dreamplace_log')}): {lines[0]}"
+    return ""
 
 
 def run_finalize(ctx: SeedContext, placement: Placement) -> StageOut:
+    from flow.stages.repair import REPAIR, repair, violations
+
     d = ctx.design
     pads = _moved(placement, d.placement, d.pad_mask)
     if pads.any():
@@ -156,13 +164,19 @@ def run_finalize(ctx: SeedContext, placement: Placement) -> StageOut:
     rep = check_legality(d, placement)
     if rep.legal:
         return StageOut(placement, {}, {"legal": True, "repaired": False})
-    before = _violations(rep)
-    ctx.log.warning("finalize: not legal after place (%s); repairing with %s", before, REPAIR)
-    fixed = _repair(ctx, placement)
+    before = violations(rep)
+    evidence = _placer_evidence(ctx)
+    ctx.log.warning("finalize: not legal (%s); repairing with %s", before, REPAIR)
+    fixed, report = repair(d, placement, before, ctx.seed, evidence)
     rep2 = check_legality(d, fixed)
     if not rep2.legal:
-        raise PlacementError(f"final placement still not legal after repair: {_violations(rep2)}")
-    return StageOut(fixed, {}, {"legal": True, "repaired": True, "violations_before_repair": before})
+        raise PlacementError(f"final placement still not legal after repair: {violations(rep2)}"
+                             + (f"; {evidence}" if evidence else ""))
+    warn = (f"illegal placement ({before}) repaired by {REPAIR}: {report['cells_moved']} cells moved, "
+            f"displacement total {report['displacement_total']:.6g} max {report['displacement_max']:.6g}; "
+            f"HPWL {report['hpwl_before']:.6g} -> {report['hpwl_after']:.6g}")
+    return StageOut(fixed, {}, {"legal": True, "repaired": True, "violations_before_repair": before,
+                                "repair": report, "warnings": [warn]})
 
 
 # ----- evaluate ----------------------------------------------------------------------------------
@@ -201,6 +215,7 @@ def run_evaluate(ctx: SeedContext, placement: Placement) -> StageOut:
         "macro_displacement_max": leg.get("displacement_max"),
         "macros_moved_by_legalizer": leg.get("moved"),
         "repaired_in_finalize": fin.get("repaired"),
+        "placed_by": "sample" if place.get("passed_through") else "place",
         "stage_seconds": dict(ctx.stage_seconds),
         "total_seconds": float(sum(ctx.stage_seconds.values())),
         "versions": ctx.versions(),
@@ -209,10 +224,18 @@ def run_evaluate(ctx: SeedContext, placement: Placement) -> StageOut:
         "place_info": place,
         "evaluation": ev,
     }
+    if fin.get("repaired"):
+        metrics["repair"] = fin.get("repair", {})
+        metrics["violations_before_repair"] = fin.get("violations_before_repair", {})
     if "dreamplace_whpwl" in place:
         metrics["dreamplace_whpwl"] = place["dreamplace_whpwl"]
     if "dreamplace_whpwl" in sample:
         metrics["dreamplace_whpwl_mixed"] = sample["dreamplace_whpwl"]
+        if place.get("passed_through"):  # DREAMPlace's own figure for the run that made the final placement
+            metrics["dreamplace_whpwl"] = sample["dreamplace_whpwl"]
+    for st in (sample, place):
+        if st.get("dreamplace_illegal"):
+            metrics["dreamplace_illegal"] = st["dreamplace_illegal"]
     if "macros_missed" in sample:
         metrics["macros_missed"] = sample["macros_missed"]
     return StageOut(None, {}, {"hpwl": metrics["hpwl"], "legal": metrics["legal"]}, {"metrics": metrics})
@@ -224,7 +247,13 @@ def sample_code(ctx: SeedContext) -> tuple[str, ...]:
 
 
 def place_code(ctx: SeedContext) -> tuple[str, ...]:
+    if by_method(ctx):
+        return ()
     return ("flow.dreamplace",) if ctx.placer == "dreamplace" else ("flow.placer",)
+
+
+def legalize_code(ctx: SeedContext) -> tuple[str, ...]:
+    return () if by_method(ctx) else ("flow.macro_legalizer", "flow.macrolegal")
 
 
 def default_stages():
@@ -232,14 +261,19 @@ def default_stages():
 
     return (
         Stage(1, "sample", "01-sample.pl", run_sample, sample_request, sample_code),
-        Stage(2, "legalize", "02-legalize.pl", run_legalize, lambda ctx: {"legalizer": "legalize_macros"},
-              lambda ctx: ("flow.macro_legalizer", "flow.macrolegal")),
+        Stage(2, "legalize", "02-legalize.pl", run_legalize, legalize_request, legalize_code),
         Stage(3, "place", "03-place.pl", run_place, place_request, place_code),
-        Stage(4, "finalize", "04-final.pl", run_finalize, lambda ctx: {"repair": REPAIR},
-              lambda ctx: ("flow.metrics", "flow.placer")),
+        Stage(4, "finalize", "04-final.pl", run_finalize, lambda ctx: {"repair": repair_method()},
+              lambda ctx: ("flow.metrics", "flow.placer", "flow.stages.repair")),
         Stage(5, "evaluate", "metrics.json", run_evaluate, lambda ctx: {"evaluator": "flow.metrics.evaluate"},
               lambda ctx: ("flow.metrics",)),
     )
+
+
+def repair_method() -> str:
+    from flow.stages.repair import REPAIR
+
+    return REPAIR
 
 
 def output_path(folder: Path, stage) -> Path:

@@ -18,8 +18,8 @@ DEFAULTS = {"aux_input": "", "def_input": "", "gpu": 1, "result_dir": "results",
             "num_threads": 8, "stop_overflow": 0.1, "legalize_flag": 1, "abacus_legalize_flag": 1,
             "detailed_place_flag": 0, "global_place_flag": 1, "num_bins_x": 0, "num_bins_y": 0,
             "global_place_stages": None}
-MODES = ("illegal", "abacus_fallback", "macro_overlap", "macro_recovered", "legal0", "diverge", "nan", "crash",
-         "hang", "nooutput", "write_fail", "abort")
+MODES = ("illegal", "abacus_fallback", "macro_overlap", "macro_recovered", "legal0", "ism_overlap", "diverge", "nan",
+         "crash", "hang", "nooutput", "write_fail", "abort")
 
 
 class CppOut:
@@ -87,6 +87,19 @@ ROW_OVERLAP = ("row 77 (1232, 1248), overlap node 16589 (1225, 1232, 1240, 1248)
                "(1238, 1232, 1250, 1248) site (1238, 1250), gap 2")
 
 
+def overlap_a_macro(db, x, y):
+    """Put the first movable row-height cell on the lower-left corner of the first multi-row object (as
+    DREAMPlace's ISM left ICCAD04 ibm06); the C++ check's line for it."""
+    rh = db["rows"][0]["h"]
+    cells = np.flatnonzero(~db["fixed"] & (np.abs(db["h"] - rh) < 1e-9))
+    macros = np.flatnonzero((db["h"] > rh + 1e-9) & (db["w"] > 0))
+    i, j = int(cells[0]), int(macros[0])
+    x[i], y[i] = x[j], y[j]
+    row = int(round((y[j] - db["rows"][0]["y"]) / rh))
+    return (f"row {row} ({fmt_int(y[j])}, {fmt_int(y[j] + rh)}), overlap node {j} ({box(db, x, y, j)}) with node {i} "
+            f"({box(db, x, y, i)}) site ({fmt_int(x[i])}, {fmt_int(x[i] + db['w'][i])}), gap 0")
+
+
 def abort_like_cpp(msg):
     """dreamplaceAssert: the message on stderr, then abort() (the parent sees SIGABRT)."""
     import resource
@@ -127,6 +140,7 @@ def place_flow(params, mode):
         x, y, orient, ok, overlaps = place(db, int(params["random_seed"]))
     except AssertFailure as exc:
         abort_like_cpp(str(exc))
+    ism_bad = overlap_a_macro(db, x, y) if mode == "ism_overlap" else None
     final = hpwl(db, x, y)
     n_iter = 40
     gp = final * 0.97
@@ -181,8 +195,8 @@ def place_flow(params, mode):
         logging.info("ABCDPlace input legal flag = %d", legal)
         if legal:
             for step in ("K-Reorder", "Independent set matching", "Global swap", "K-Reorder"):
-                flag = 0 if mode == "legal0" else 1
-                legality_check([ROW_OVERLAP] if flag == 0 else [])
+                flag = 0 if mode == "legal0" or (ism_bad and step == "Independent set matching") else 1
+                legality_check([ism_bad or ROW_OVERLAP] if flag == 0 else [])
                 logging.info("%s legal flag = %d", step, flag)
                 if not flag:
                     break

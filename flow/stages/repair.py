@@ -1,0 +1,100 @@
+"""What the finalize stage repairs in an illegal placement, and how (the flow's own cell legalizer, then
+detailed placement of the cells it moved).
+
+Repaired (cell-level; the placer's macros and every fixed object stay exactly where they are):
+  `cells_off_row`, `cells_off_site`, `cell_cell_overlaps`, `cell_macro_overlaps`, and `outside_core` when
+  only std cells lie outside the core.
+Not repaired, the seed fails (the macro positions are the method's answer, fixed objects are the design's):
+  `fixed_moved` (a fixed macro or pad moved), `macro_macro_overlaps`, a movable macro outside the core,
+  and any cell-level illegality the legalizer cannot resolve (no room left in the rows).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flow.design import Design, Placement
+from flow.errors import PlacementError
+from flow.metrics import hpwl
+
+REPAIR = "built-in Abacus cell legalizer, then one round of detailed placement of the cells it moved (flow.placer)"
+REPAIRABLE = ("cells_off_row", "cells_off_site", "cell_cell_overlaps", "cell_macro_overlaps", "outside_core")
+TOL = 1e-6
+
+
+def violations(rep) -> dict:
+    """The nonzero violation counts of a legality report."""
+    d = rep.to_dict() if hasattr(rep, "to_dict") else dict(vars(rep))
+    if isinstance(d.get("violations"), dict):
+        return {k: v for k, v in d["violations"].items() if v}
+    return {k: v for k, v in d.items() if k != "legal" and isinstance(v, int | float) and v}
+
+
+def macros_outside_core(design: Design, placement: Placement) -> int:
+    """Movable macros not wholly inside the core."""
+    m = design.macro_mask & design.movable
+    w, h = design.oriented_size(placement.orient)
+    xl, yl, xh, yh = design.core
+    out = ((placement.x < xl - TOL) | (placement.y < yl - TOL) | (placement.x + w > xh + TOL)
+           | (placement.y + h > yh + TOL))
+    return int((m & out).sum())
+
+
+def unrepairable(design: Design, placement: Placement, found: dict) -> dict:
+    """The violations the finalize stage does not repair (empty: it may try)."""
+    bad = {k: v for k, v in found.items() if k not in REPAIRABLE}
+    if found.get("outside_core"):
+        n = macros_outside_core(design, placement)
+        if n:
+            bad["macros_outside_core"] = n
+    return bad
+
+
+def _moved_stats(before: Placement, after: Placement, nodes: np.ndarray) -> dict:
+    """How many of `nodes` moved between two placements and by how much (Manhattan, lower-left)."""
+    disp = np.abs(after.x[nodes] - before.x[nodes]) + np.abs(after.y[nodes] - before.y[nodes])
+    moved = disp > TOL
+    return {"cells_moved": int(moved.sum()), "displacement_total": float(disp.sum()),
+            "displacement_max": float(disp.max(initial=0.0))}
+
+
+def repair_cells(design: Design, placement: Placement, seed: int) -> tuple[Placement, dict]:
+    """Legalize the std cells (macros and fixed objects are obstacles and stay), then one round of
+    detailed placement of the cells the legalizer moved; (placement, report of what moved)."""
+    from flow.placer.detailed import detailed_place
+    from flow.placer.legalize import legalize_cells
+
+    d = design
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    lg = legalize_cells(d, placement, cells)
+    legal = placement.copy()
+    legal.x[cells], legal.y[cells] = lg.x, lg.y
+    moved = cells[(np.abs(legal.x[cells] - placement.x[cells]) + np.abs(legal.y[cells] - placement.y[cells])) > TOL]
+    out = legal
+    if len(moved):
+        out, _ = detailed_place(d, legal, moved, rounds=1, seed=seed)
+    report = {
+        "method": REPAIR,
+        "legalizer": _moved_stats(placement, legal, cells),
+        "detailed": _moved_stats(legal, out, moved),
+        **_moved_stats(placement, out, cells),
+        "macros_moved": 0,
+        "hpwl_before": float(hpwl(d, placement)),
+        "hpwl_after": float(hpwl(d, out)),
+    }
+    return out, report
+
+
+def repair(design: Design, placement: Placement, found: dict, seed: int, evidence: str = "") -> tuple[Placement, dict]:
+    """Repair `placement` whose violations are `found`, or raise PlacementError naming why it cannot be
+    (with `evidence`, e.g. the placer's own log line, appended)."""
+    why = f"; {evidence}" if evidence else ""
+    bad = unrepairable(design, placement, found)
+    if bad:
+        raise PlacementError(f"final placement not legal and not repairable by the flow ({bad}; all: {found}): "
+                             f"the flow does not move a method's macros or a fixed object{why}")
+    try:
+        return repair_cells(design, placement, seed)
+    except PlacementError as exc:
+        raise PlacementError(f"final placement not legal ({found}) and the cell legalizer cannot repair it: "
+                             f"{exc}{why}") from exc
