@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from flow.dreamplace import find_dreamplace, parse_log, run_dreamplace
-from flow.errors import ExternalToolError
 from tests.conftest import REFERENCE
 from tests.flow.test_cli import flow_cmd
 
@@ -52,24 +51,100 @@ def gen_aux(tmp_path_factory):
     return write_generated(tmp_path_factory.mktemp("gen"), d, ref)
 
 
-def test_mixed_size_through_the_flow(gen_aux, tmp_path):
+def _metrics(runs):
+    return json.loads(next(runs.rglob("metrics.json")).read_text())
+
+
+def test_mixed_size_is_one_run_through_the_flow(gen_aux, tmp_path):
+    """`dreamplace-mixed`: DREAMPlace's mixed-size placement is the final placement (not placed again)."""
+    from flow.bookshelf import read_design, read_placement
+
     r = flow_cmd("run", str(gen_aux), "--method", "dreamplace-mixed", "--placer", "dreamplace", "--seeds", "1",
                  "--no-plots", "--device", "cpu", "--out", "runs", "-q", cwd=tmp_path, timeout=900)
     assert r.returncode == 0, r.stdout + r.stderr
-    m = json.loads(next((tmp_path / "runs").rglob("metrics.json")).read_text())
-    assert m["legal"] is True and m["placer"] == "dreamplace"
+    m = _metrics(tmp_path / "runs")
+    assert m["legal"] is True and m["placer"] == "dreamplace" and m["placed_by"] == "sample"
+    assert m["repaired_in_finalize"] is False and "dreamplace_illegal" not in m
+    assert m["hpwl"] == pytest.approx(m["dreamplace_whpwl"], rel=0.02)  # DREAMPlace's own figure, same run
+    folder = next((tmp_path / "runs").rglob("metrics.json")).parent
+    d = read_design(gen_aux)
+    a, b = read_placement(folder / "01-sample.pl", d), read_placement(folder / "04-final.pl", d)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.y, b.y)
+    assert json.loads((folder / "03-place.json").read_text())["passed_through"] is True
 
 
-def test_a_blocking_macro_fails_the_seed_with_the_log_line(tmp_path):
-    """A fixed macro across every row leaves no room for the cells: the run fails, naming DREAMPlace's line."""
+def test_ibm06_mixed_size_illegal_result_is_repaired_and_marked(tmp_path):
+    """DREAMPlace's mixed-size ibm06 (2 threads) ends `Independent set matching legal flag = 0` with a macro
+    over two cells: the finalize stage repairs it, metrics.json says what moved; the log parser reads it."""
+    from tests.conftest import bench_aux
+
+    bench_aux("iccad04/ibm06/ibm06.aux")
+    r = flow_cmd("run", "ibm06", "--method", "dreamplace-mixed", "--placer", "dreamplace", "--seeds", "1",
+                 "--no-plots", "--device", "cpu", "--out", "runs", "-q", "--placer-params", '{"num_threads": 2}',
+                 cwd=tmp_path, timeout=900, env={"FLOW_BENCHMARKS": str(REFERENCE.parent / "benchmarks")})
+    assert r.returncode == 0, r.stdout + r.stderr
+    m = _metrics(tmp_path / "runs")
+    assert m["legal"] is True and m["repaired_in_finalize"] is True, m.get("violations_before_repair")
+    assert "Independent set matching legal flag = 0" in m["dreamplace_illegal"][0]
+    assert set(m["violations_before_repair"]) == {"cell_macro_overlaps"}
+    rep = m["repair"]
+    assert rep["macros_moved"] == 0 and 1 <= rep["cells_moved"] <= 20
+    assert "repaired by" in r.stderr and "Independent set matching legal flag = 0" in r.stderr
+    assert m["hpwl"] == pytest.approx(_reference("ibm06", "mixed_size"), rel=0.02)
+    log = parse_log((tmp_path / "runs" / "ibm06" / "dreamplace-mixed" / "seed0" / "sample" /
+                     "dreamplace.log").read_text())
+    assert log.illegal_kinds == ["legal flag 0"] and log.legalized and log.detailed
+    assert any("overlap node" in line for line in log.check_errors)
+    assert log.whpwl == pytest.approx(m["dreamplace_whpwl"])
+
+
+# the blocked design's overflow never reaches stop_overflow: 100 iterations on a 32-bin grid, not 1000 on 256
+SHORT = {"num_bins_x": 32, "num_bins_y": 32, "global_place_stages": [
+    {"num_bins_x": 32, "num_bins_y": 32, "iteration": 100, "learning_rate": 0.01, "wirelength": "weighted_average",
+     "optimizer": "nesterov", "Llambda_density_weight_iteration": 1, "Lsub_iteration": 1}]}
+
+
+def _blocked(tmp_path):
+    """A generated design whose one macro is FIXED across every row, leaving room for half of the cells
+    (a macro over the whole core makes DREAMPlace crash: ZeroDivisionError, no free area)."""
+    from flow.bookshelf import write_design
     from flow.generate import generate_design
 
     d, _ = generate_design(cells=200, macros=1, pads=8, seed=3, name="blocked")
     m = np.flatnonzero(d.macro_mask)[0]
     xl, yl, xh, yh = d.core
-    d.width[m], d.height[m] = xh - xl, yh - yl
+    cells = d.cell_mask & d.movable
+    free = np.ceil(0.5 * float((d.width[cells] * d.height[cells]).sum()) / (yh - yl))
+    d.width[m], d.height[m] = xh - xl - free, yh - yl
     p = d.placement.copy()
     p.x[m], p.y[m] = xl, yl
-    with pytest.raises(ExternalToolError) as err:
-        run_dreamplace(d, p, fixed=d.fixed | d.macro_mask, work_dir=tmp_path, seed=0, device="cpu", timeout=600)
-    assert "log" in str(err.value).lower()
+    p.fixed_flag[m] = True
+    return write_design(d.with_placement(p), tmp_path / "blocked", placement=p)
+
+
+@pytest.mark.parametrize("method, stage", [("initial", "place"), ("dreamplace-mixed", "finalize")])
+def test_a_blocking_macro_fails_the_seed_with_the_log_line(tmp_path, method, stage):
+    """DREAMPlace cannot place the cells: around fixed macros its illegal result fails the place stage; as a
+    mixed-size result it reaches finalize, which cannot repair it either. Both name DREAMPlace's line."""
+    from flow.bookshelf import read_design
+    from flow.stages.runner import RunConfig, resolve, run_seed
+
+    aux = _blocked(tmp_path)
+    cfg = resolve(RunConfig(method=method, placer="dreamplace", device="cpu", out=tmp_path / "runs", plots=False,
+                            timeout=600, placer_params=SHORT))
+    r = run_seed(read_design(aux), cfg, 0)
+    assert r.status == "failed" and r.stage == stage
+    m = json.loads((r.folder / "metrics.json").read_text())
+    assert "DREAMPlace" in m["reason"] and ("legal flag = 0" in m["reason"] or "greedy legalization" in m["reason"])
+    if stage == "place":
+        assert m["error"] == "ExternalToolError" and "dreamplace.log" in m["reason"]
+    else:
+        assert m["error"] == "PlacementError" and "cannot repair it" in m["reason"]
+
+
+def test_doctor_proves_dreamplace_works_in_seconds(tmp_path):
+    r = flow_cmd("doctor", cwd=tmp_path, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    line = next(x for x in r.stdout.splitlines() if "tiny design" in x)
+    assert "legal True" in line and line.endswith("-> works")
+    assert float(line.split(", ")[-1].split(" s")[0]) < 60
