@@ -102,7 +102,7 @@ def placed_design(design: str, kw: dict, methods: list[str]) -> str:
         note = oracle_note(choice.aux.parent, choice.aux.stem)
         if note:
             click.echo(f"warning: method initial on {note}", err=True)
-    return str(choice.aux) if choice.form.startswith("mms") else design
+    return str(choice.aux.resolve()) if choice.form.startswith("mms") else design
 
 
 def _fmt(v, spec: str = ".6g") -> str:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from flow.bookshelf.reader import read_aux
+from flow.errors import FlowError
 from flow.generate.marker import generated_record
 from flow.ispd2005.detect import original_ispd2005, read_geometry
 from flow.stages.manifest import hash_files, read_json, write_json
@@ -127,7 +128,10 @@ def placed_form(aux: Path, runs: Path, as_given: bool = False, mms_dir: Path | N
             return Choice(folder / f"{name}.aux", "mms-cached", [line], list(rec.get("warnings", [])))
     folder = Path(runs) / CACHE / name
     t0 = time.perf_counter()
-    rec = convert_into(aux, folder, key, paper_name, generated, nodes)
+    try:
+        rec = convert_into(aux, folder, key, paper_name, generated, nodes)
+    except FlowError as exc:
+        raise FlowError(f"{head}; its MMS form cannot be made: {exc}") from None
     rule = f"macros as in {nodes} (--mms-dir)" if nodes else "MMS rule: in-core terminals movable, pads 0x0"
     line = (f"{head}; converted to its MMS form ({rule}): {_summary(rec)}, in {time.perf_counter() - t0:.1f} s "
             f"-> {folder / (name + '.aux')} {tail}")

@@ -92,7 +92,7 @@ def _no_proxy(monkeypatch):
 
 def _nothing_finished(dest: Path, design: str) -> None:
     assert not (dest / "ispd2005" / design).exists()
-    assert not list((dest / "ispd2005").glob(".*")) if (dest / "ispd2005").exists() else True
+    assert not list(dest.glob("ispd2005/.*"))  # no temporary folder left
 
 
 def test_fetch_unpacks_converts_and_is_found(site, tmp_path):

@@ -107,3 +107,12 @@ def test_flow_run_places_the_mms_form(orig_aux, tmp_path):
     assert "63 macros are fixed" in bad.stdout + bad.stderr and "converted to its MMS form" not in bad.stderr
     assert json.loads((tmp_path / "runs" / "adaptec1" / "pl-macros" / "seed0" / "metrics.json").read_text())[
         "status"] == "failed"
+
+
+def test_a_partial_original_is_a_clear_error(tmp_path):
+    from flow.errors import FlowError
+
+    aux = bench_aux("ispd2005-partial/adaptec1/adaptec1.aux")
+    with pytest.raises(FlowError, match=r"original-format ISPD2005 .* its MMS form cannot be made: .*\.nets"):
+        placed_form(aux, tmp_path / "runs")
+    assert not list((tmp_path / "runs" / "_mms").glob("*")) and not list((tmp_path / "runs" / "_mms").glob(".*"))
