@@ -36,23 +36,52 @@ ALLOWED_FAILURES = 3  # a seed whose worker died this many times more is given u
 def grid_client(jobs: int, scheduler: str | None = None) -> Iterator:
     """A Dask client: of the cluster at `scheduler`, else of a LocalCluster of `jobs` single-thread
     worker processes (closed on exit)."""
+    with _dask_logs_at_flow_level():
+        if scheduler:
+            with _remote_client(scheduler) as client:
+                yield client
+        else:
+            with _local_client(jobs) as client:
+                yield client
+
+
+@contextmanager
+def _remote_client(scheduler: str) -> Iterator:
+    from distributed import Client
+
+    kw = {"scheduler_file": scheduler} if scheduler.endswith(".json") else {"address": scheduler}
+    try:
+        client = Client(**kw, timeout="30s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise FlowError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler ({exc})") from exc
+    with client:
+        yield client
+
+
+@contextmanager
+def _local_client(jobs: int) -> Iterator:
     import dask
     from distributed import Client, LocalCluster
 
-    if scheduler:
-        kw = {"scheduler_file": scheduler} if scheduler.endswith(".json") else {"address": scheduler}
-        try:
-            client = Client(**kw, timeout="30s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise FlowError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler ({exc})") from exc
-        with client:
-            yield client
-        return
     conf = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
             "distributed.scheduler.worker-saturation": 1.0}  # one seed per worker at a time, none queued there
     with dask.config.set(conf), LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
                                              silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         yield client
+
+
+@contextmanager
+def _dask_logs_at_flow_level() -> Iterator[None]:
+    """The scheduler's and nannies' INFO lines (this process) only when the flow logs INFO (`flow -v`)."""
+    import distributed  # noqa: F401  (importing it sets its loggers' levels: set ours after)
+
+    log = logging.getLogger("distributed")
+    old = log.level
+    log.setLevel(max(logging.getLogger().getEffectiveLevel(), logging.INFO))
+    try:
+        yield
+    finally:
+        log.setLevel(old)
 
 
 def dashboard_line(client) -> str:
