@@ -30,6 +30,9 @@ Task = tuple[str, RunConfig, int]
 Echo = Callable[[str], None]
 RETRIES = 2  # a task that raised (not a failed seed: run_seed records those) runs again
 ALLOWED_FAILURES = 3  # a seed whose worker died this many times more is given up (KilledWorker)
+# NO_TRIM: Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which also fixes glibc's mmap
+# threshold: the built-in placer on ibm01 then spends 6.8 s in the kernel instead of 0.7 s and its place
+# stage takes 21 s instead of 12 s (one worker, this machine). The LocalCluster unsets it.
 
 
 @contextmanager
@@ -64,7 +67,8 @@ def _local_client(jobs: int) -> Iterator:
     from distributed import Client, LocalCluster
 
     conf = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
-            "distributed.scheduler.worker-saturation": 1.0}  # one seed per worker at a time, none queued there
+            "distributed.scheduler.worker-saturation": 1.0,  # one seed per worker at a time, none queued there
+            "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}  # see NO_TRIM
     with dask.config.set(conf), LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
                                              silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         yield client

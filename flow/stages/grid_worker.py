@@ -47,8 +47,8 @@ def visibility_error(problems: list[str], worker: str) -> str:
 
 
 def one_thread() -> None:
-    """Seeds run side by side, one per worker: one torch thread each so placer threads do not fight
-    (the nanny already sets OMP/MKL/OPENBLAS_NUM_THREADS=1)."""
+    """A worker runs its seeds on one torch thread (as `run_tasks` does in-process), so placer threads do
+    not fight and a seed's numbers do not depend on where it ran (the nanny sets OMP/MKL/OPENBLAS to 1)."""
     try:
         import torch
     except ImportError:

@@ -15,7 +15,8 @@ import sys
 import time
 import traceback
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -253,13 +254,30 @@ def run_tasks(tasks: list[tuple[str, RunConfig, int]], jobs: int = 1, echo: Echo
     from flow.stages.progress import GridProgress
 
     results: list[SeedOutcome] = []
-    with GridProgress(len(tasks), progress) as view:
+    with GridProgress(len(tasks), progress) as view, one_torch_thread():
         for ref, cfg, seed in tasks:
             view.set_running(1)
             design = load_cached(ref, cfg.benchmarks)
             results.append(run_seed(design, cfg, seed, echo=echo))
             view.finished(results[-1].status == "ok")
     return sorted(results, key=lambda r: (r.design, r.method, r.seed))
+
+
+@contextmanager
+def one_torch_thread() -> Iterator[None]:
+    """Seeds run on one torch thread, here as on a Dask worker: torch's reductions change with the thread
+    count, so a seed's numbers would otherwise depend on --jobs and on the machine's cores."""
+    try:
+        import torch
+    except ImportError:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def run_seeds(design_ref: str, cfg: RunConfig, jobs: int = 1, echo: Echo | None = None,

@@ -18,6 +18,7 @@ from click.testing import CliRunner
 pytest.importorskip("distributed")
 
 
+from flow.bookshelf import read_design  # noqa: E402
 from flow.cli import cli  # noqa: E402
 from flow.errors import FlowError  # noqa: E402
 from flow.generate import generate_design, write_generated  # noqa: E402
@@ -56,12 +57,38 @@ def test_local_cluster_table_equals_jobs1(client, small_aux, tmp_path):
     one, one_seeds, _ = _table(small_aux, tmp_path / "r1", tmp_path / "t1.csv", "--jobs", "1")
     two, two_seeds, out = _table(small_aux, tmp_path / "r2", tmp_path / "t2.csv", "--scheduler",
                                  client.scheduler.address)
+    env = client.run(lambda: (os.environ.get("OMP_NUM_THREADS"), "MALLOC_TRIM_THRESHOLD_" in os.environ))
+    assert list(env.values()) == [("1", False)] * 2  # one thread; glibc's own malloc trimming (grid.NO_TRIM)
     assert "Dask dashboard: http" in out and "done 4, running 0, failed 0" in out
     timing = [c for c in one.columns if c.startswith("time_") or c.startswith("total_seconds")]
     assert len(one) == 2 and (one["n"] == 2).all() and one["legal_all"].all()
     pd.testing.assert_frame_equal(one.drop(columns=timing), two.drop(columns=timing))
     cols = ["design", "method", "seed", "status", "hpwl", "hpwl_weighted", "macro_hpwl", "legal", "placer"]
     pd.testing.assert_frame_equal(one_seeds[cols], two_seeds[cols])
+
+
+def test_in_process_seeds_run_on_one_torch_thread(gen_aux, ref_pl, tmp_path):
+    """As on a worker, so that a seed's numbers do not depend on --jobs (torch's reductions do on threads)."""
+    import torch
+
+    from flow.bookshelf import read_placement
+    from flow.stages.placers import register_placer
+
+    ref, seen = None, []
+
+    def place(design, placement, *, mixed, seed, device, work_dir, placer_params, timeout):
+        seen.append(torch.get_num_threads())
+        out = placement.copy()
+        out.x[design.cell_mask], out.y[design.cell_mask] = ref.x[design.cell_mask], ref.y[design.cell_mask]
+        return out, {}, {}
+
+    register_placer("threads-probe", place)
+    cfg = resolve(RunConfig(method=f"pl:{ref_pl}", seeds=2, placer="threads-probe", device="cpu",
+                            out=tmp_path, plots=False))
+    ref = read_placement(ref_pl, read_design(gen_aux))
+    torch.set_num_threads(2)
+    res = run_tasks([(str(gen_aux), cfg, s) for s in cfg.seed_list()])
+    assert [r.status for r in res] == ["ok", "ok"] and seen == [1, 1] and torch.get_num_threads() == 2
 
 
 def test_worker_that_cannot_see_a_design_says_so(client, small_aux, tmp_path):
