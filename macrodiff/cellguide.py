@@ -44,7 +44,18 @@ class CellGuidanceConfig(StrictConfig):
     clique_limit: int = 16
     flat_finish: bool = True
     flat_density_factor: float = 1.0  # the flat leg starts at this times the clustered leg's density weight
+    # True: the flat leg starts from the placer's own initial density-weight rule instead, with
+    # flat_max_iterations 1000 (trial, 1 seed each: ibm06 guidance-only 6.31 / 6.33 -> 5.85 / 5.68,
+    # but with the model 6.34 / 6.56 -> 7.52 / 7.58, ibm02 with the model 4.93 / 4.80 -> 4.99 / 4.84)
+    flat_restart: bool = False
     flat_max_iterations: int = 500
+
+
+def centres_of(gp: GlobalPlacer, nodes: np.ndarray) -> np.ndarray:
+    """Centres [2, len(nodes)] (float64) of the movable ``nodes`` (node indices of the placer's design)."""
+    c = gp.centres()
+    slots = torch.as_tensor(np.searchsorted(gp.netlist.mov_idx, nodes), dtype=torch.long, device=c.device)
+    return c[:, slots].detach().cpu().double().numpy()
 
 
 class CellGuidance:
@@ -65,6 +76,7 @@ class CellGuidance:
         movable[c_nodes] = True
         params = PlacerParams(max_iterations=cfg.max_iterations)
         self.placer = GlobalPlacer(c, c.placement, movable, params, seed=seed, device=torch.device(device))
+        self.c_nodes = c_nodes
         self.slots = np.searchsorted(self.placer.netlist.mov_idx, c_nodes)
         self.scale = core_scale(design)
         self.placement = design.placement if placement is None else placement
@@ -89,7 +101,7 @@ class CellGuidance:
         last = step >= num_steps - 1
         budget = cfg.max_iterations - gp.iterations if last else cfg.iterations_per_step
         ran = gp.run(max(budget, 0 if not last else 1))
-        c = gp.centres()[:, torch.as_tensor(self.slots, dtype=torch.long)].detach().cpu().double().numpy()
+        c = centres_of(gp, self.c_nodes)
         info = {"steps": ran, "iterations": gp.iterations, "overflow": round(float(gp.state["overflow"]), 4),
                 "clusters": self.clustered.num_clusters}
         if last and cfg.flat_finish:
@@ -101,8 +113,7 @@ class CellGuidance:
     def finish_flat(self, mcx: np.ndarray, mcy: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """Decluster and place the flat netlist on; returns the macros' centres and the iterations."""
         d, cd, gp = self.design, self.clustered, self.placer
-        cl = gp.centres()[:, torch.as_tensor(np.searchsorted(gp.netlist.mov_idx, cd.cluster_nodes))]
-        cl = cl.detach().cpu().double().numpy()
+        cl = centres_of(gp, cd.cluster_nodes)
         p = self.placement.copy()
         cells = cd.cells
         p.x[cells] = cl[0, cd.cell_cluster] - 0.5 * d.width[cells]
@@ -114,11 +125,11 @@ class CellGuidance:
         movable = np.zeros(d.num_nodes, dtype=bool)
         movable[cells] = True
         movable[macros] = True
-        params = PlacerParams(max_iterations=self.config.flat_max_iterations)
+        cfg = self.config
+        params = PlacerParams(max_iterations=cfg.flat_max_iterations)
+        lam = None if cfg.flat_restart else gp.state["lam"] * cfg.flat_density_factor
         self.flat = GlobalPlacer(d, p, movable, params, seed=self.seed, device=self.device,
-                                 init=(p.x[movable], p.y[movable]),
-                                 lam_init=gp.state["lam"] * self.config.flat_density_factor)
+                                 init=(p.x[movable], p.y[movable]), lam_init=lam)
         its = self.flat.run(params.max_iterations)
-        c = self.flat.centres()[:, torch.as_tensor(np.searchsorted(self.flat.netlist.mov_idx, macros))]
-        c = c.detach().cpu().double().numpy()
+        c = centres_of(self.flat, macros)
         return c[0], c[1], its
