@@ -29,6 +29,7 @@ BUILTIN: dict[str, tuple[str, str]] = {
     "guidance-only": ("macrodiff.method:GuidanceOnlyMethod",
                       "macrodiff's default guidance alone from uniform random macros, no model"),
 }
+VARIANT_SEP = "@"  # `macrodiff-paper@overlap`: a variant of a method, with its own runs folder
 PL_DESCRIPTION = "pl:PATH  macros from a placement file (Bookshelf lower-left or MaskPlace/WireMask 'name x y' centres)"
 
 _registered: dict[str, tuple[Callable[[], MacroMethod], str]] = {}
@@ -36,7 +37,7 @@ _registered: dict[str, tuple[Callable[[], MacroMethod], str]] = {}
 
 def register(name: str, factory: Callable[[], MacroMethod], description: str = "") -> None:
     """Add (or replace) a method; `factory()` builds it."""
-    if not name or name.startswith("pl:") or "/" in name:
+    if not name or name.startswith("pl:") or "/" in name or VARIANT_SEP in name:
         raise FlowError(f"invalid method name {name!r}")
     _registered[name] = (factory, description)
 
@@ -51,8 +52,20 @@ def _load(target: str, name: str) -> Callable[[], MacroMethod]:
         raise FlowError(f"method {name!r} is not available: {target} has no {attr!r}") from exc
 
 
+def split_variant(name: str) -> tuple[str, str | None]:
+    """`macrodiff-paper@overlap` -> ("macrodiff-paper", "overlap"). A variant is the method run with other
+    options (RunConfig.options, ckpt) in its own folder `<design>/<method>@<tag>/`; `pl:` names have none."""
+    if name.startswith("pl:") or VARIANT_SEP not in name:
+        return name, None
+    base, tag = name.split(VARIANT_SEP, 1)
+    if not base or not tag or "/" in tag:
+        raise FlowError(f"invalid method variant {name!r} (expected METHOD{VARIANT_SEP}TAG)")
+    return base, tag
+
+
 def get_method(name: str) -> MacroMethod:
-    """The method called `name` (`pl:PATH` for a placement file)."""
+    """The method called `name` (`pl:PATH` for a placement file; `METHOD@TAG` is METHOD)."""
+    name, _ = split_variant(name)
     if name.startswith("pl:"):
         from flow.methods.from_pl import FromPlMethod
 

@@ -51,9 +51,10 @@ class RunConfig:
     benchmarks: str | None = None
     timeout: float = 3600.0
     placer_reason: str = ""
+    options: dict = field(default_factory=dict)  # more method options (a preset variant's guidance, steps, ...)
 
     def method_options(self) -> dict:
-        return {"coords": self.coords, "pads": self.pads, "ckpt": self.ckpt}
+        return {"coords": self.coords, "pads": self.pads, "ckpt": self.ckpt, **self.options}
 
     def seed_list(self) -> list[int]:
         return list(range(self.seed_base, self.seed_base + self.seeds))

@@ -11,6 +11,7 @@ inputs and parameters and whose outputs are intact is skipped; otherwise the log
 from __future__ import annotations
 
 import logging
+import os
 import sys
 import time
 import traceback
@@ -157,9 +158,9 @@ def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placem
     if placement is None and prev is not None and prev.suffix == ".pl":
         placement = _read_back(design, prev)
     man_path.unlink(missing_ok=True)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_seconds()
     res = st.run(ctx, placement)
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, cpu_seconds() - c0
     for w in res.info.get("warnings", []):  # what a stage dropped or repaired: the user sees it
         ctx.log.warning("%s: %s", st.name, w)
         print(f"warning: {design.name} {ctx.cfg.method} seed{ctx.seed} {st.name}: {w}", file=sys.stderr, flush=True)
@@ -184,6 +185,7 @@ def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placem
         _plot(ctx, st, res.placement)
     write_json(man_path, {"stage": st.name, "status": "done", "inputs": inputs, "params": request,
                           "outputs": outputs, "seconds": seconds, "info": jsonable(res.info),
+                          "cpu_seconds": cpu, **machine_load(),
                           "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
     ctx.stage_info[st.name] = jsonable(res.info)
     ctx.stage_seconds[st.name] = seconds
@@ -191,6 +193,19 @@ def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placem
     say(f"seed{ctx.seed}: {st.name:8s} done in {seconds:.2f} s ({reason})")
     out.ran.append(st.name)
     return res.placement
+
+
+def cpu_seconds() -> float:
+    """CPU seconds (user + system) of this process and of its finished children (an external placer)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def machine_load() -> dict:
+    """What a stage's time depends on besides its work: torch's thread count and the load average."""
+    torch = sys.modules.get("torch")
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    return {"threads": torch.get_num_threads() if torch else None, "load_avg": list(load) if load else None}
 
 
 def code_hash(module: str) -> str | None:
