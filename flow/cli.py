@@ -23,6 +23,7 @@ COMMANDS = {
     "run": "flow.commands.run:run",
     "methods": "flow.commands.run:methods",
     "table": "flow.commands.table:table",
+    "report": "flow.commands.report:report",
     "bench": "flow.commands.bench:bench",
     "demo": "flow.commands.demo:demo",
     "doctor": "flow.commands.doctor:doctor",

@@ -199,6 +199,11 @@ def _context(summary: pd.DataFrame, latex: bool) -> dict:
             "caption": f"HPWL ($\\times 10^{exponent}$): mean $\\pm$ sample std (ddof=1) (best)"}
 
 
+def table_context(summary: pd.DataFrame) -> dict:
+    """The Markdown table's columns and cells (the paper's figures beside), for other renderers (`flow report`)."""
+    return _context(summary, latex=False)
+
+
 def render_markdown(summary: pd.DataFrame, notes: list[str] | None = None) -> str:
     from flow.stages.render import render
 
