@@ -23,6 +23,7 @@ COMMANDS = {
     "run": "flow.commands.run:run",
     "methods": "flow.commands.run:methods",
     "table": "flow.commands.table:table",
+    "paper": "flow.commands.paper:paper",
     "report": "flow.commands.report:report",
     "bench": "flow.commands.bench:bench",
     "demo": "flow.commands.demo:demo",
