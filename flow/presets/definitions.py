@@ -146,8 +146,9 @@ RUNTIME = Preset(
     ISPD2005,
     (Variant("DREAMPlace", "dreamplace-mixed", seeds=1, paper="DREAMPlace",
              note="its sample stage is the whole mixed-size run"),
-     Variant("ChipDiffusion", CHIPDIFFUSION, paper="ChipDiffusion",
-             note="reads ChipDiffusion's published placement: not its inference time"),
+     Variant("ChipDiffusion", paper="ChipDiffusion",
+             note="the paper's figures only: the flow reads ChipDiffusion's published placements, which would time "
+                  "a file read, not its inference"),
      Variant("MacroDiff+", PAPER_MODEL, paper="MacroDiff+"),
      Variant("MacroDiff+ cell-aware", "macrodiff", note="the product's configuration; not in the paper")),
     ("sample_seconds",), seeds=3,

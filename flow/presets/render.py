@@ -63,6 +63,11 @@ def _pct(v) -> str:
     return "-" if _bad(v) else f"{float(v):+.1f}"
 
 
+def ours_best(metric: str, has_ref: bool) -> bool:
+    """Whether a table shows `÷ our best`: for HPWL, where no reference row gives Degr. % instead."""
+    return metric == "hpwl" and not has_ref
+
+
 def main_table(preset: Preset, summary: pd.DataFrame, latex: bool) -> tuple[list[str], list[list[str]]]:
     """Header and rows: Design, Config, n, then per metric ours | (paper) | Degr. % | ÷ the paper's best."""
     has_ref = preset.reference() is not None
@@ -72,6 +77,7 @@ def main_table(preset: Preset, summary: pd.DataFrame, latex: bool) -> tuple[list
         unit = f" x1e{exp}" if exp else ""
         head += [f"{label}{unit}", f"{label} (paper)"]
         head += [f"{label} Degr. %", f"{label} Degr. % (paper)"] if has_ref else []
+        head += [f"{label} ÷ our best"] if ours_best(k, has_ref) else []
         head += [f"{label} ÷ paper's best"] + ([] if has_ref else [f"{label} (paper) ÷ paper's best"])
     rows = []
     for r in summary.to_dict("records"):
@@ -82,6 +88,7 @@ def main_table(preset: Preset, summary: pd.DataFrame, latex: bool) -> tuple[list
             mark = f" {REPAIRED_MARK}" if k == "hpwl" and _count(r, "repaired") else ""
             cells += [_ours(r, k, scale, best) + mark, _paper(r, k, scale, best)]
             cells += [_pct(r.get(f"degr_{k}_pct")), _pct(r.get(f"paper_{k}_degr_pct"))] if has_ref else []
+            cells += [ratio(r.get(f"{k}_to_our_best"))] if ours_best(k, has_ref) else []
             cells += [ratio(r.get(f"{k}_to_paper_best"))]
             cells += [] if has_ref else [ratio(r.get(f"paper_{k}_to_paper_best"))]
         rows.append(cells)

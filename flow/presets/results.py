@@ -27,6 +27,15 @@ def _stage_columns(folder) -> dict:
     return row
 
 
+def placer_threads(folder) -> int | None:
+    """The external placer's thread count as its stage recorded it (place, or the sample of a mixed method)."""
+    for name, key in (("03-place.json", "placer_params"), ("01-sample.json", "method_params")):
+        params = (read_json(folder / name) or {}).get(key) or {}
+        if params.get("num_threads") is not None:
+            return int(params["num_threads"])
+    return None
+
+
 def collect_cells(cells: list[Cell]) -> pd.DataFrame:
     """flow table's per-seed rows for every cell that runs, with the column, the folder, the macro
     displacement, the sample-stage seconds, the device and the stage manifests' figures."""
@@ -40,7 +49,8 @@ def collect_cells(cells: list[Cell]) -> pd.DataFrame:
             extra.append({"column": c.variant.column, "folder": str(folder), "device": met.get("device"),
                           "displacement": met.get("macro_displacement_total"),
                           "sample_seconds": (met.get("stage_seconds") or {}).get("sample"),
-                          "ckpt_step": (met.get("method_info") or {}).get("ckpt_step"), **_stage_columns(folder)})
+                          "ckpt_step": (met.get("method_info") or {}).get("ckpt_step"),
+                          "placer_threads": placer_threads(folder), **_stage_columns(folder)})
         frames.append(pd.concat([df.reset_index(drop=True), pd.DataFrame(extra)], axis=1))
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
@@ -65,9 +75,16 @@ def _metric_stats(per_seed: pd.DataFrame, metrics: tuple[str, ...]) -> pd.DataFr
             for k in ("wall", "cpu", "load1"):
                 row[f"{k}_{st}_mean"] = pd.to_numeric(ok[f"{k}_{st}"], errors="coerce").mean()
         threads = pd.to_numeric(ok[[f"threads_{st}" for st in STAGE_NAMES]].stack(), errors="coerce").dropna()
-        row["threads"] = ",".join(str(int(t)) for t in sorted(set(threads))) or "-"
+        placer = pd.to_numeric(ok["placer_threads"], errors="coerce").dropna()
+        row["threads"] = _threads_text({"torch": threads, "placer": placer})
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _threads_text(counts: dict[str, pd.Series]) -> str:
+    """`torch 1, placer 2`: the distinct thread counts each kind ran with."""
+    parts = [f"{k} {','.join(str(int(t)) for t in sorted(set(v)))}" for k, v in counts.items() if len(v)]
+    return ", ".join(parts) or "-"
 
 
 def summarize_cells(preset: Preset, cells: list[Cell], per_seed: pd.DataFrame, figures: pd.DataFrame
@@ -110,6 +127,8 @@ def _with_paper(preset: Preset, df: pd.DataFrame, figures: pd.DataFrame) -> pd.D
         for s in ("mean", "std", "best", "degr_pct", "timeout"):
             df[f"paper_{k}_{s}"] = [_paper_value(figures, d, paper_of.get(c), k, s)
                                     for d, c in zip(df["design"], df["column"], strict=True)]
+        ours_best = df.groupby("design")[f"{k}_mean"].transform("min")
+        df[f"{k}_to_our_best"] = df[f"{k}_mean"] / ours_best
         best = [paper_best(figures, d, k) for d in df["design"]]
         df[f"{k}_to_paper_best"] = df[f"{k}_mean"] / best
         df[f"paper_{k}_to_paper_best"] = df[f"paper_{k}_mean"] / best

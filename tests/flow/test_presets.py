@@ -79,7 +79,7 @@ def test_preset_definition_resolves(name, tmp_path):
             if c.variant.checkpoint:
                 assert c.cfg.ckpt == str((tmp_path / "ck" / f"{c.variant.checkpoint}.pt").resolve())
         skipped = {c.variant.column: c.skip for c in cells if c.design == d and not c.cfg}
-        if "ChipDiffusion" in p.columns():
+        if "ChipDiffusion" in p.columns() and p.variant("ChipDiffusion").method:
             assert skipped["ChipDiffusion"] == f"no placement file {tmp_path}/none/chipdiffusion-iccad04/{d}.macros.pl"
 
 
@@ -138,8 +138,10 @@ def test_table1_end_to_end(bb3, tmp_path):
     adaptec1 = res.summary[res.summary["design"] == "adaptec1"].set_index("column")
     assert adaptec1.loc["MacroDiff+", "paper_hpwl_mean"] == 69.1e6 and adaptec1.loc["MacroDiff+", "n"] == 0
     md = res.paths["md"].read_text()
-    assert "| bigblue3 | MaskPlace | 0 | not run | 325.70 ± 13.70 (307.10) | - | 1.190 |" in md
-    assert "| adaptec1 | MacroDiff+ | 0 | not run | 69.10 ± 1.00 (68.10) | - | 1.068 |" in md
+    assert "| bigblue3 | MaskPlace | 0 | not run | 325.70 ± 13.70 (307.10) | - | - | 1.190 |" in md
+    assert "| adaptec1 | MacroDiff+ | 0 | not run | 69.10 ± 1.00 (68.10) | - | - | 1.068 |" in md
+    ours = res.summary.set_index(["design", "column"]).loc[("bigblue3", "MacroDiff+")]
+    assert f"| bigblue3 | MacroDiff+ | 1 | {ours.hpwl_mean / 1e6:.3g} ({ours.hpwl_best / 1e6:.3g})" in md
 
 
 def _ckpt(path: Path, noise: str, branches: str, step: int) -> None:
