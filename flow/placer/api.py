@@ -54,8 +54,10 @@ def _check_input(design: Design, p: Placement) -> None:
 
 
 def place_cells(design: Design, placement: Placement, params: PlacerParams, *, seed: int, device: torch.device,
-                logf, progress: bool, times: dict) -> tuple[Placement, int]:
-    """GP + LG + DP of the movable std cells; every other node stays where `placement` has it."""
+                logf, progress: bool, times: dict, init: bool = False,
+                lam_init: float | None = None) -> tuple[Placement, int]:
+    """GP + LG + DP of the movable std cells; every other node stays where `placement` has it. With
+    `init` the GP starts from the cells' positions in `placement` (at density weight `lam_init`)."""
     d = design
     cells_mask = d.cell_mask & d.movable
     out = placement.copy()
@@ -63,9 +65,11 @@ def place_cells(design: Design, placement: Placement, params: PlacerParams, *, s
     if not cells_mask.any():
         return out, 0
     t = time.perf_counter()
-    gp = global_place(d, out, cells_mask, params, seed=seed, device=device, logf=logf, progress=progress)
+    start = (out.x[cells_mask], out.y[cells_mask]) if init else None
+    gp = global_place(d, out, cells_mask, params, seed=seed, device=device, logf=logf, progress=progress,
+                      init=start, lam_init=lam_init)
     out.x[gp.mov_idx], out.y[gp.mov_idx] = gp.x, gp.y
-    times["global"] = time.perf_counter() - t
+    times["global_cells" if init else "global"] = time.perf_counter() - t
     return finish_cells(d, out, params, seed=seed, logf=logf, progress=progress, times=times), gp.iterations
 
 
@@ -104,8 +108,9 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
 
     Without `mixed`, every macro and fixed node stays exactly where `placement` (default: the
     design's own) has it. With `mixed`, one run places both: cells and movable macros in one global
-    placement, the macros legalized by `flow.macro_legalizer.legalize_macros`, then the cells legalized
-    and detail-placed from their global-placement positions around them (as DREAMPlace's mixed mode).
+    placement, the macros legalized by `flow.macro_legalizer.legalize_macros`, then a second global
+    placement leg of the cells alone from their spread positions around the legal macros, and their
+    legalization and detailed placement.
     Raises PlacementError when the cells cannot be legalized.
     """
     from flow.metrics.legality import check_legality
@@ -124,9 +129,14 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
         if mixed:
             from flow.placer.mixed import place_mixed
 
-            p1, iterations, _ = place_mixed(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress,
-                                            times=times)
-            out = finish_cells(d, p1, params, seed=seed, logf=logf, progress=progress, times=times)
+            p1, it1, lam = place_mixed(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress,
+                                       times=times)
+            # the same run goes on: the cells' GP continues from their spread positions around the legal
+            # macros (without it, Abacus alone from the first GP's positions: ibm06 9.60e6 vs 5.73e6)
+            lam2 = None if params.mixed_cells_restart else lam * params.mixed_density_weight_factor
+            out, it2 = place_cells(d, p1, params, seed=seed, device=dev, logf=logf, progress=progress, times=times,
+                                   init=True, lam_init=lam2)
+            iterations = it1 + it2
         else:
             out, iterations = place_cells(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress,
                                           times=times)

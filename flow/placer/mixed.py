@@ -1,6 +1,6 @@
 """Mixed-size mode, first half: cells and movable macros in one global placement, then the macros are
-legalized by the shared macro legalizer (`flow.placer.api.place` then legalizes and detail-places the
-cells from their global-placement positions around them)."""
+legalized by the shared macro legalizer (`flow.placer.api.place` then runs the cells' GP leg from their
+spread positions around the legal macros, and their legalization and detailed placement)."""
 
 from __future__ import annotations
 

@@ -42,5 +42,8 @@ class PlacerParams(StrictConfig):
     dp_reorder_passes: int = 4
     dp_shift_passes: int = 4
     dp_swap_passes: int = 3
+    # mixed-size: the cells' GP leg after macro legalization
+    mixed_cells_restart: bool = False  # True: it starts with the initial density weight
+    mixed_density_weight_factor: float = 0.5  # else: at this times the first GP's final weight
     dtype: str = "float32"
 

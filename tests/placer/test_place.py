@@ -46,8 +46,8 @@ def test_mixed_size_moves_macros_legally():
     res = place(d, mixed=True, seed=0, device="cpu", params=FAST)
     assert res.legal
     assert "legalize_macros" in res.times
-    # one run: the cells are legalized from the mixed global placement, not globally placed a second time
-    assert "global_mixed" in res.times and "global" not in res.times and "legalize" in res.times
+    # one run: the mixed GP, the macros legalized, the cells' GP leg from their spread positions, LG
+    assert "global_mixed" in res.times and "global_cells" in res.times and "legalize" in res.times
 
 
 def test_params_round_trip_and_reject_unknown():
