@@ -242,8 +242,13 @@ def run_evaluate(ctx: SeedContext, placement: Placement) -> StageOut:
 
 
 def sample_code(ctx: SeedContext) -> tuple[str, ...]:
-    return (type(ctx.method).__module__.split(".")[0] if not type(ctx.method).__module__.startswith("flow.")
-            else type(ctx.method).__module__,)
+    """The code a sample stage depends on: the method's module (a plug-in's whole package), and the
+    placer it runs for a method that runs one (`dreamplace-mixed`)."""
+    mod = type(ctx.method).__module__
+    own = (mod,) if mod.startswith("flow.") else (mod.split(".")[0],)
+    if getattr(ctx.method, "uses_placer", False):
+        return own + (("flow.dreamplace",) if ctx.placer == "dreamplace" else ("flow.placer",))
+    return own
 
 
 def place_code(ctx: SeedContext) -> tuple[str, ...]:
