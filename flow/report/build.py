@@ -90,6 +90,17 @@ def _finished(seed: SeedView) -> str | None:
     return (m or {}).get("finished", "").replace("T", " ") or None
 
 
+def _preset(source: Source) -> dict | None:
+    """A preset's own table (its table.md, with the paper's ablation / runtime figures beside), or None."""
+    from flow.report.source import preset_of
+
+    meta = preset_of(source.table) if source.table else None
+    md = source.table.with_name("table.md") if source.table else None
+    if not meta or md is None or not md.is_file():
+        return None
+    return {"name": meta["preset"], "title": meta.get("title") or meta["preset"], "markdown": md.read_text()}
+
+
 def build_context(source: Source, images: Images, hints: list[Path], benchmarks: str | None = None) -> dict:
     from flow.stages.runner import seed_dir
 
@@ -105,6 +116,7 @@ def build_context(source: Source, images: Images, hints: list[Path], benchmarks:
               for d in design_names]
     stages = [stage_block(m, [s for s in seeds if s.method == m], found, images) for m in methods]
     return {"header": _header(source, seeds, summary, methods), "designs": _designs(seeds, found), "table": table,
+            "preset": _preset(source),
             "notes": _notes(found, methods), "finals": finals, "stages": stages, "gifs": gif_cards(groups, images),
             "failures": failures(seeds), "versions": versions(seeds), "hashes": input_hashes(seeds)}
 

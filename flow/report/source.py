@@ -3,6 +3,7 @@ the runs it was made from, as (design, method, seed) rows in the table's order."
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -71,6 +72,27 @@ def _table_rows(table_csv: Path, runs: Path) -> list[tuple[str, str, int]]:
     return rows
 
 
+def preset_of(table_csv: Path) -> dict | None:
+    """The `table.json` a preset (`flow paper NAME`) writes beside its table, None for a plain table."""
+    meta = table_csv.with_name("table.json")
+    if not meta.is_file():
+        return None
+    try:
+        data = json.loads(meta.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and data.get("preset") else None
+
+
+def recorded_runs(table_csv: Path) -> list[Path]:
+    """The runs folder a preset's `table.json` names (relative to the working folder or to the table)."""
+    runs = (preset_of(table_csv) or {}).get("runs")
+    if not runs:
+        return []
+    runs = Path(runs)
+    return [runs] if runs.is_absolute() else [Path.cwd() / runs, table_csv.parent / runs]
+
+
 def _runs_of_table(table_csv: Path, runs: Path | None) -> Path:
     """The runs folder of a table: `runs` when given, else `runs/` beside the table or in the working folder
     (the first that holds one of the table's designs)."""
@@ -80,7 +102,8 @@ def _runs_of_table(table_csv: Path, runs: Path | None) -> Path:
         return runs
     designs = set(pd.read_csv(table_csv, dtype={"design": str})["design"])
     tried = []
-    for cand in (table_csv.parent / "runs", table_csv.parent.parent / "runs", Path.cwd() / "runs"):
+    for cand in (*recorded_runs(table_csv), table_csv.parent / "runs", table_csv.parent.parent / "runs",
+                 Path.cwd() / "runs"):
         tried.append(str(cand))
         if cand.is_dir() and any((cand / d).is_dir() for d in designs):
             return cand

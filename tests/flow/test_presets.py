@@ -119,6 +119,12 @@ def test_ablation_guidance_end_to_end(bb3, tmp_path):
     assert resolved["runs"] == str((tmp_path / "runs").resolve()) and len(resolved["cells"]) == 4
     again = run_preset(p, [("bigblue3", str(bb3))], _base(tmp_path), choice, out, Training(), progress=False)
     assert again.ran == [] and again.summary["hpwl_mean"].equals(res.summary["hpwl_mean"])
+    # the report of the preset folder finds its runs through table.json and carries the preset's own table
+    from flow.report.build import build_report
+
+    rep = build_report(out.parent, tmp_path / "report.html")
+    html = rep.path.read_text()
+    assert rep.seeds == 4 and "Preset ablation-guidance" in html and "+1147.4" in html
 
 
 def test_table1_end_to_end(bb3, tmp_path):
