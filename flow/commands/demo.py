@@ -26,7 +26,8 @@ def demo(out: str, cells: int, macros: int, pads: int, seed: int, methods: str, 
 
     Steps: `flow generate` (a design with a hidden legal reference placement), then `flow table`
     over the methods (sample -> legalize -> place -> finalize -> evaluate per seed), then the
-    table (CSV, Markdown, LaTeX) and a picture per stage under OUT/runs.
+    table (CSV, Markdown, LaTeX), a picture per stage under OUT/runs and the HTML report
+    OUT/report.html (`flow report`).
     """
     from flow.commands.run import make_config
     from flow.generate import generate_to
@@ -49,6 +50,11 @@ def demo(out: str, cells: int, macros: int, pads: int, seed: int, methods: str, 
     failed = [r for r in ran if r.status != "ok"]
     click.echo(paths["md"].read_text())
     click.echo(f"wrote {', '.join(str(p) for p in paths.values())}; per-seed folders under {root / 'runs'}")
+    if ran and not failed:
+        from flow.report.build import build_report
+
+        rep = build_report(root, root / "report.html", hints=[design_dir])
+        click.echo(f"report: {rep.path} (open it in a browser; pictures embedded)")
     if failed:
         for r in failed:
             click.echo(f"  failed: {r.method} seed{r.seed}: {r.reason}", err=True)
