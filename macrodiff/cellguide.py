@@ -51,10 +51,15 @@ class CellGuidanceConfig(StrictConfig):
     flat_max_iterations: int = 500
 
 
+def slots_of(gp: GlobalPlacer, nodes: np.ndarray) -> np.ndarray:
+    """Where the movable ``nodes`` (node indices of the placer's design) sit in ``gp``'s movable order."""
+    return np.searchsorted(gp.netlist.mov_idx, nodes)
+
+
 def centres_of(gp: GlobalPlacer, nodes: np.ndarray) -> np.ndarray:
     """Centres [2, len(nodes)] (float64) of the movable ``nodes`` (node indices of the placer's design)."""
     c = gp.centres()
-    slots = torch.as_tensor(np.searchsorted(gp.netlist.mov_idx, nodes), dtype=torch.long, device=c.device)
+    slots = torch.as_tensor(slots_of(gp, nodes), dtype=torch.long, device=c.device)
     return c[:, slots].detach().cpu().double().numpy()
 
 
@@ -77,7 +82,6 @@ class CellGuidance:
         params = PlacerParams(max_iterations=cfg.max_iterations)
         self.placer = GlobalPlacer(c, c.placement, movable, params, seed=seed, device=torch.device(device))
         self.c_nodes = c_nodes
-        self.slots = np.searchsorted(self.placer.netlist.mov_idx, c_nodes)
         self.scale = core_scale(design)
         self.placement = design.placement if placement is None else placement
         self.macro_nodes = macro_nodes
@@ -97,7 +101,7 @@ class CellGuidance:
     def __call__(self, data: HeteroData, x0: torch.Tensor, step: int = 0, num_steps: int = 1
                  ) -> tuple[torch.Tensor, dict]:
         cfg, gp = self.config, self.placer
-        self.placer.set_centres(self.slots, *self.to_core(x0))
+        gp.set_centres(slots_of(gp, self.c_nodes), *self.to_core(x0))
         last = step >= num_steps - 1
         budget = cfg.max_iterations - gp.iterations if last else cfg.iterations_per_step
         ran = gp.run(max(budget, 0 if not last else 1))
