@@ -78,20 +78,20 @@ def run_paper(name: str, kw: dict, *, designs: str | None, columns: str | None, 
     for r in failed:
         click.echo(f"  failed: {r.design} {r.method} seed{r.seed}: {r.reason}")
     click.echo(res.paths["md"].read_text())
-    _write_report(res.paths["md"].parent, pairs)
+    _write_report(res.paths["csv"], pairs, kw["benchmarks"])
     if failed:
         raise FlowError(f"{len(failed)} seeds failed")
 
 
-def _write_report(table_dir: Path, pairs: list[tuple[str, str]]) -> None:
+def _write_report(table_csv: Path, pairs: list[tuple[str, str]], benchmarks: str | None) -> None:
     """The preset's HTML page (`flow report`) beside its table, when any seed ran."""
     from flow.errors import FlowError
     from flow.locate import find_aux
     from flow.report.build import build_report
 
     try:
-        hints = [find_aux(p) for _, p in pairs]
-        rep = build_report(table_dir, table_dir / "report.html", hints=hints)
+        hints = [find_aux(p, benchmarks) for _, p in pairs]
+        rep = build_report(table_csv, table_csv.parent / "report.html", hints=hints, benchmarks=benchmarks)
     except FlowError as exc:  # no seed folder yet (e.g. every cell skipped): the table stands alone
         click.echo(f"no report: {exc}", err=True)
         return

@@ -91,11 +91,9 @@ def _finished(seed: SeedView) -> str | None:
 
 
 def _preset(source: Source) -> dict | None:
-    """A preset's own table (its table.md, with the paper's ablation / runtime figures beside), or None."""
-    from flow.report.source import preset_of
-
-    meta = preset_of(source.table) if source.table else None
-    md = source.table.with_name("table.md") if source.table else None
+    """A preset's own table (its `.md`, with the paper's ablation / runtime figures beside), or None."""
+    meta = source.preset
+    md = source.table.with_suffix(".md") if source.table else None
     if not meta or md is None or not md.is_file():
         return None
     return {"name": meta["preset"], "title": meta.get("title") or meta["preset"], "markdown": md.read_text()}

@@ -24,6 +24,7 @@ class Source:
     table: Path | None
     rows: list[tuple[str, str, int]]  # (design, method name, seed)
     given: Path
+    preset: dict | None = None  # the table's `.json` when a preset (`flow paper NAME`) wrote it
 
 
 def _visible(p: Path) -> bool:
@@ -73,8 +74,8 @@ def _table_rows(table_csv: Path, runs: Path) -> list[tuple[str, str, int]]:
 
 
 def preset_of(table_csv: Path) -> dict | None:
-    """The `table.json` a preset (`flow paper NAME`) writes beside its table, None for a plain table."""
-    meta = table_csv.with_name("table.json")
+    """The `.json` a preset (`flow paper NAME`) writes beside its table CSV, None for a plain table."""
+    meta = table_csv.with_suffix(".json")
     if not meta.is_file():
         return None
     try:
@@ -84,16 +85,16 @@ def preset_of(table_csv: Path) -> dict | None:
     return data if isinstance(data, dict) and data.get("preset") else None
 
 
-def recorded_runs(table_csv: Path) -> list[Path]:
-    """The runs folder a preset's `table.json` names (relative to the working folder or to the table)."""
-    runs = (preset_of(table_csv) or {}).get("runs")
+def recorded_runs(table_csv: Path, preset: dict | None) -> list[Path]:
+    """The runs folder a preset's `.json` names (relative to the working folder or to the table)."""
+    runs = (preset or {}).get("runs")
     if not runs:
         return []
     runs = Path(runs)
     return [runs] if runs.is_absolute() else [Path.cwd() / runs, table_csv.parent / runs]
 
 
-def _runs_of_table(table_csv: Path, runs: Path | None) -> Path:
+def _runs_of_table(table_csv: Path, runs: Path | None, preset: dict | None) -> Path:
     """The runs folder of a table: `runs` when given, else `runs/` beside the table or in the working folder
     (the first that holds one of the table's designs)."""
     if runs is not None:
@@ -102,7 +103,7 @@ def _runs_of_table(table_csv: Path, runs: Path | None) -> Path:
         return runs
     designs = set(pd.read_csv(table_csv, dtype={"design": str})["design"])
     tried = []
-    for cand in (*recorded_runs(table_csv), table_csv.parent / "runs", table_csv.parent.parent / "runs",
+    for cand in (*recorded_runs(table_csv, preset), table_csv.parent / "runs", table_csv.parent.parent / "runs",
                  Path.cwd() / "runs"):
         tried.append(str(cand))
         if cand.is_dir() and any((cand / d).is_dir() for d in designs):
@@ -117,8 +118,9 @@ def find_source(given: Path, runs: Path | None = None) -> Source:
         table = given.with_name(given.name.replace(".seeds.csv", ".csv"))
         if table.suffix != ".csv" or not table.is_file():
             raise FlowError(f"{given}: expected a table CSV (flow table --out) or a runs folder")
-        found = _runs_of_table(table, runs)
-        return Source(found, table, _table_rows(table, found), given)
+        preset = preset_of(table)
+        found = _runs_of_table(table, runs, preset)
+        return Source(found, table, _table_rows(table, found), given, preset)
     if not given.is_dir():
         raise FlowError(f"{given}: no such file or folder")
     if (given / "table.csv").is_file():
