@@ -14,7 +14,7 @@ from pathlib import Path
 
 from flow.errors import FlowError
 from flow.stages.context import RunConfig, SeedOutcome
-from flow.stages.runner import load_cached, run_seed, seed_dir
+from flow.stages.runner import load_cached, one_torch_thread, run_seed, seed_dir
 
 SHARED_FS = ("the grid needs the design, method and runs files at the same paths on every worker "
              "(a shared filesystem; see README 'The grid on Dask')")
@@ -46,20 +46,15 @@ def visibility_error(problems: list[str], worker: str) -> str:
     return f"{worker} cannot see {'; '.join(problems)}: {SHARED_FS}"
 
 
-def one_thread() -> None:
-    """A worker runs its seeds on one torch thread (as `run_tasks` does in-process), so placer threads do
-    not fight and a seed's numbers do not depend on where it ran (the nanny sets OMP/MKL/OPENBLAS to 1)."""
-    try:
-        import torch
-    except ImportError:
-        return
-    if torch.get_num_threads() != 1:
-        torch.set_num_threads(1)
-
-
 def seed_task(ref: str, cfg: RunConfig, seed: int, paths: list[str]) -> SeedOutcome:
-    """Run (or resume, from the stage manifests) one seed on this worker."""
-    one_thread()
+    """Run (or resume, from the stage manifests) one seed on this worker, on one torch thread (as
+    `run_tasks` does in-process), so placer threads do not fight and a seed's numbers do not depend on
+    where it ran (the nanny sets OMP/MKL/OPENBLAS to 1)."""
+    with one_torch_thread():
+        return _seed_task(ref, cfg, seed, paths)
+
+
+def _seed_task(ref: str, cfg: RunConfig, seed: int, paths: list[str]) -> SeedOutcome:
     problems = missing_paths(paths, [str(cfg.out)])
     if problems:
         reason = visibility_error(problems, where())

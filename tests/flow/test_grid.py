@@ -4,6 +4,7 @@ methods (initial, random) and the built-in placer."""
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import signal
@@ -23,7 +24,7 @@ from flow.cli import cli  # noqa: E402
 from flow.errors import FlowError  # noqa: E402
 from flow.generate import generate_design, write_generated  # noqa: E402
 from flow.stages.grid import grid_client, preflight  # noqa: E402
-from flow.stages.grid_worker import one_thread, seed_task  # noqa: E402
+from flow.stages.grid_worker import seed_task  # noqa: E402
 from flow.stages.runner import RunConfig, resolve, run_tasks, seed_dir  # noqa: E402
 from flow.tables import run_missing  # noqa: E402
 
@@ -41,7 +42,7 @@ def small_aux(tmp_path_factory) -> Path:
 def client():
     """The LocalCluster `--jobs 2` starts (flow's own grid_client), shared by the tests through its address."""
     with grid_client(2) as c:
-        c.run(one_thread)  # each worker imports torch once, here
+        c.run(importlib.import_module, "torch")  # each worker imports torch once, here
         yield c
 
 
