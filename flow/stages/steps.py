@@ -241,20 +241,21 @@ def run_evaluate(ctx: SeedContext, placement: Placement) -> StageOut:
     return StageOut(None, {}, {"hpwl": metrics["hpwl"], "legal": metrics["legal"]}, {"metrics": metrics})
 
 
+def placer_code(ctx: SeedContext) -> tuple[str, ...]:
+    """The code of the cell placer this seed runs."""
+    return ("flow.dreamplace",) if ctx.placer == "dreamplace" else ("flow.placer",)
+
+
 def sample_code(ctx: SeedContext) -> tuple[str, ...]:
     """The code a sample stage depends on: the method's module (a plug-in's whole package), and the
     placer it runs for a method that runs one (`dreamplace-mixed`)."""
     mod = type(ctx.method).__module__
     own = (mod,) if mod.startswith("flow.") else (mod.split(".")[0],)
-    if getattr(ctx.method, "uses_placer", False):
-        return own + (("flow.dreamplace",) if ctx.placer == "dreamplace" else ("flow.placer",))
-    return own
+    return own + placer_code(ctx) if getattr(ctx.method, "uses_placer", False) else own
 
 
 def place_code(ctx: SeedContext) -> tuple[str, ...]:
-    if by_method(ctx):
-        return ()
-    return ("flow.dreamplace",) if ctx.placer == "dreamplace" else ("flow.placer",)
+    return () if by_method(ctx) else placer_code(ctx)
 
 
 def legalize_code(ctx: SeedContext) -> tuple[str, ...]:
