@@ -29,6 +29,8 @@ def ispd2005(designs: str | None, dest: str, base_url: str | None, sha256: str |
     from flow.ispd2005.sources import BASE_URL, DESIGNS, archive_url
 
     names = [d.strip() for d in designs.split(",") if d.strip()] if designs else list(DESIGNS)
+    if not names:
+        raise click.BadParameter(f"no design named in {designs!r}", param_hint="--designs")
     for d in names:
         archive_url(d)  # unknown names fail before anything is downloaded
     sums = read_sums(Path(sha256)) if sha256 else None

@@ -145,6 +145,8 @@ def test_sha256_file_is_checked(site, tmp_path):
     assert res.exit_code == 0, res.output
     unknown = CliRunner().invoke(cli, ["fetch", "ispd2005", "--designs", "adaptec9", "--dest", str(tmp_path)])
     assert unknown.exit_code != 0 and "adaptec9" in str(unknown.exception)
+    none = CliRunner().invoke(cli, ["fetch", "ispd2005", "--designs", ",", "--dest", str(tmp_path)])
+    assert none.exit_code == 2 and "no design named" in none.output
 
 
 def _evil(kind: str) -> tarfile.TarInfo:
