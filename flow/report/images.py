@@ -4,26 +4,14 @@ beside it (`--images-beside`), and drawn with flow.plot where a run left no PNG.
 from __future__ import annotations
 
 import base64
-import os
 import re
 import tempfile
 from pathlib import Path
 
+from flow.bookshelf.text import atomic_write_bytes
 from flow.report.designs import FoundDesign
 
 MIME = {".png": "image/png", ".gif": "image/gif", ".jpg": "image/jpeg", ".svg": "image/svg+xml"}
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 class Images:
@@ -42,7 +30,7 @@ class Images:
             return f"data:{MIME[suffix]};base64,{base64.b64encode(data).decode('ascii')}"
         safe = re.sub(r"[^A-Za-z0-9._-]+", "_", name)
         target = self.beside / f"{self.count:03d}-{safe}{suffix}"
-        _atomic_write_bytes(target, data)
+        atomic_write_bytes(target, data)
         return f"{self.beside.name}/{target.name}"
 
     def file(self, path: Path, name: str) -> str:
