@@ -20,6 +20,8 @@ from pathlib import Path
 
 import click
 
+from flow.commands.common import split_list
+
 ADAPTEC1 = {"nets": 221_142, "pins": 944_053}
 BIGBLUE4 = {  # ISPD2005 bigblue4: 2,177,353 nodes, 8,170 terminals, 2,229,886 nets, 8,900,078 pins
     "cells": 2_169_183,
@@ -290,7 +292,7 @@ def bench(suite, large, no_adaptec1, like, work, repeat, seed, mode, designs, de
 
     work_dir = Path(work)
     if suite == "placer":
-        names = [d.strip() for d in designs.split(",") if d.strip()]
+        names = split_list(designs)
         result = run_placer(names, mode, work_dir / "placer", seed, device)
         out = Path(json_path) if json_path else work_dir / f"bench_placer_{mode}.json"
         atomic_write_text(out, json.dumps(result, indent=2) + "\n")

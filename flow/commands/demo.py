@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from flow.commands.common import split_list
+
 DEFAULT_METHODS = "macrodiff,macrodiff-paper,dreamplace-mixed,initial,random"
 
 
@@ -45,7 +47,7 @@ def demo(out: str, cells: int, macros: int, pads: int, seed: int, methods: str, 
               coords=None, pads=None, ckpt=None, placer_params=None, no_plots=False, benchmarks=None,
               timeout=3600.0)
     cfg = make_config("initial", kw)
-    names = [m.strip() for m in methods.split(",") if m.strip()]
+    names = split_list(methods)
     summary, _, ran, paths = build_table([str(aux)], names, cfg, root / "table.csv", jobs=jobs, progress=True)
     failed = [r for r in ran if r.status != "ok"]
     click.echo(paths["md"].read_text())

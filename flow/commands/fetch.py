@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from flow.commands.common import split_list
+
 
 @click.group()
 def fetch() -> None:
@@ -28,7 +30,7 @@ def ispd2005(designs: str | None, dest: str, base_url: str | None, sha256: str |
     from flow.ispd2005.fetch import fetch_design, read_sums
     from flow.ispd2005.sources import BASE_URL, DESIGNS, archive_url
 
-    names = [d.strip() for d in designs.split(",") if d.strip()] if designs else list(DESIGNS)
+    names = split_list(designs) if designs else list(DESIGNS)
     if not names:
         raise click.BadParameter(f"no design named in {designs!r}", param_hint="--designs")
     for d in names:

@@ -9,12 +9,9 @@ from pathlib import Path
 import click
 from click.core import ParameterSource
 
+from flow.commands.common import split_list
 from flow.commands.run import make_config, placed_design, run_options
 from flow.presets.definitions import PRESETS
-
-
-def _split(text: str | None) -> list[str]:
-    return [t.strip() for t in (text or "").split(",") if t.strip()]
 
 
 def parse_method_options(pairs: tuple[str, ...]) -> dict:
@@ -57,10 +54,10 @@ def run_paper(name: str, kw: dict, *, designs: str | None, columns: str | None, 
     from flow.presets.run import run_preset
 
     preset = PRESETS[name]
-    cols = _split(columns) or preset.columns()
+    cols = split_list(columns) or preset.columns()
     for c in cols:
         preset.variant(c)  # an unknown column fails here, before anything runs
-    refs = _split(designs) or list(preset.designs)
+    refs = split_list(designs) or list(preset.designs)
     methods = [v.method for v in map(preset.variant, cols) if v.method]
     placed = [placed_design(d, kw, methods) for d in refs]
     pairs = [(find_aux(p, kw["benchmarks"]).stem, p) for p in placed]

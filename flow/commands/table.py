@@ -6,14 +6,11 @@ from pathlib import Path
 
 import click
 
+from flow.commands.common import split_list
 from flow.commands.run import make_config, placed_design, run_options
 from flow.presets.definitions import PRESETS
 
 PRESET_NAMES = list(PRESETS)
-
-
-def _split(text: str) -> list[str]:
-    return [t.strip() for t in text.split(",") if t.strip()]
 
 
 def _notes(designs: list[str], methods: list[str], kw: dict) -> list[str]:
@@ -81,10 +78,10 @@ def table(designs: str | None, methods: str | None, preset: str | None, runs: st
         raise FlowError(f"--out must name a .csv file (got {out_csv})")
     kw = {**kw, "out": runs}
     cfg = make_config("initial", kw)
-    names = [placed_design(d, kw, _split(methods)) for d in _split(designs)]
-    summary, _, ran, paths = build_table(names, _split(methods), cfg, out_csv, jobs=kw["jobs"],
+    names = [placed_design(d, kw, split_list(methods)) for d in split_list(designs)]
+    summary, _, ran, paths = build_table(names, split_list(methods), cfg, out_csv, jobs=kw["jobs"],
                                          scheduler=kw["scheduler"],
-                                         progress=not no_progress, notes=_notes(names, _split(methods), kw))
+                                         progress=not no_progress, notes=_notes(names, split_list(methods), kw))
     failed = [r for r in ran if r.status != "ok"]
     click.echo(f"ran {len(ran)} seeds ({len(failed)} failed); wrote {', '.join(str(p) for p in paths.values())}")
     for r in failed:
