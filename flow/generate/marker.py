@@ -9,8 +9,9 @@ macro positions instead (the `.pl` keeps the real ones).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
+
+from flow.stages.manifest import read_json
 
 ORACLE_NOTE = ("its nets were generated (`flow generate --like`) around the macros' own positions, so the "
                "design's .pl is the answer the nets encode and `initial` is an oracle here, not a baseline "
@@ -18,10 +19,7 @@ ORACLE_NOTE = ("its nets were generated (`flow generate --like`) around the macr
 
 
 def _read(path: Path) -> dict | None:
-    try:
-        obj = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
+    obj = read_json(path)
     return obj if isinstance(obj, dict) else None
 
 

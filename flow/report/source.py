@@ -3,7 +3,6 @@ the runs it was made from, as (design, method, seed) rows in the table's order."
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -75,13 +74,7 @@ def _table_rows(table_csv: Path, runs: Path) -> list[tuple[str, str, int]]:
 
 def preset_of(table_csv: Path) -> dict | None:
     """The `.json` a preset (`flow paper NAME`) writes beside its table CSV, None for a plain table."""
-    meta = table_csv.with_suffix(".json")
-    if not meta.is_file():
-        return None
-    try:
-        data = json.loads(meta.read_text())
-    except (OSError, ValueError):
-        return None
+    data = read_json(table_csv.with_suffix(".json"))
     return data if isinstance(data, dict) and data.get("preset") else None
 
 
