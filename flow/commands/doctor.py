@@ -67,7 +67,7 @@ def probe_run(root: Path) -> dict:
     if rep.legal:
         shutil.rmtree(tmp, ignore_errors=True)
     else:
-        out.update(violations={k: v for k, v in rep.violations().items() if v}, work_dir=str(tmp))
+        out.update(violations=rep.found(), work_dir=str(tmp))
     return out
 
 

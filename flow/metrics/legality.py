@@ -61,6 +61,10 @@ class LegalityReport:
     def macro_overlap_area(self) -> float:
         return self.macro_macro_overlap_area
 
+    def found(self) -> dict[str, int]:
+        """The violation types that occur, with their counts (empty when legal, truncation aside)."""
+        return {k: v for k, v in self.violations().items() if v}
+
     def violations(self) -> dict[str, int]:
         """Count of each violation type that decides legality."""
         return {

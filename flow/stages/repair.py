@@ -22,14 +22,6 @@ REPAIRABLE = ("cells_off_row", "cells_off_site", "cell_cell_overlaps", "cell_mac
 TOL = 1e-6
 
 
-def violations(rep) -> dict:
-    """The nonzero violation counts of a legality report."""
-    d = rep.to_dict() if hasattr(rep, "to_dict") else dict(vars(rep))
-    if isinstance(d.get("violations"), dict):
-        return {k: v for k, v in d["violations"].items() if v}
-    return {k: v for k, v in d.items() if k != "legal" and isinstance(v, int | float) and v}
-
-
 def macros_outside_core(design: Design, placement: Placement) -> int:
     """Movable macros not wholly inside the core."""
     m = design.macro_mask & design.movable

@@ -149,7 +149,7 @@ def _placer_evidence(ctx: SeedContext) -> str:
 
 
 def run_finalize(ctx: SeedContext, placement: Placement) -> StageOut:
-    from flow.stages.repair import REPAIR, repair, violations
+    from flow.stages.repair import REPAIR, repair
 
     d = ctx.design
     pads = _moved(placement, d.placement, d.pad_mask)
@@ -164,13 +164,13 @@ def run_finalize(ctx: SeedContext, placement: Placement) -> StageOut:
     rep = check_legality(d, placement)
     if rep.legal:
         return StageOut(placement, {}, {"legal": True, "repaired": False})
-    before = violations(rep)
+    before = rep.found()
     evidence = _placer_evidence(ctx)
     ctx.log.warning("finalize: not legal (%s); repairing with %s", before, REPAIR)
     fixed, report = repair(d, placement, before, ctx.seed, evidence)
     rep2 = check_legality(d, fixed)
     if not rep2.legal:
-        raise PlacementError(f"final placement still not legal after repair: {violations(rep2)}"
+        raise PlacementError(f"final placement still not legal after repair: {rep2.found()}"
                              + (f"; {evidence}" if evidence else ""))
     warn = (f"illegal placement ({before}) repaired by {REPAIR}: {report['cells_moved']} cells moved, "
             f"displacement total {report['displacement_total']:.6g} max {report['displacement_max']:.6g}; "

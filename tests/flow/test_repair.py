@@ -11,7 +11,7 @@ import pytest
 from flow.bookshelf import read_placement
 from flow.errors import PlacementError
 from flow.metrics import check_legality
-from flow.stages.repair import REPAIRABLE, repair, violations
+from flow.stages.repair import REPAIRABLE, repair
 
 pytest.importorskip("flow.placer.legalize")
 
@@ -35,7 +35,7 @@ def _cell_on_macro(d):
 def test_cells_on_a_macro_are_repaired_and_reported(legal):
     d = legal
     p, c = _cell_on_macro(d)
-    found = violations(check_legality(d, p))
+    found = check_legality(d, p).found()
     assert found.get("cell_macro_overlaps")
     out, rep = repair(d, p, found, seed=0)
     assert check_legality(d, out).legal
@@ -54,7 +54,7 @@ def test_cells_off_the_site_grid_are_repaired(legal):
     c = np.flatnonzero(d.cell_mask & d.movable)[::7]
     p.x[c] += 0.4
     p.y[c] += 3.0
-    found = violations(check_legality(d, p))
+    found = check_legality(d, p).found()
     assert found.get("cells_off_row") or found.get("cells_off_site")
     out, rep = repair(d, p, found, seed=0)
     assert check_legality(d, out).legal and rep["legalizer"]["cells_moved"] >= len(c)
@@ -68,7 +68,7 @@ def test_a_fixed_macro_moved_is_not_repaired(legal):
     d = d.with_placement(p)  # that macro is now fixed where the design has it
     moved = p.copy()
     moved.x[m] += 5.0
-    found = violations(check_legality(d, moved))
+    found = check_legality(d, moved).found()
     assert found.get("fixed_moved")
     with pytest.raises(PlacementError, match="not repairable.*fixed_moved.*DREAMPlace's log: X"):
         repair(d, moved, found, seed=0, evidence="DREAMPlace's log: X")
@@ -79,19 +79,19 @@ def test_overlapping_or_outside_macros_are_not_repaired(legal):
     a, b = np.flatnonzero(d.macro_mask & d.movable)[:2]
     p = d.placement.copy()
     p.x[b], p.y[b] = p.x[a], p.y[a]
-    found = violations(check_legality(d, p))
+    found = check_legality(d, p).found()
     with pytest.raises(PlacementError, match="macro_macro_overlaps"):
         repair(d, p, found, seed=0)
     q = d.placement.copy()
     q.x[a] = d.core[2] - 1.0  # reaches past the right edge of the core
     with pytest.raises(PlacementError, match="macros_outside_core"):
-        repair(d, q, violations(check_legality(d, q)), seed=0)
+        repair(d, q, check_legality(d, q).found(), seed=0)
 
 
 def test_no_room_for_the_cells_fails_naming_the_legalizer(legal):
     c = legal.cell_mask & legal.movable
     d = replace(legal, width=np.where(c, legal.width * 3, legal.width))  # 3x the cells: more than the rows hold
-    found = violations(check_legality(d, d.placement))
+    found = check_legality(d, d.placement).found()
     assert found["cell_cell_overlaps"] and not set(found) - set(REPAIRABLE)  # all of a kind it repairs
     with pytest.raises(PlacementError, match="cell legalizer cannot repair it.*exceeds the free row length"):
         repair(d, d.placement, found, seed=0)
