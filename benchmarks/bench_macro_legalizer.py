@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from flow.macro_legalizer import legalize_macros
+from flow.macrolegal import legalize_macros
 from flow.macrolegal.geometry import overlap_pairs
 from flow.macrolegal.synth import random_macros
 

@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
             if a.generated == "small":
                 gen = [run_generated_check(cells=2000, macros=10, pads=40, seed=s) for s in range(3)]
             else:
-                from flow.locate import find_aux
+                from flow.bookshelf.locate import find_aux
 
                 gen = [run_generated_check(like=find_aux("adaptec1"), log_path="adaptec1_like.place.log")]
         except ImportError as exc:

@@ -48,7 +48,7 @@ def run_missing(designs: list[str], methods: list[str], cfg: RunConfig, jobs: in
                 progress: bool = True, scheduler: str | None = None) -> list[SeedOutcome]:
     """Run every (design, method, seed) that has no finished metrics.json (all of them with --force);
     on Dask with jobs > 1 or a scheduler (flow.stages.grid)."""
-    from flow.locate import find_aux
+    from flow.bookshelf.locate import find_aux
 
     tasks = []
     for method in methods:
@@ -234,7 +234,7 @@ def build_table(designs: list[str], methods: list[str], cfg: RunConfig, out_csv:
                 progress: bool = True, notes: list[str] | None = None,
                 ) -> tuple[pd.DataFrame, pd.DataFrame, list[SeedOutcome], dict[str, Path]]:
     """Run what is missing, collect everything, write the tables (`notes` go into table.md)."""
-    from flow.locate import find_aux
+    from flow.bookshelf.locate import find_aux
 
     ran = run_missing(designs, methods, cfg, jobs=jobs, progress=progress, scheduler=scheduler)
     names = [find_aux(d, cfg.benchmarks).stem for d in designs]

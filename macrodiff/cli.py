@@ -127,7 +127,7 @@ def sample_cmd(design, ckpt, seed, out, gif, guidance, no_model, guidance_steps,
     """Sample macro positions of DESIGN (name or .aux) and write a .pl (pads and cells as in the design)."""
     _threads(threads)
     from flow.bookshelf import write_pl
-    from flow.locate import load_design
+    from flow.bookshelf.locate import load_design
     from flow.metrics import hpwl, macro_hpwl
     from macrodiff.graph import build_graph
     from macrodiff.guidance import make_guidance

@@ -93,7 +93,7 @@ def placer_available() -> bool:
 
 @lru_cache(maxsize=4)
 def _load(design: str, benchmarks: str | None) -> Design:
-    from flow.locate import load_design
+    from flow.bookshelf.locate import load_design
 
     return load_design(design, benchmarks)
 
@@ -112,7 +112,7 @@ def guided_reference(design: Design, seed: int, steps: int = 400) -> Placement:
 
 def clustered_reference(design: Design, seed: int) -> Placement:
     """Mixed-size placement of the clustered netlist from random macro centres, macros legalized."""
-    from flow.macro_legalizer import legalize_macros
+    from flow.macrolegal import legalize_macros
     from macrodiff.guidance import make_guidance
     from macrodiff.sampler import guide_from_random
 

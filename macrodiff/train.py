@@ -238,7 +238,7 @@ def train(data_dir: Path | list[Path], out: Path, *, model_config: ModelConfig |
 
     holdout = None
     if cfg.holdout:
-        from flow.locate import load_design
+        from flow.bookshelf.locate import load_design
 
         holdout = load_design(cfg.holdout, cfg.benchmarks)
         if holdout.name in info["designs"]:

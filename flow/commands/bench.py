@@ -97,7 +97,7 @@ def measure(aux: Path, repeat: int = 3) -> dict:
     split_peak = _peak_mb()
     from flow.bookshelf import read_design
     from flow.metrics import hpwl
-    from flow.summary import summary
+    from flow.metrics.summary import summary
 
     # split and read alternate, so that both see the same load on a shared machine; best of each
     split_s = info_s = float("inf")
@@ -221,7 +221,7 @@ def table(result: dict) -> str:
 
 
 def default_like() -> Path | None:
-    from flow.locate import benchmarks_dir
+    from flow.bookshelf.locate import benchmarks_dir
 
     root = benchmarks_dir()
     candidates = [root / "ispd2005-partial" / "adaptec1" / "adaptec1.aux"] if root else []

@@ -77,7 +77,7 @@ def eval_cmd(design: str, pl: str, as_json: bool, reference: str | None, bins: i
     Exits 0 whether or not the placement is legal (see `legal`); bad input exits 1.
     """
     from flow.bookshelf import read_placement
-    from flow.locate import load_design
+    from flow.bookshelf.locate import load_design
     from flow.metrics import evaluate
 
     d = load_design(design, benchmarks)

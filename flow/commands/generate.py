@@ -38,7 +38,7 @@ def generate(out_dir, cells, macros, pads, utilization, like, shuffle_macros, ne
         raise FlowError("--shuffle-macros needs --like")
     if like is not None:
         params["shuffle_macros"] = shuffle_macros
-        from flow.locate import find_aux
+        from flow.bookshelf.locate import find_aux
 
         params["like"] = find_aux(like, benchmarks)
     else:

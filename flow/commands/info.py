@@ -18,8 +18,8 @@ from flow.commands.common import benchmarks_option
 @click.option("--allow-missing", is_flag=True, help="Accept a design without .nets / .pl (ISPD2005 partial copies).")
 def info(design: str, benchmarks: str | None, as_json: bool, allow_missing: bool) -> None:
     """Print a design's node, net, pin and row counts, core box and utilization."""
-    from flow.locate import load_design
-    from flow.summary import summary
+    from flow.bookshelf.locate import load_design
+    from flow.metrics.summary import summary
 
     s = summary(load_design(design, benchmarks, allow_missing=allow_missing))
     if as_json:

@@ -24,8 +24,8 @@ def legalize_macros(design: str, pl: str, out: str, benchmarks: str | None, as_j
     from pathlib import Path
 
     from flow.bookshelf import read_placement, write_pl
-    from flow.locate import load_design
-    from flow.macro_legalizer import legalize_macros as run
+    from flow.bookshelf.locate import load_design
+    from flow.macrolegal import legalize_macros as run
 
     d = load_design(design, benchmarks)
     placement = read_placement(Path(pl), d, require_all=False)

@@ -48,8 +48,8 @@ def run_paper(name: str, kw: dict, *, designs: str | None, columns: str | None, 
               out_csv: Path, method_options: dict, baselines: str | None, checkpoints: str | None,
               training, progress: bool) -> None:
     """What `flow paper` and `flow table --preset` do once their options are read."""
+    from flow.bookshelf.locate import find_aux
     from flow.errors import FlowError
-    from flow.locate import find_aux
     from flow.presets.plan import PresetChoice, default_baselines
     from flow.presets.run import run_preset
 
@@ -82,8 +82,8 @@ def run_paper(name: str, kw: dict, *, designs: str | None, columns: str | None, 
 
 def _write_report(table_csv: Path, pairs: list[tuple[str, str]], benchmarks: str | None) -> None:
     """The preset's HTML page (`flow report`) beside its table, when any seed ran."""
+    from flow.bookshelf.locate import find_aux
     from flow.errors import FlowError
-    from flow.locate import find_aux
     from flow.report.build import build_report
 
     try:

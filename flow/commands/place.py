@@ -60,8 +60,8 @@ def place(design: str, fixed_macros: str | None, mixed: bool, placer: str, seed:
     from pathlib import Path
 
     from flow.bookshelf import read_placement, write_pl
+    from flow.bookshelf.locate import load_design
     from flow.errors import FlowError
-    from flow.locate import load_design
     from flow.placer import PlacerParams
     from flow.placer import place as run
 

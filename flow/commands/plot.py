@@ -17,7 +17,7 @@ from flow.commands.common import benchmarks_option
 def plot(design: str, pl: str, out_png: str, flylines: bool, title: str | None, benchmarks: str | None) -> None:
     """Draw placement PL of DESIGN: core, pads, macros, std-cell density, HPWL and legality in the title."""
     from flow.bookshelf import read_placement
-    from flow.locate import load_design
+    from flow.bookshelf.locate import load_design
     from flow.metrics import check_legality, hpwl
     from flow.plot import plot_placement
 

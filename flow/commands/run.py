@@ -89,9 +89,9 @@ def make_config(method: str, kw: dict):
 def placed_design(design: str, kw: dict, methods: list[str]) -> str:
     """The design the runner gets: the MMS form of an original-format ISPD2005 design (made once, cached
     under the runs folder), else the design as named; what was chosen, and why, goes to stderr."""
+    from flow.bookshelf.locate import find_aux
     from flow.generate.marker import oracle_note
     from flow.ispd2005.select import placed_form
-    from flow.locate import find_aux
 
     choice = placed_form(find_aux(design, kw["benchmarks"]), Path(kw["out"]), kw["as_given"], kw["mms_dir"])
     for line in choice.lines:

@@ -15,8 +15,8 @@ PRESET_NAMES = list(PRESETS)
 
 def _notes(designs: list[str], methods: list[str], kw: dict) -> list[str]:
     """Lines table.md must carry: `initial` is an oracle on a `generate --like` design."""
+    from flow.bookshelf.locate import find_aux
     from flow.generate.marker import oracle_note
-    from flow.locate import find_aux
 
     if "initial" not in methods:
         return []

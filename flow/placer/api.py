@@ -108,7 +108,7 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
 
     Without `mixed`, every macro and fixed node stays exactly where `placement` (default: the
     design's own) has it. With `mixed`, one run places both: cells and movable macros in one global
-    placement, the macros legalized by `flow.macro_legalizer.legalize_macros`, then a second global
+    placement, the macros legalized by `flow.macrolegal.legalize_macros`, then a second global
     placement leg of the cells alone from their spread positions around the legal macros, and their
     legalization and detailed placement.
     Raises PlacementError when the cells cannot be legalized.

@@ -24,7 +24,7 @@ DESIGNS = ("ibm01", "ibm02", "ibm03", "ibm04", "ibm06")
 
 
 def reference_dir(benchmarks: Path | None = None) -> Path:
-    from flow.locate import benchmarks_dir
+    from flow.bookshelf.locate import benchmarks_dir
 
     b = benchmarks_dir(benchmarks)
     if b is None:
@@ -46,7 +46,7 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
             work: Path | None = None, extra: list[str] | None = None) -> dict:
     """Place one design in `mode` ('fixed' or 'mixed') in a child process and evaluate it."""
     from flow.bookshelf import read_placement
-    from flow.locate import load_design
+    from flow.bookshelf.locate import load_design
     from flow.metrics import hpwl
     from flow.metrics.legality import check_legality
 

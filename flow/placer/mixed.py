@@ -17,7 +17,7 @@ def place_mixed(design: Design, placement: Placement, params: PlacerParams, *, s
                 logf, progress: bool, times: dict) -> tuple[Placement, int, float]:
     """GP of cells + movable macros, then macro legalization. Returns the placement with the
     macros legal (cells at their GP positions), the GP iteration count and the final density weight."""
-    from flow.macro_legalizer import legalize_macros
+    from flow.macrolegal import legalize_macros
 
     d = design
     macros = d.macro_mask & d.movable

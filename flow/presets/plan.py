@@ -7,7 +7,7 @@ import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from flow.locate import benchmarks_dir
+from flow.bookshelf.locate import benchmarks_dir
 from flow.presets.definitions import Preset, Variant
 from flow.stages.runner import RunConfig, resolve, seed_dir
 

@@ -24,7 +24,7 @@ class FoundDesign:
 
 
 def _candidates(name: str, runs: Path, hints: list[Path], benchmarks: str | None) -> list[Path]:
-    from flow.locate import find_aux
+    from flow.bookshelf.locate import find_aux
 
     out = [h for h in hints if h.suffix == ".aux" and h.stem == name]
     out += [a for h in hints if h.is_dir() for a in sorted(h.glob(f"{name}.aux"))]

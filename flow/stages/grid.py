@@ -101,7 +101,7 @@ def dashboard_line(client) -> str:
 
 def portable(task: Task) -> Task:
     """Paths the worker gets as absolute paths: the runs folder, the benchmarks folder, a design path."""
-    from flow.locate import benchmarks_dir
+    from flow.bookshelf.locate import benchmarks_dir
 
     ref, cfg, seed = task
     bench = benchmarks_dir(cfg.benchmarks)
@@ -111,8 +111,8 @@ def portable(task: Task) -> Task:
 
 def needed_paths(ref: str, cfg: RunConfig) -> list[str]:
     """The files a seed reads: the .aux and the files it names, the method's input files, the checkpoint."""
+    from flow.bookshelf.locate import find_aux
     from flow.bookshelf.reader import read_aux
-    from flow.locate import find_aux
     from flow.methods.registry import get_method
 
     aux = find_aux(ref, cfg.benchmarks)

@@ -238,7 +238,7 @@ _DESIGNS: dict[tuple[str, str | None], Design] = {}
 
 
 def load_cached(design_ref: str, benchmarks: str | None) -> Design:
-    from flow.locate import load_design
+    from flow.bookshelf.locate import load_design
 
     key = (str(design_ref), benchmarks)
     if key not in _DESIGNS:

@@ -81,7 +81,7 @@ def run_legalize(ctx: SeedContext, placement: Placement) -> StageOut:
     if by_method(ctx):
         return passed_through(ctx, placement)
     try:
-        from flow.macro_legalizer import legalize_macros
+        from flow.macrolegal import legalize_macros
     except ImportError as exc:
         raise FlowError(f"the macro legalizer is not available in this build ({exc})") from exc
     res = legalize_macros(ctx.design, placement)
@@ -259,7 +259,7 @@ def place_code(ctx: SeedContext) -> tuple[str, ...]:
 
 
 def legalize_code(ctx: SeedContext) -> tuple[str, ...]:
-    return () if by_method(ctx) else ("flow.macro_legalizer", "flow.macrolegal")
+    return () if by_method(ctx) else ("flow.macrolegal", "flow.macrolegal")
 
 
 def default_stages():

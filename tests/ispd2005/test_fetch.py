@@ -17,12 +17,12 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+from flow.bookshelf.locate import find_aux
 from flow.cli import cli
 from flow.errors import FlowError
 from flow.ispd2005.fetch import fetch_design
 from flow.ispd2005.select import placed_form
 from flow.ispd2005.unpack import safe_unpack
-from flow.locate import find_aux
 from tests.ispd2005.original import write_original
 
 

@@ -12,7 +12,7 @@ import pytest
 from scipy.optimize import linprog
 
 from flow.errors import PlacementError
-from flow.macro_legalizer import legalize_macros
+from flow.macrolegal import legalize_macros
 from flow.macrolegal.synth import macro_design, random_macros
 from tests.conftest import REFERENCE, bench_aux
 
