@@ -1,6 +1,11 @@
 """Time the macro legalizer on random overlapping macro sets (10, 100, 1000 macros).
 
-    python benchmarks/bench_macro_legalizer.py [--util 0.4] [--seeds 3] [--stacked]
+    python benchmarks/bench_macro_legalizer.py [--sizes 10,100,1000] [--util 0.4] [--seeds 3] [--core 1000] [--stacked]
+
+The macros of a set cover `util` of a square core of side `--core`, whatever their number: for
+10,000 macros of the size the 1000-macro set has, pass --core 3162 (1000 * sqrt(10)). In the
+default 1000 x 1000 core, 10,000 macros are held at synth's minimum size (15 x 12, two 10-unit rows
+tall on the grid) and do not fit: the legalizer refuses the set.
 """
 
 from __future__ import annotations
@@ -17,9 +22,10 @@ from flow.macrolegal.synth import random_macros
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--sizes", default="10,100,1000")
+    ap.add_argument("--sizes", default="10,100,1000", help="comma-separated macro counts")
     ap.add_argument("--util", type=float, default=0.4, help="macro area / core area")
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--core", type=float, default=1000.0, help="side of the square core")
     ap.add_argument("--stacked", action="store_true", help="every macro starts at the core centre")
     args = ap.parse_args()
     cols = ("macros", "util", "overlaps_in", "overlaps_out", "disp_total", "disp_max", "s_mean", "s_max")
@@ -27,10 +33,10 @@ def main() -> None:
     for n in (int(v) for v in args.sizes.split(",")):
         times, ins, outs, tot, mx = [], [], [], [], []
         for seed in range(args.seeds):
-            d = random_macros(n, seed, args.util)
+            d = random_macros(n, seed, args.util, core=args.core)
             if args.stacked:
-                d.placement.x[:] = 500.0 - d.width / 2
-                d.placement.y[:] = 500.0 - d.height / 2
+                d.placement.x[:] = args.core / 2 - d.width / 2
+                d.placement.y[:] = args.core / 2 - d.height / 2
             p = d.placement
             ins.append(len(overlap_pairs(p.x, p.y, d.width, d.height)[0]))
             t = time.perf_counter()
