@@ -4,9 +4,10 @@ The movable std cells are folded into METIS clusters (:mod:`macrodiff.clusters`)
 movable macros form one mixed-size global-placement problem solved by the flow's own placer
 operators (:class:`flow.placer.global_place.GlobalPlacer`: WA wirelength over the whole clustered
 netlist, electrostatic density with fillers, Nesterov). The problem lives across the whole
-sampling run: at every DDIM step the macros are set to the model's x0-hat, the placer runs one leg
-of ``iterations_per_step`` iterations (clusters, density weight and gamma carry over), and the
-macros it returns are the guided x0. The last step runs on until the placer's stop rule holds
+sampling run: at every DDIM step the placer's macros are set to the model's x0-hat (or moved toward
+it by the weight ((i + 1) / n) ** ``model_weight_power`` at step i of n, when that is > 0), the placer
+runs one leg of ``iterations_per_step`` iterations (clusters, density weight and gamma carry
+over), and the macros it returns are the guided x0. The last step runs on until the placer's stop rule holds
 (overflow <= stop_overflow) or ``max_iterations`` in all, then (``flat_finish``) declusters: every
 std cell starts at its cluster's centre and the flat netlist (cells and macros) is placed on, from
 the clustered run's density weight, until the stop rule holds again (about 30 iterations on
@@ -38,7 +39,7 @@ class CellGuidanceConfig(StrictConfig):
     what = "cell guidance key"  # class attributes (no annotation): not fields
     error_type = MacroDiffError
 
-    clusters: int = 0  # 0: about 8 cells a cluster, 64..2,000
+    clusters: int = 0  # 0: about 5 cells a cluster, 64..4,000; -1: no clusters, the flat netlist throughout
     iterations_per_step: int = 25
     max_iterations: int = 1500
     clique_limit: int = 16
@@ -49,6 +50,13 @@ class CellGuidanceConfig(StrictConfig):
     # but with the model 6.34 / 6.56 -> 7.52 / 7.58, ibm02 with the model 4.93 / 4.80 -> 4.99 / 4.84)
     flat_restart: bool = False
     flat_max_iterations: int = 500
+    # how far the placer's macros follow the model's x0-hat at DDIM step i of n: weight
+    # ((i + 1) / n) ** model_weight_power blends x0-hat with where the placer has them (0: always x0-hat;
+    # > 0: the early, noisy x0-hats only nudge a placement that starts collapsed at the core centre).
+    # Trial (shipped checkpoint, 4,000 clusters, seeds 0 / 1, final HPWL x1e6): power 0: ibm02 4.69 /
+    # 4.68, ibm06 6.13 / 6.11; 1: 4.78 / 4.73, 6.25; 2: 5.02 / 5.28, 5.92 / 5.94. The held-out ibm06
+    # gains from trusting the model less, the trained-on ibm02 loses more: 0 is the default.
+    model_weight_power: float = 0.0
 
 
 def slots_of(gp: GlobalPlacer, nodes: np.ndarray) -> np.ndarray:
@@ -70,17 +78,24 @@ class CellGuidance:
                  config: CellGuidanceConfig | None = None, *, seed: int = 0, device: str | torch.device = "cpu"):
         self.config = cfg = config or CellGuidanceConfig()
         self.design = design
-        cd = cluster_design(design, placement, clusters=cfg.clusters or None, seed=seed,
-                            clique_limit=cfg.clique_limit)
-        self.clustered = cd
-        c = cd.design
         macro_nodes = data["cell"].node[data["cell"].movable].numpy()
-        c_nodes = cd.node_of[macro_nodes]
-        movable = np.zeros(c.num_nodes, dtype=bool)
-        movable[cd.cluster_nodes] = True
-        movable[c_nodes] = True
         params = PlacerParams(max_iterations=cfg.max_iterations)
-        self.placer = GlobalPlacer(c, c.placement, movable, params, seed=seed, device=torch.device(device))
+        if cfg.clusters < 0:  # the flat netlist throughout: every std cell moves with the macros
+            self.clustered = None
+            c, c_nodes = design, macro_nodes
+            start = (design.placement if placement is None else placement).copy()
+            start.orient[macro_nodes] = 0
+            movable = design.cell_mask & design.movable
+            movable[macro_nodes] = True
+        else:
+            cd = self.clustered = cluster_design(design, placement, clusters=cfg.clusters or None, seed=seed,
+                                                 clique_limit=cfg.clique_limit)
+            c, start = cd.design, cd.design.placement
+            c_nodes = cd.node_of[macro_nodes]
+            movable = np.zeros(c.num_nodes, dtype=bool)
+            movable[cd.cluster_nodes] = True
+            movable[c_nodes] = True
+        self.placer = GlobalPlacer(c, start, movable, params, seed=seed, device=torch.device(device))
         self.c_nodes = c_nodes
         self.scale = core_scale(design)
         self.placement = design.placement if placement is None else placement
@@ -101,18 +116,29 @@ class CellGuidance:
     def __call__(self, data: HeteroData, x0: torch.Tensor, step: int = 0, num_steps: int = 1
                  ) -> tuple[torch.Tensor, dict]:
         cfg, gp = self.config, self.placer
-        gp.set_centres(slots_of(gp, self.c_nodes), *self.to_core(x0))
+        gp.set_centres(slots_of(gp, self.c_nodes), *self.target(x0, step, num_steps))
         last = step >= num_steps - 1
         budget = cfg.max_iterations - gp.iterations if last else cfg.iterations_per_step
         ran = gp.run(max(budget, 0 if not last else 1))
         c = centres_of(gp, self.c_nodes)
         info = {"steps": ran, "iterations": gp.iterations, "overflow": round(float(gp.state["overflow"]), 4),
-                "clusters": self.clustered.num_clusters}
-        if last and cfg.flat_finish:
+                "clusters": self.clustered.num_clusters if self.clustered else 0}
+        if last and cfg.flat_finish and self.clustered is not None:
             cx, cy, flat_its = self.finish_flat(c[0], c[1])
             c = np.stack([cx, cy])
             info.update(flat_iterations=flat_its, flat_overflow=round(float(self.flat.state["overflow"]), 4))
         return self.from_core(c[0], c[1], x0), info
+
+    def target(self, x0: torch.Tensor, step: int, num_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Core centres the placer's macros are set to before a leg: x0-hat, blended with their current
+        centres by ``model_weight_power`` (weight 1 on x0-hat at the last step)."""
+        cx, cy = self.to_core(x0)
+        p = self.config.model_weight_power
+        if p <= 0:
+            return cx, cy
+        w = ((step + 1) / max(num_steps, 1)) ** p
+        cur = centres_of(self.placer, self.c_nodes)
+        return w * cx + (1 - w) * cur[0], w * cy + (1 - w) * cur[1]
 
     def finish_flat(self, mcx: np.ndarray, mcy: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """Decluster and place the flat netlist on; returns the macros' centres and the iterations."""

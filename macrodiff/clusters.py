@@ -40,8 +40,9 @@ class ClusteredDesign:
 
 
 def default_cluster_count(num_cells: int) -> int:
-    """About 8 cells a cluster, between 64 and 2,000 clusters (never more than the cells)."""
-    return int(min(num_cells, max(64, min(2000, num_cells // 8))))
+    """About 5 cells a cluster, between 64 and 4,000 clusters (never more than the cells). Tried on
+    ibm06 (guidance alone, seed 0; final HPWL after the flow): 2,000 clusters 6.27e6, 4,000 5.94e6."""
+    return int(min(num_cells, max(64, min(4000, num_cells // 5))))
 
 
 def clique_graph(design: Design, cells: np.ndarray, clique_limit: int = 16) -> sparse.csr_matrix:

@@ -259,7 +259,7 @@ def place_code(ctx: SeedContext) -> tuple[str, ...]:
 
 
 def legalize_code(ctx: SeedContext) -> tuple[str, ...]:
-    return () if by_method(ctx) else ("flow.macrolegal", "flow.macrolegal")
+    return () if by_method(ctx) else ("flow.macrolegal",)
 
 
 def default_stages():

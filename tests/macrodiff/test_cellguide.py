@@ -70,3 +70,30 @@ def test_paper_mode_ignores_the_macro_schedules(small_design):
     x1, _ = a(g, x0, step=0, num_steps=20)
     x2, _ = a(g, x0, step=19, num_steps=20)
     assert torch.equal(x1, x2)  # the paper's loop has no schedule over the run
+
+
+def test_cells_guidance_flat_netlist_places_every_cell_with_the_macros(small_design):
+    """clusters=-1: no clusters, the placer works on the design itself (every std cell movable)."""
+    d = small_design
+    g, start = _random_start(d)
+    guide = make_guidance(d, g, "cells", seed=0, clusters=-1)
+    assert guide.clustered is None
+    assert guide.placer.n_mov == int((d.cell_mask & d.movable).sum() + g["cell"].movable.sum())
+    out = guide_from_random(g, guide, num_steps=4, generator=torch.Generator().manual_seed(0))
+    assert macro_hpwl(d, placement_from_positions(d, g, out.positions)) < macro_hpwl(d, start)
+    assert guide.placer.state["overflow"] <= guide.placer.params.stop_overflow
+
+
+def test_model_weight_power_blends_x0_hat_with_the_placers_macros(small_design):
+    d = small_design
+    g = build_graph(d)
+    guide = make_guidance(d, g, "cells", seed=0, model_weight_power=2.0)
+    x0 = torch.full((int(g["cell"].movable.sum()), 2), 0.5)
+    tx, _ = guide.target(x0, step=0, num_steps=4)  # weight (1/4)^2 on x0-hat, the rest where the placer
+    # has the macros: collapsed at the core centre before the first leg
+    xl, _, w, _ = guide.scale
+    want = xl + 0.75 * w  # x0-hat 0.5 in normalized units
+    centre = xl + 0.5 * w
+    assert abs(float(tx.mean()) - (centre + (want - centre) / 16)) < 0.02 * w
+    last, _ = guide.target(x0, step=3, num_steps=4)  # weight 1: x0-hat itself
+    assert abs(float(last.mean()) - want) < 1e-6 * w

@@ -63,10 +63,10 @@ def test_partition_keeps_connected_cells_together(small_design):
 
 
 def test_default_count():
-    assert default_cluster_count(12000) == 1500
+    assert default_cluster_count(12000) == 2400
     assert default_cluster_count(100) == 64
     assert default_cluster_count(30) == 30
-    assert default_cluster_count(10**6) == 2000
+    assert default_cluster_count(10**6) == 4000
 
 
 def test_ibm01_clusters(ibm01):
