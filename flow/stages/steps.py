@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -71,15 +72,26 @@ def passed_through(ctx: SeedContext, placement: Placement) -> StageOut:
     return StageOut(placement, {}, {"passed_through": True, "placed_by": "sample", "note": by_method(ctx)})
 
 
+def unless_placed(tool: str, run: Callable, request: Callable, code: Callable) -> tuple[Callable, Callable, Callable]:
+    """A stage's (run, request, code), passing the sample through instead (request ``{tool: None}``, no
+    code) for a method that placed macros and cells itself (:func:`by_method`)."""
+    def run_or_pass(ctx: SeedContext, placement: Placement) -> StageOut:
+        return passed_through(ctx, placement) if by_method(ctx) else run(ctx, placement)
+
+    def request_or_pass(ctx: SeedContext) -> dict:
+        return {tool: None, "done_by": "sample"} if by_method(ctx) else request(ctx)
+
+    def code_or_none(ctx: SeedContext) -> tuple[str, ...]:
+        return () if by_method(ctx) else code(ctx)
+
+    return run_or_pass, request_or_pass, code_or_none
+
+
 def legalize_request(ctx: SeedContext) -> dict:
-    if by_method(ctx):
-        return {"legalizer": None, "done_by": "sample"}
     return {"legalizer": "legalize_macros"}
 
 
 def run_legalize(ctx: SeedContext, placement: Placement) -> StageOut:
-    if by_method(ctx):
-        return passed_through(ctx, placement)
     try:
         from flow.macrolegal import legalize_macros
     except ImportError as exc:
@@ -114,17 +126,12 @@ def outside_core(design: Design, placement: Placement) -> list[tuple[str, float]
 
 # ----- place -------------------------------------------------------------------------------------
 def place_request(ctx: SeedContext) -> dict:
-    if by_method(ctx):
-        return {"placer": None, "done_by": "sample"}
     return {"placer": ctx.placer, "seed": ctx.seed, "device": ctx.device, "placer_params": ctx.cfg.placer_params,
             "timeout": ctx.cfg.timeout}
 
 
 def run_place(ctx: SeedContext, placement: Placement) -> StageOut:
     from flow.stages.placers import place_cells
-
-    if by_method(ctx):
-        return passed_through(ctx, placement)
 
     d = ctx.design
     out, params, info = place_cells(d, placement, placer=ctx.placer, seed=ctx.seed, device=ctx.device,
@@ -254,12 +261,8 @@ def sample_code(ctx: SeedContext) -> tuple[str, ...]:
     return own + placer_code(ctx) if getattr(ctx.method, "uses_placer", False) else own
 
 
-def place_code(ctx: SeedContext) -> tuple[str, ...]:
-    return () if by_method(ctx) else placer_code(ctx)
-
-
 def legalize_code(ctx: SeedContext) -> tuple[str, ...]:
-    return () if by_method(ctx) else ("flow.macrolegal",)
+    return ("flow.macrolegal",)
 
 
 def default_stages():
@@ -267,8 +270,9 @@ def default_stages():
 
     return (
         Stage(1, "sample", "01-sample.pl", run_sample, sample_request, sample_code),
-        Stage(2, "legalize", "02-legalize.pl", run_legalize, legalize_request, legalize_code),
-        Stage(3, "place", "03-place.pl", run_place, place_request, place_code),
+        Stage(2, "legalize", "02-legalize.pl", *unless_placed("legalizer", run_legalize, legalize_request,
+                                                               legalize_code)),
+        Stage(3, "place", "03-place.pl", *unless_placed("placer", run_place, place_request, placer_code)),
         Stage(4, "finalize", "04-final.pl", run_finalize, lambda ctx: {"repair": repair_method()},
               lambda ctx: ("flow.metrics", "flow.placer", "flow.stages.repair")),
         Stage(5, "evaluate", "metrics.json", run_evaluate, lambda ctx: {"evaluator": "flow.metrics.evaluate"},
