@@ -22,21 +22,26 @@ REPAIRABLE = ("cells_off_row", "cells_off_site", "cell_cell_overlaps", "cell_mac
 TOL = 1e-6
 
 
-def macros_outside_core(design: Design, placement: Placement) -> int:
-    """Movable macros not wholly inside the core."""
-    m = design.macro_mask & design.movable
-    w, h = design.oriented_size(placement.orient)
-    xl, yl, xh, yh = design.core
-    out = ((placement.x < xl - TOL) | (placement.y < yl - TOL) | (placement.x + w > xh + TOL)
-           | (placement.y + h > yh + TOL))
-    return int((m & out).sum())
+def outside_core(design: Design, placement: Placement) -> list[tuple[str, float]]:
+    """(name, distance) of the movable macros not wholly inside the core, farthest first; the distance
+    is how far the macro's box reaches past the core (x and y summed)."""
+    d = design
+    m = np.flatnonzero(d.macro_mask & d.movable)
+    w, h = d.oriented_size(placement.orient)
+    xl, yl, xh, yh = d.core
+    x, y = placement.x[m], placement.y[m]
+    dx = np.maximum(xl - x, 0) + np.maximum(x + w[m] - xh, 0)
+    dy = np.maximum(yl - y, 0) + np.maximum(y + h[m] - yh, 0)
+    dist = dx + dy
+    order = np.argsort(-dist, kind="stable")
+    return [(str(d.node_names[m[i]]), float(dist[i])) for i in order if dist[i] > TOL]
 
 
 def unrepairable(design: Design, placement: Placement, found: dict) -> dict:
     """The violations the finalize stage does not repair (empty: it may try)."""
     bad = {k: v for k, v in found.items() if k not in REPAIRABLE}
     if found.get("outside_core"):
-        n = macros_outside_core(design, placement)
+        n = len(outside_core(design, placement))
         if n:
             bad["macros_outside_core"] = n
     return bad

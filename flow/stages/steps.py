@@ -11,9 +11,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from flow.design import Design, Placement
+from flow.design import Placement
 from flow.errors import FlowError, PlacementError
 from flow.methods.base import places_cells
+from flow.stages.repair import outside_core
 
 if TYPE_CHECKING:
     from flow.stages.context import SeedContext
@@ -107,21 +108,6 @@ def run_legalize(ctx: SeedContext, placement: Placement) -> StageOut:
         info["warnings"] = [f"{len(outside)} macros sampled outside the core were legalized back into it: "
                             f"{worst}{more}"]
     return StageOut(res.placement, {"movable": "macro_mask & movable"}, info)
-
-
-def outside_core(design: Design, placement: Placement) -> list[tuple[str, float]]:
-    """(name, distance) of the movable macros not wholly inside the core, farthest first; the distance
-    is how far the macro's box reaches past the core (x and y summed)."""
-    d = design
-    m = np.flatnonzero(d.macro_mask & d.movable)
-    w, h = d.oriented_size(placement.orient)
-    xl, yl, xh, yh = d.core
-    x, y = placement.x[m], placement.y[m]
-    dx = np.maximum(xl - x, 0) + np.maximum(x + w[m] - xh, 0)
-    dy = np.maximum(yl - y, 0) + np.maximum(y + h[m] - yh, 0)
-    dist = dx + dy
-    order = np.argsort(-dist, kind="stable")
-    return [(str(d.node_names[m[i]]), float(dist[i])) for i in order if dist[i] > 1e-6]
 
 
 # ----- place -------------------------------------------------------------------------------------
