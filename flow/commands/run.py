@@ -140,9 +140,21 @@ def run(design: str, method: str, quiet: bool, **kw) -> None:
                    f"{r.folder}")
         if r.status != "ok":
             click.echo(f"      reason: {r.reason}")
+    if results:
+        click.echo(f"wrote {write_run_table(results, cfg.seed_list())} (mean / std / best over the seeds)")
     failed = [r for r in results if r.status != "ok"]
     if failed:
         raise click.ClickException(f"{len(failed)} of {len(results)} seeds failed")
+
+
+def write_run_table(results: list, seeds: list[int]) -> Path:
+    """table.csv / .seeds.csv / .md / .tex of one design and method beside its seed folders."""
+    from flow.tables import collect, summarize, write_tables
+
+    method_dir = Path(results[0].folder).parent
+    design_dir = method_dir.parent
+    per_seed = collect(design_dir.parent, [design_dir.name], [method_dir.name], seeds)
+    return write_tables(summarize(per_seed), per_seed, method_dir / "table.csv")["csv"]
 
 
 @click.command()

@@ -84,7 +84,14 @@ def test_killed_run_resumes_from_last_finished_stage(gen_aux, tmp_path):
     r = flow_cmd(*args[3:], cwd=tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "sample   skipped" in r.stderr and "legalize skipped" in r.stderr and "place    done" in r.stderr
-    assert json.loads((folder / "metrics.json").read_text())["legal"] is True
+    met = json.loads((folder / "metrics.json").read_text())
+    assert met["legal"] is True
+    # the run's table (mean / std / best over its seeds) beside the seed folders
+    import pandas as pd
+
+    table = pd.read_csv(folder.parent / "table.csv")
+    assert table.loc[0, "n"] == 1 and table.loc[0, "mean"] == pytest.approx(met["hpwl"], rel=1e-5)
+    assert "table.csv" in r.stdout and (folder.parent / "table.md").exists()
 
 
 def test_run_defaults_to_macrodiff_and_a_missing_pl_is_a_user_error(gen_aux, tmp_path):
