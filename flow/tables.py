@@ -238,6 +238,13 @@ def build_table(designs: list[str], methods: list[str], cfg: RunConfig, out_csv:
 
     ran = run_missing(designs, methods, cfg, jobs=jobs, progress=progress, scheduler=scheduler)
     names = [find_aux(d, cfg.benchmarks).stem for d in designs]
-    per_seed = collect(cfg.out, names, methods, cfg.seed_list())
+    summary, per_seed, paths = table_of_runs(cfg.out, names, methods, cfg.seed_list(), out_csv, notes)
+    return summary, per_seed, ran, paths
+
+
+def table_of_runs(runs: Path, designs: list[str], methods: list[str], seeds: list[int], out_csv: Path,
+                  notes: list[str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Path]]:
+    """Collect the finished seeds under ``runs`` (design names, method folder names) and write the tables."""
+    per_seed = collect(runs, designs, methods, seeds)
     summary = summarize(per_seed)
-    return summary, per_seed, ran, write_tables(summary, per_seed, out_csv, notes)
+    return summary, per_seed, write_tables(summary, per_seed, out_csv, notes)

@@ -141,20 +141,38 @@ def run(design: str, method: str, quiet: bool, **kw) -> None:
         if r.status != "ok":
             click.echo(f"      reason: {r.reason}")
     if results:
-        click.echo(f"wrote {write_run_table(results, cfg.seed_list())} (mean / std / best over the seeds)")
+        notes = oracle_notes([design], [method], kw["benchmarks"])
+        click.echo(f"wrote {write_run_table(results, cfg.seed_list(), notes)} (mean / std / best over the seeds)")
     failed = [r for r in results if r.status != "ok"]
     if failed:
         raise click.ClickException(f"{len(failed)} of {len(results)} seeds failed")
 
 
-def write_run_table(results: list, seeds: list[int]) -> Path:
+def oracle_notes(designs: list[str], methods: list[str], benchmarks: str | None) -> list[str]:
+    """Lines a table.md must carry: `initial` is an oracle on a `generate --like` design."""
+    from flow.bookshelf.locate import find_aux
+    from flow.generate.marker import oracle_note
+
+    if "initial" not in methods:
+        return []
+    notes = []
+    for d in designs:
+        aux = find_aux(d, benchmarks)
+        note = oracle_note(aux.parent, aux.stem)
+        if note:
+            notes.append(f"`initial` on {note}")
+    return notes
+
+
+def write_run_table(results: list, seeds: list[int], notes: list[str]) -> Path:
     """table.csv / .seeds.csv / .md / .tex of one design and method beside its seed folders."""
-    from flow.tables import collect, summarize, write_tables
+    from flow.tables import table_of_runs
 
     method_dir = Path(results[0].folder).parent
     design_dir = method_dir.parent
-    per_seed = collect(design_dir.parent, [design_dir.name], [method_dir.name], seeds)
-    return write_tables(summarize(per_seed), per_seed, method_dir / "table.csv")["csv"]
+    _, _, paths = table_of_runs(design_dir.parent, [design_dir.name], [method_dir.name], seeds,
+                                method_dir / "table.csv", notes)
+    return paths["csv"]
 
 
 @click.command()

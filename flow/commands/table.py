@@ -7,26 +7,10 @@ from pathlib import Path
 import click
 
 from flow.commands.common import split_list
-from flow.commands.run import make_config, placed_design, run_options
+from flow.commands.run import make_config, oracle_notes, placed_design, run_options
 from flow.presets.definitions import PRESETS
 
 PRESET_NAMES = list(PRESETS)
-
-
-def _notes(designs: list[str], methods: list[str], kw: dict) -> list[str]:
-    """Lines table.md must carry: `initial` is an oracle on a `generate --like` design."""
-    from flow.bookshelf.locate import find_aux
-    from flow.generate.marker import oracle_note
-
-    if "initial" not in methods:
-        return []
-    notes = []
-    for d in designs:
-        aux = find_aux(d, kw["benchmarks"])
-        note = oracle_note(aux.parent, aux.stem)
-        if note:
-            notes.append(f"`initial` on {note}")
-    return notes
 
 
 def _preset(name: str, designs: str | None, methods: str | None, runs: str, out_csv: str, no_progress: bool,
@@ -78,10 +62,11 @@ def table(designs: str | None, methods: str | None, preset: str | None, runs: st
         raise FlowError(f"--out must name a .csv file (got {out_csv})")
     kw = {**kw, "out": runs}
     cfg = make_config("initial", kw)
-    names = [placed_design(d, kw, split_list(methods)) for d in split_list(designs)]
-    summary, _, ran, paths = build_table(names, split_list(methods), cfg, out_csv, jobs=kw["jobs"],
-                                         scheduler=kw["scheduler"],
-                                         progress=not no_progress, notes=_notes(names, split_list(methods), kw))
+    method_list = split_list(methods)
+    names = [placed_design(d, kw, method_list) for d in split_list(designs)]
+    summary, _, ran, paths = build_table(names, method_list, cfg, out_csv, jobs=kw["jobs"], scheduler=kw["scheduler"],
+                                         progress=not no_progress,
+                                         notes=oracle_notes(names, method_list, kw["benchmarks"]))
     failed = [r for r in ran if r.status != "ok"]
     click.echo(f"ran {len(ran)} seeds ({len(failed)} failed); wrote {', '.join(str(p) for p in paths.values())}")
     for r in failed:
