@@ -78,12 +78,13 @@ class CellGuidance:
                  config: CellGuidanceConfig | None = None, *, seed: int = 0, device: str | torch.device = "cpu"):
         self.config = cfg = config or CellGuidanceConfig()
         self.design = design
+        self.placement = design.placement if placement is None else placement
         macro_nodes = data["cell"].node[data["cell"].movable].numpy()
         params = PlacerParams(max_iterations=cfg.max_iterations)
         if cfg.clusters < 0:  # the flat netlist throughout: every std cell moves with the macros
             self.clustered = None
             c, c_nodes = design, macro_nodes
-            start = (design.placement if placement is None else placement).copy()
+            start = self.placement.copy()
             start.orient[macro_nodes] = 0
             movable = design.cell_mask & design.movable
             movable[macro_nodes] = True
@@ -98,7 +99,6 @@ class CellGuidance:
         self.placer = GlobalPlacer(c, start, movable, params, seed=seed, device=torch.device(device))
         self.c_nodes = c_nodes
         self.scale = core_scale(design)
-        self.placement = design.placement if placement is None else placement
         self.macro_nodes = macro_nodes
         self.seed, self.device = seed, torch.device(device)
         self.flat: GlobalPlacer | None = None
