@@ -87,8 +87,6 @@ def test_killed_run_resumes_from_last_finished_stage(gen_aux, tmp_path):
     met = json.loads((folder / "metrics.json").read_text())
     assert met["legal"] is True
     # the run's table (mean / std / best over its seeds) beside the seed folders
-    import pandas as pd
-
     table = pd.read_csv(folder.parent / "table.csv")
     assert table.loc[0, "n"] == 1 and table.loc[0, "mean"] == pytest.approx(met["hpwl"], rel=1e-5)
     assert "table.csv" in r.stdout and (folder.parent / "table.md").exists()
