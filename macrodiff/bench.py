@@ -4,8 +4,8 @@ Columns (macro-level HPWL = :func:`flow.metrics.macro_hpwl`, benchmark units; ov
 macro overlap area in % of the core; both measured on the method's sample, before legalization):
 (a) ``unguided``: the model's sample with no guidance; (b) ``macrodiff`` (default, cell-aware
 guidance) and ``macrodiff-paper`` (the paper's guidance); (c) ``guidance-only``: the default
-guidance alone from random centres, and ``macro-guidance-only`` the scale-free macro-level guidance
-alone; (d) ``initial``: the design's own ``.pl``; (e) ``chipdiffusion``:
+guidance alone (no model, so nothing to pull the macros toward), and ``macro-guidance-only`` the
+scale-free macro-level guidance alone; (d) ``initial``: the design's own ``.pl``; (e) ``chipdiffusion``:
 ChipDiffusion's published file when one is found; (f) ``mixed``: the macros of mixed-size placement.
 Every column except (a) is a flow run (``runs/<design>/<method>/seed<k>``, resumable), so the final
 HPWL after legalization, cell placement and the legality check sits beside it.

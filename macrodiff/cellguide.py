@@ -3,18 +3,26 @@
 The movable std cells are folded into METIS clusters (:mod:`macrodiff.clusters`); clusters and the
 movable macros form one mixed-size global-placement problem solved by the flow's own placer
 operators (:class:`flow.placer.global_place.GlobalPlacer`: WA wirelength over the whole clustered
-netlist, electrostatic density with fillers, Nesterov). The problem lives across the whole
-sampling run: at every DDIM step the placer's macros are set to the model's x0-hat (or moved toward
-it by the weight ((i + 1) / n) ** ``model_weight_power`` at step i of n, when that is > 0), the placer
-runs one leg of ``iterations_per_step`` iterations (clusters, density weight and gamma carry
-over), and the macros it returns are the guided x0. The last step runs on until the placer's stop rule holds
-(overflow <= stop_overflow) or ``max_iterations`` in all, then (``flat_finish``) declusters: every
-std cell starts at its cluster's centre and the flat netlist (cells and macros) is placed on, from
-the clustered run's density weight, until the stop rule holds again (about 30 iterations on
-ICCAD04). The flat leg is what brings the macros to where the real cell mass lets them sit: on
-ibm01 it took the final HPWL from 2.50 / 2.42 to 2.34 / 2.30 (x1e6, seeds 0 / 1).
-Movable macros are placed in orientation N by the flat leg (as the flow's mixed-size mode does);
-the method keeps each macro's orientation, so a rotated macro's centre is what carries over.
+netlist, electrostatic density with fillers, Nesterov).
+
+Default (``iterations_per_step`` 0, ``start`` centre, ``anchor`` > 0): the DDIM steps before the last
+leave the model's x0-hat as it is; at the last step the placer runs once, uninterrupted, from the core
+centre (every cluster and macro, as a mixed-size placer starts), and after each of its first
+``anchor_iterations`` iterations every macro is pulled the fraction ``anchor * (1 - i / anchor_iterations)``
+of the way toward the model's sample. The sample decides where the macros go while the cells spread;
+the placer decides the rest. Trial figures (5 seeds, final HPWL x1e6 after the flow) are in
+``benchmarks/results/README.md``: interrupting the placer at every DDIM step (a fresh Nesterov each leg,
+macros reset to x0-hat) was the main loss of the former default.
+
+``iterations_per_step`` > 0 with ``start`` x0 is that former scheme: at every DDIM step the placer's
+macros are set to x0-hat (or moved toward it by the weight ((i + 1) / n) ** ``model_weight_power`` at
+step i of n, when that is > 0) and the placer runs one leg (clusters, density weight and gamma carry
+over). Either way the last step runs until the stop rule (overflow <= stop_overflow) or
+``max_iterations`` in all, then (``flat_finish``) declusters: every std cell starts at its cluster's
+centre and the flat netlist (cells and macros) is placed on, from the clustered run's density weight,
+until the stop rule holds again. Movable macros are placed in orientation N by the flat leg (as the
+flow's mixed-size mode does); the method keeps each macro's orientation, so a rotated macro's centre
+is what carries over.
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ from flow.placer.params import PlacerParams
 from macrodiff.clusters import cluster_design
 from macrodiff.errors import MacroDiffError
 from macrodiff.graph import core_scale
+from macrodiff.physics import clamp_to_core
 
 
 @dataclass
@@ -40,8 +49,12 @@ class CellGuidanceConfig(StrictConfig):
     error_type = MacroDiffError
 
     clusters: int = 0  # 0: about 5 cells a cluster, 64..4,000; -1: no clusters, the flat netlist throughout
-    iterations_per_step: int = 25
-    max_iterations: int = 1500
+    iterations_per_step: int = 0  # placer iterations at each DDIM step before the last (0: none)
+    max_iterations: int = 1000
+    start: str = "centre"  # centre: the placer starts collapsed at the core centre; x0: macros reset to x0-hat
+    anchor: float = 0.05  # pull toward the model's sample after each early iteration (0: none)
+    anchor_iterations: int = 300
+    target_density: float = 1.0  # the guidance placer's density target (clustered and flat legs)
     clique_limit: int = 16
     flat_finish: bool = True
     flat_density_factor: float = 1.0  # the flat leg starts at this times the clustered leg's density weight
@@ -77,10 +90,12 @@ class CellGuidance:
     def __init__(self, design: Design, data: HeteroData, placement: Placement | None = None,
                  config: CellGuidanceConfig | None = None, *, seed: int = 0, device: str | torch.device = "cpu"):
         self.config = cfg = config or CellGuidanceConfig()
+        if cfg.start not in ("centre", "x0"):
+            raise MacroDiffError(f"cell guidance start must be 'centre' or 'x0', not {cfg.start!r}")
         self.design = design
         self.placement = design.placement if placement is None else placement
         macro_nodes = data["cell"].node[data["cell"].movable].numpy()
-        params = PlacerParams(max_iterations=cfg.max_iterations)
+        params = PlacerParams(max_iterations=cfg.max_iterations, target_density=cfg.target_density)
         if cfg.clusters < 0:  # the flat netlist throughout: every std cell moves with the macros
             self.clustered = None
             c, c_nodes = design, macro_nodes
@@ -116,10 +131,16 @@ class CellGuidance:
     def __call__(self, data: HeteroData, x0: torch.Tensor, step: int = 0, num_steps: int = 1
                  ) -> tuple[torch.Tensor, dict]:
         cfg, gp = self.config, self.placer
-        gp.set_centres(slots_of(gp, self.c_nodes), *self.target(x0, step, num_steps))
         last = step >= num_steps - 1
         budget = cfg.max_iterations - gp.iterations if last else cfg.iterations_per_step
-        ran = gp.run(max(budget, 0 if not last else 1))
+        if budget <= 0 and not last:  # no leg at this step: the model's x0-hat goes on as it is
+            return clamp_to_core(data, x0), {"steps": 0, "iterations": gp.iterations}
+        slots = slots_of(gp, self.c_nodes)
+        tx, ty = self.target(x0, step, num_steps)
+        if cfg.start == "x0":
+            gp.set_centres(slots, tx, ty)
+        pull = self.pull_toward(slots, tx, ty) if cfg.anchor > 0 else None
+        ran = gp.run(max(budget, 1 if last else 0), on_step=pull)
         c = centres_of(gp, self.c_nodes)
         info = {"steps": ran, "iterations": gp.iterations, "overflow": round(float(gp.state["overflow"]), 4),
                 "clusters": self.clustered.num_clusters if self.clustered else 0}
@@ -128,6 +149,22 @@ class CellGuidance:
             c = np.stack([cx, cy])
             info.update(flat_iterations=flat_its, flat_overflow=round(float(self.flat.state["overflow"]), 4))
         return self.from_core(c[0], c[1], x0), info
+
+    def pull_toward(self, slots: np.ndarray, tx: np.ndarray, ty: np.ndarray):
+        """The placer's ``on_step``: after iteration i < ``anchor_iterations`` the macros at ``slots``
+        move the fraction ``anchor * (1 - i / anchor_iterations)`` of the way to centres (tx, ty)."""
+        cfg, dev = self.config, self.placer.v.device
+        idx = torch.as_tensor(slots, dtype=torch.long, device=dev)
+        goal = torch.as_tensor(np.stack([tx, ty]), dtype=self.placer.v.dtype, device=dev)
+
+        def pull(opt, iteration: int) -> None:
+            if iteration >= cfg.anchor_iterations:
+                return
+            w = cfg.anchor * (1.0 - iteration / cfg.anchor_iterations)
+            for z in (opt.u, opt.v):
+                z[:, idx] += w * (goal - z[:, idx])
+
+        return pull
 
     def target(self, x0: torch.Tensor, step: int, num_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """Core centres the placer's macros are set to before a leg: x0-hat, blended with their current
@@ -156,7 +193,7 @@ class CellGuidance:
         movable[cells] = True
         movable[macros] = True
         cfg = self.config
-        params = PlacerParams(max_iterations=cfg.flat_max_iterations)
+        params = PlacerParams(max_iterations=cfg.flat_max_iterations, target_density=cfg.target_density)
         lam = None if cfg.flat_restart else gp.state["lam"] * cfg.flat_density_factor
         self.flat = GlobalPlacer(d, p, movable, params, seed=self.seed, device=self.device,
                                  init=(p.x[movable], p.y[movable]), lam_init=lam)

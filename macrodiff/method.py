@@ -2,8 +2,9 @@
 
 ``macrodiff`` is the product's configuration (cell-aware guidance, ``cells``, checkpoint
 ``checkpoints/default.pt``); ``macrodiff-paper`` the paper-faithful one (the paper's guidance ``full``
-and the paper's architecture, ``checkpoints/paper.pt``); ``guidance-only`` the default guidance alone
-from uniform random centres, no model (so the model's own share is visible).
+and the paper's architecture, ``checkpoints/paper.pt``); ``guidance-only`` the default guidance alone,
+no model and so no sample to pull the macros toward (``anchor`` 0): the clustered mixed-size placement
+from the core centre, so the model's own share is visible.
 Options: ``ckpt`` (path), ``guidance`` (cells|macro|full|overlap|none), ``guidance_steps`` (K),
 ``guidance_lr`` (eta), ``steps`` (DDIM steps, 20), ``gif`` (true: write ``macrodiff_path.gif`` in
 the work folder). Other keys the flow passes (e.g. ``coords``, ``pads``) are ignored and listed in
@@ -36,6 +37,7 @@ class MacroDiffMethod:
     guidance = "cells"
     use_model = True
     default_ckpt = DEFAULT_CKPT
+    guidance_defaults: dict = {}  # settings of this method's guidance (the user's options win)
 
     @property
     def input_files(self) -> list[Path]:
@@ -63,8 +65,9 @@ class MacroDiffMethod:
         guides = []
 
         def factory(graph):
+            settings = self.guidance_defaults if mode == "cells" else {}
             g = make_guidance(design, graph, mode, seed=int(seed), device=str(dev),
-                              **guidance_overrides(mode, opts))
+                              **{**settings, **guidance_overrides(mode, opts)})
             guides.append(g)
             return g
 
@@ -106,3 +109,4 @@ class MacroDiffPaperMethod(MacroDiffMethod):
 class GuidanceOnlyMethod(MacroDiffMethod):
     name = "guidance-only"
     use_model = False
+    guidance_defaults = {"anchor": 0.0}  # no model, no sample to pull toward

@@ -27,7 +27,7 @@ BUILTIN: dict[str, tuple[str, str]] = {
     "macrodiff-paper": ("macrodiff.method:MacroDiffPaperMethod",
                         "MacroDiff+ with the paper's guidance (HPWL + overlap of the macros only)"),
     "guidance-only": ("macrodiff.method:GuidanceOnlyMethod",
-                      "macrodiff's default guidance alone from uniform random macros, no model"),
+                      "macrodiff's default guidance alone, no model (clustered mixed-size placement from the centre)"),
 }
 VARIANT_SEP = "@"  # `macrodiff-paper@overlap`: a variant of a method, with its own runs folder
 PL_DESCRIPTION = "pl:PATH  macros from a placement file (Bookshelf lower-left or MaskPlace/WireMask 'name x y' centres)"

@@ -167,8 +167,9 @@ class GlobalPlacer:
     def converged(self) -> bool:
         return self.state["overflow"] <= self.params.stop_overflow and self.iterations >= self.params.min_iterations
 
-    def run(self, iterations: int, bar=None) -> int:
-        """Up to ``iterations`` more Nesterov iterations (fewer when the stop rule holds); returns how many."""
+    def run(self, iterations: int, bar=None, on_step=None) -> int:
+        """Up to ``iterations`` more Nesterov iterations (fewer when the stop rule holds); returns how many.
+        ``on_step(opt, iteration)`` runs after every step; it may move ``opt.u`` / ``opt.v`` in place."""
         p, state = self.params, self.state
         if self.n_mov == 0 or iterations <= 0:
             return 0
@@ -179,6 +180,8 @@ class GlobalPlacer:
             self.iterations = it = self.iterations + 1
             done += 1
             opt.step()
+            if on_step is not None:
+                on_step(opt, it)
             hp, ov = state["hpwl"], state["overflow"]
             if not math.isfinite(hp) or not math.isfinite(ov):
                 raise PlacementError(f"global placement diverged at iteration {it} (HPWL {hp}, overflow {ov})")

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from flow.metrics import macro_hpwl
+from macrodiff.errors import MacroDiffError
 from macrodiff.graph import build_graph, placement_from_positions
 from macrodiff.guidance import make_guidance
 from macrodiff.model import MacroDiffModel
@@ -33,13 +35,14 @@ def test_cells_guidance_from_random_spreads_and_shortens(small_design):
     assert len(out.path) == 5
 
 
-def test_cells_guidance_in_sampling_uses_every_step(small_design, tiny_config):
+def test_cells_guidance_legs_at_every_step(small_design, tiny_config):
+    """The former scheme: a placer leg at every DDIM step, macros reset to x0-hat before each."""
     torch.manual_seed(0)
     pipe = MacroDiffPipeline(MacroDiffModel(tiny_config), DDIMScheduler())
     guides = []
 
     def factory(graph):
-        guides.append(make_guidance(small_design, graph, "cells", seed=0, iterations_per_step=5))
+        guides.append(make_guidance(small_design, graph, "cells", seed=0, iterations_per_step=5, start="x0"))
         return guides[-1]
 
     placed, out, g = sample_design(small_design, pipe, seed=0, num_inference_steps=6, guidance_factory=factory)
@@ -97,3 +100,26 @@ def test_model_weight_power_blends_x0_hat_with_the_placers_macros(small_design):
     assert abs(float(tx.mean()) - (centre + (want - centre) / 16)) < 0.02 * w
     last, _ = guide.target(x0, step=3, num_steps=4)  # weight 1: x0-hat itself
     assert abs(float(last.mean()) - want) < 1e-6 * w
+
+
+def test_default_cells_guidance_runs_once_and_pulls_toward_the_sample(small_design):
+    """Default: the steps before the last hand x0-hat on untouched; the last runs the placer once from
+    the core centre, its macros pulled toward the sample early on: a stronger pull ends nearer it."""
+    d = small_design
+    g = build_graph(d)
+    x0 = torch.rand((int(g["cell"].movable.sum()), 2), generator=torch.Generator().manual_seed(3)) * 1.6 - 0.8
+    free = make_guidance(d, g, "cells", seed=0, anchor=0.0)
+    same, info = free(g, x0, step=0, num_steps=3)
+    assert torch.equal(same, x0) and info["steps"] == 0 and free.placer.iterations == 0
+    dist = {}
+    for anchor in (0.0, 0.5):
+        guide = make_guidance(d, g, "cells", seed=0, anchor=anchor, anchor_iterations=10_000)
+        out, info = guide(g, x0, step=2, num_steps=3)
+        assert info["steps"] > 0 and out.abs().max() <= 1.0
+        dist[anchor] = float((out - x0).norm(dim=1).mean())
+    assert dist[0.5] < 0.5 * dist[0.0]
+
+
+def test_cells_guidance_start_must_be_known(small_design):
+    with pytest.raises(MacroDiffError, match="start must be"):
+        make_guidance(small_design, build_graph(small_design), "cells", start="random")

@@ -43,6 +43,7 @@ def test_method_moves_only_macros(small_design, tiny_config, tmp_path):
     _check_moves_only_macros(small_design, res)
     assert (tmp_path / "macrodiff_path.gif").exists()
     assert res.params["guidance_mode"] == "cells" and res.params["guidance"]["iterations_per_step"] == 10
+    assert res.params["guidance"]["anchor"] > 0 and res.params["guidance"]["start"] == "centre"
     assert "coords" in res.info["ignored_options"] and res.info["cpu_seconds"] > 0
     again = method.sample(small_design, seed=0, device="cpu", work_dir=tmp_path,
                           options={"ckpt": str(ckpt), "guidance_steps": 10, "steps": 4})
@@ -69,3 +70,4 @@ def test_paper_and_guidance_only_methods(small_design, tiny_config, tmp_path):
                                                options={"steps": 3})
     _check_moves_only_macros(small_design, alone)
     assert alone.params["model"] is None and alone.params["ckpt"] is None and alone.info["model"] is False
+    assert alone.params["guidance"]["anchor"] == 0.0  # no model: no sample to pull the macros toward
