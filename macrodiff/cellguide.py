@@ -9,8 +9,9 @@ Default (``iterations_per_step`` 0, ``start`` centre, ``anchor`` > 0): the DDIM 
 leave the model's x0-hat as it is; at the last step the placer runs once, uninterrupted, from the core
 centre (every cluster and macro, as a mixed-size placer starts), and after each of its first
 ``anchor_iterations`` iterations every macro is pulled the fraction ``anchor * (1 - i / anchor_iterations)``
-of the way toward the model's sample. The sample decides where the macros go while the cells spread;
-the placer decides the rest. Trial figures (5 seeds, final HPWL x1e6 after the flow) are in
+of the way toward the model's sample, and the big macros (``edge_macro_area``) ``edge_pull`` of the way
+to their nearest core edge. The sample decides where the macros go while the cells spread; the placer
+decides the rest. Trial figures (5 seeds, final HPWL x1e6 after the flow) are in
 ``benchmarks/results/README.md``: interrupting the placer at every DDIM step (a fresh Nesterov each leg,
 macros reset to x0-hat) was the main loss of the former default.
 
@@ -54,7 +55,15 @@ class CellGuidanceConfig(StrictConfig):
     start: str = "centre"  # centre: the placer starts collapsed at the core centre; x0: macros reset to x0-hat
     anchor: float = 0.05  # pull toward the model's sample after each early iteration (0: none)
     anchor_iterations: int = 300
-    target_density: float = 1.0  # the guidance placer's density target (clustered and flat legs)
+    # big macros (area >= edge_macro_area x the core's) pulled this fraction of the way to their nearest
+    # core edge after every iteration of the clustered leg (0: no pull). Why: every outlier seed of the
+    # trials (final HPWL 20 % above the others) had a giant macro left inside the cell region, an empty
+    # pocket behind it that the flow's cells, started at the core centre, never reach (trial figures in
+    # benchmarks/results/README.md)
+    edge_pull: float = 0.01
+    edge_macro_area: float = 0.05
+    target_density: float = 1.0  # the clustered leg's density target
+    flat_target_density: float = 1.0  # the flat leg's
     clique_limit: int = 16
     flat_finish: bool = True
     flat_density_factor: float = 1.0  # the flat leg starts at this times the clustered leg's density weight
@@ -139,7 +148,7 @@ class CellGuidance:
         tx, ty = self.target(x0, step, num_steps)
         if cfg.start == "x0":
             gp.set_centres(slots, tx, ty)
-        pull = self.pull_toward(slots, tx, ty) if cfg.anchor > 0 else None
+        pull = self.pull_toward(slots, tx, ty) if cfg.anchor > 0 or cfg.edge_pull > 0 else None
         ran = gp.run(max(budget, 1 if last else 0), on_step=pull)
         c = centres_of(gp, self.c_nodes)
         info = {"steps": ran, "iterations": gp.iterations, "overflow": round(float(gp.state["overflow"]), 4),
@@ -157,14 +166,46 @@ class CellGuidance:
         idx = torch.as_tensor(slots, dtype=torch.long, device=dev)
         goal = torch.as_tensor(np.stack([tx, ty]), dtype=self.placer.v.dtype, device=dev)
 
+        edge = self.edge_pull(slots) if cfg.edge_pull > 0 else None
+
         def pull(opt, iteration: int) -> None:
-            if iteration >= cfg.anchor_iterations:
-                return
-            w = cfg.anchor * (1.0 - iteration / cfg.anchor_iterations)
-            for z in (opt.u, opt.v):
-                z[:, idx] += w * (goal - z[:, idx])
+            if cfg.anchor > 0 and iteration < cfg.anchor_iterations:
+                w = cfg.anchor * (1.0 - iteration / cfg.anchor_iterations)
+                for z in (opt.u, opt.v):
+                    z[:, idx] += w * (goal - z[:, idx])
+            if edge is not None:
+                edge(opt)
 
         return pull
+
+    def edge_pull(self, slots: np.ndarray):
+        """A step that moves each big macro (``edge_macro_area``) ``edge_pull`` of the way to the
+        nearest core edge, along that edge's axis only."""
+        gp, cfg = self.placer, self.config
+        xl, yl, xh, yh = (float(v) for v in self.design.core)
+        area = gp.w_np[slots] * gp.h_np[slots]
+        big = slots[area >= cfg.edge_macro_area * (xh - xl) * (yh - yl)]
+        if len(big) == 0:
+            return None
+        dev, dt = gp.v.device, gp.v.dtype
+        idx = torch.as_tensor(big, dtype=torch.long, device=dev)
+        half = torch.as_tensor(np.stack([gp.w_np[big], gp.h_np[big]]) * 0.5, dtype=dt, device=dev)
+        lo = torch.tensor([[xl], [yl]], dtype=dt, device=dev) + half
+        hi = torch.tensor([[xh], [yh]], dtype=dt, device=dev) - half
+
+        def step(opt) -> None:
+            for z in (opt.u, opt.v):
+                c = z[:, idx]
+                gaps = torch.cat([c - lo, hi - c])  # [4, k]: left, bottom, right, top
+                side = gaps.argmin(0)
+                axis = side % 2
+                goal = torch.where(side < 2, lo[axis, torch.arange(len(big), device=dev)],
+                                   hi[axis, torch.arange(len(big), device=dev)])
+                cur = c[axis, torch.arange(len(big), device=dev)]
+                c[axis, torch.arange(len(big), device=dev)] = cur + cfg.edge_pull * (goal - cur)
+                z[:, idx] = c
+
+        return step
 
     def target(self, x0: torch.Tensor, step: int, num_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """Core centres the placer's macros are set to before a leg: x0-hat, blended with their current
@@ -193,7 +234,7 @@ class CellGuidance:
         movable[cells] = True
         movable[macros] = True
         cfg = self.config
-        params = PlacerParams(max_iterations=cfg.flat_max_iterations, target_density=cfg.target_density)
+        params = PlacerParams(max_iterations=cfg.flat_max_iterations, target_density=cfg.flat_target_density)
         lam = None if cfg.flat_restart else gp.state["lam"] * cfg.flat_density_factor
         self.flat = GlobalPlacer(d, p, movable, params, seed=self.seed, device=self.device,
                                  init=(p.x[movable], p.y[movable]), lam_init=lam)

@@ -123,3 +123,23 @@ def test_default_cells_guidance_runs_once_and_pulls_toward_the_sample(small_desi
 def test_cells_guidance_start_must_be_known(small_design):
     with pytest.raises(MacroDiffError, match="start must be"):
         make_guidance(small_design, build_graph(small_design), "cells", start="random")
+
+
+def test_edge_pull_brings_big_macros_to_the_core_edge(small_design):
+    """edge_pull moves the big macros (here: the largest only) toward their nearest core edge."""
+    d = small_design
+    g = build_graph(d)
+    m = g["cell"].node[g["cell"].movable].numpy()
+    xl, yl, xh, yh = d.core
+    area = d.width[m] * d.height[m] / ((xh - xl) * (yh - yl))
+    big = m[area.argmax()]
+    x0 = torch.zeros((len(m), 2))
+    gap = {}
+    for pull in (0.0, 0.3):
+        guide = make_guidance(d, g, "cells", seed=0, anchor=0.0, edge_pull=pull, edge_macro_area=0.999 * area.max(),
+                              flat_finish=False)
+        p = placement_from_positions(d, g, guide(g, x0, step=0, num_steps=1)[0])
+        w, h = d.oriented_size(p.orient)
+        gap[pull] = min(p.x[big] - xl, p.y[big] - yl, xh - p.x[big] - w[big], yh - p.y[big] - h[big])
+    assert gap[0.0] > 0.1 * (xh - xl)  # without the pull it sits well inside the core
+    assert gap[0.3] < 0.2 * gap[0.0]
