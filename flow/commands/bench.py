@@ -230,8 +230,8 @@ def default_like() -> Path | None:
 
 
 def run_placer(designs: list[str], mode: str, work: Path, seed: int, device: str) -> dict:
-    """The placer suite: `flow.placer.bench.run_placer_bench` (one fresh `flow place` process per
-    design, 1 thread) against DREAMPlace's reference runs."""
+    """The placer suite: `flow.placer.bench.run_placer_bench` (one fresh 1-thread `flow place` process
+    per design and placer: the built-in one, then DREAMPlace when installed, side by side)."""
     from flow.placer.bench import run_placer_bench
 
     rows = run_placer_bench(designs, mode, seed=seed, device=device, work=work)
@@ -241,29 +241,33 @@ def run_placer(designs: list[str], mode: str, work: Path, seed: int, device: str
         "suite": "placer",
         "mode": mode,
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
-        "limits": {"hpwl_ratio": 1.03 if mode == "fixed" else 1.05, "wall_ratio": 3.0},
+        # issue 11's targets: HPWL and CPU time against DREAMPlace's, same input, same run
+        "limits": {"hpwl_ratio": 0.99 if mode == "fixed" else 0.98, "cpu_ratio": 1.0 if mode == "fixed" else 1.5},
         "results": rows,
     }
 
 
+PLACER_COLUMNS = (("design", "design", "s"), ("ref", "reference", "s"), ("HPWL", "hpwl", ".6g"),
+                  ("DP HPWL", "dreamplace_hpwl", ".6g"), ("HPWL x", "hpwl_ratio", ".4f"), ("legal", "legal", "s"),
+                  ("DP legal", "dreamplace_legal", "s"), ("wall s", "wall_s", ".1f"), ("CPU s", "cpu_s", ".1f"),
+                  ("DP wall s", "dreamplace_wall_s", ".1f"), ("DP CPU s", "dreamplace_cpu_s", ".1f"),
+                  ("CPU x", "cpu_ratio", ".2f"), ("MB", "peak_mb", ".0f"), ("DP MB", "dreamplace_peak_mb", ".0f"))
+
+
 def placer_table(result: dict) -> str:
-    head = ("design", "mode", "HPWL", "DREAMPlace", "ratio", "legal", "wall s", "CPU s", "DP wall s", "wall x",
-            "CPU x")
-    lines = ["  ".join(f"{h:>11s}" if i else f"{h:<8s}" for i, h in enumerate(head))]
+    """One line per design: built-in against DREAMPlace (live: same run; stored: the reference files)."""
+    lines = ["  ".join(f"{h:>9s}" for h, _, _ in PLACER_COLUMNS)]
     for r in result["results"]:
         if not r.get("ok"):
-            lines.append(f"{r['design']:<8s}  {r['mode']:>11s}  FAILED after {r['wall_s']:.1f} s: {r.get('error', '')}")
+            lines.append(f"{r['design']:>9s}  FAILED after {r['wall_s']:.1f} s: {r.get('error', '')}")
             continue
-
-        def f(v, fmt):
-            return format(v, fmt) if isinstance(v, int | float) else "-"
-
-        cells = [f"{r['design']:<8s}", f"{r['mode']:>11s}", f"{f(r.get('hpwl'), '.6g'):>11s}",
-                 f"{f(r.get('dreamplace_hpwl'), '.6g'):>11s}", f"{f(r.get('hpwl_ratio'), '.4f'):>11s}",
-                 f"{str(r.get('legal')):>11s}", f"{f(r.get('wall_s'), '.2f'):>11s}", f"{f(r.get('cpu_s'), '.2f'):>11s}",
-                 f"{f(r.get('dreamplace_wall_s'), '.2f'):>11s}", f"{f(r.get('wall_ratio'), '.2f'):>11s}",
-                 f"{f(r.get('cpu_ratio'), '.2f'):>11s}"]
-        lines.append("  ".join(cells))
+        cells = []
+        for _, key, fmt in PLACER_COLUMNS:
+            v = r.get(key)
+            cells.append(format(v, fmt) if isinstance(v, int | float) and not isinstance(v, bool) else str(v or "-"))
+        lines.append("  ".join(f"{c:>9s}" for c in cells))
+        if r.get("dreamplace_error"):
+            lines.append(f"{'':>9s}  DREAMPlace failed: {r['dreamplace_error']}")
     return "\n".join(lines)
 
 
@@ -286,8 +290,9 @@ def placer_table(result: dict) -> str:
               help="Where to write the JSON result (default: WORK/bench_io.json or WORK/bench_placer_MODE.json).")
 def bench(suite, large, no_adaptec1, like, work, repeat, seed, mode, designs, device, json_path) -> None:
     """I/O suite: time `flow info` (read + summary) against str.split() of the same files, HPWL, peak
-    memory. Placer suite: the built-in placer against DREAMPlace's reference runs (HPWL, legality,
-    wall and CPU seconds of a fresh 1-thread `flow place` process, ratios)."""
+    memory. Placer suite: the built-in placer and DREAMPlace side by side on the same input, one after the
+    other (HPWL, legality, wall and CPU seconds and peak memory of a fresh 1-thread `flow place` process
+    each, ratios); without a DREAMPlace install, against its stored reference runs."""
     from flow.bookshelf.text import atomic_write_text
 
     work_dir = Path(work)
@@ -301,9 +306,9 @@ def bench(suite, large, no_adaptec1, like, work, repeat, seed, mode, designs, de
         lim = result["limits"]
         bad = [r["design"] for r in result["results"]
                if not r.get("ok") or not r.get("legal") or r.get("hpwl_ratio", 9) > lim["hpwl_ratio"]
-               or r.get("wall_ratio", 9) > lim["wall_ratio"]]
+               or r.get("cpu_ratio", 9) > lim["cpu_ratio"]]
         if bad:
-            click.echo(f"outside the targets (HPWL x{lim['hpwl_ratio']:g}, wall x{lim['wall_ratio']:g}, legal): "
+            click.echo(f"outside the targets (HPWL x{lim['hpwl_ratio']:g}, CPU x{lim['cpu_ratio']:g}, legal): "
                        f"{', '.join(bad)}")
         return
     like_path = None if no_adaptec1 else (Path(like) if like else default_like())

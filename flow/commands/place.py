@@ -1,5 +1,5 @@
 """`flow place DESIGN --out OUT.pl`: place the std cells (and with --mixed the macros) with the
-built-in analytical placer."""
+built-in analytical placer, or with DREAMPlace (`--placer dreamplace`, when installed) on the same input."""
 
 from __future__ import annotations
 
@@ -44,7 +44,8 @@ def _parse_params(items: tuple[str, ...]) -> dict:
               help="A .pl whose macro positions are taken and kept fixed (pads come from the design).")
 @click.option("--mixed", is_flag=True, help="Mixed-size mode, one run: movable macros and cells in one global "
               "placement, the macros legalized, then the cells legalized and detail-placed around them.")
-@click.option("--placer", type=click.Choice(["builtin"]), default="builtin", show_default=True)
+@click.option("--placer", type=click.Choice(["builtin", "dreamplace"]), default="builtin", show_default=True,
+              help="dreamplace: the same input through the flow's DREAMPlace adapter (its own log beside OUT).")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False), help="The .pl to write.")
 @click.option("--device", type=click.Choice(["cpu", "cuda"]), default=None, help="Default: CUDA when available.")
@@ -78,8 +79,11 @@ def place(design: str, fixed_macros: str | None, mixed: bool, placer: str, seed:
         placement.fixed_flag[macros] = True
     elif not mixed:
         placement.fixed_flag[macros] = True
-    res = run(d, placement, mixed=mixed, seed=seed, device=device, params=params,
-              log_path=Path(log_file) if log_file else None, progress=not quiet)
+    if placer == "dreamplace":
+        res = _run_dreamplace(d, placement, mixed=mixed, seed=seed, device=device, out=Path(out), params=param)
+    else:
+        res = run(d, placement, mixed=mixed, seed=seed, device=device, params=params,
+                  log_path=Path(log_file) if log_file else None, progress=not quiet)
     if not res.legal:
         from flow.metrics.legality import check_legality
 
@@ -93,5 +97,28 @@ def place(design: str, fixed_macros: str | None, mixed: bool, placer: str, seed:
         click.echo(json.dumps(info, indent=2))
     else:
         t = res.times.get("total", 0.0)
-        click.echo(f"{d.name}: HPWL {res.hpwl:.6g}, legal {res.legal}, {res.iterations} GP iterations, "
-                   f"{t:.1f} s -> {out}")
+        how = "DREAMPlace" if placer == "dreamplace" else f"{res.iterations} GP iterations"
+        click.echo(f"{d.name}: HPWL {res.hpwl:.6g}, legal {res.legal}, {how}, {t:.1f} s -> {out}")
+
+
+def _run_dreamplace(design, placement, *, mixed: bool, seed: int, device: str | None, out, params: tuple[str, ...]):
+    """DREAMPlace through the flow's adapter (work folder beside OUT), as a result with the built-in
+    placer's fields (placement, hpwl, legal, iterations, times)."""
+    import time
+    from types import SimpleNamespace
+
+    from flow.errors import FlowError
+    from flow.metrics import hpwl
+    from flow.metrics.legality import check_legality
+    from flow.stages.placers import place_cells, place_mixed, resolve_placer
+
+    if params:
+        raise FlowError("--param sets the built-in placer's parameters; DREAMPlace takes its own defaults here")
+    resolve_placer("dreamplace")  # a clear error when it is not installed
+    t0 = time.perf_counter()
+    placed, _, info = (place_mixed if mixed else place_cells)(
+        design, placement, placer="dreamplace", seed=seed, device=device or "cpu",
+        work_dir=out.parent / f"{out.stem}.dreamplace", placer_params={}, timeout=3600.0)
+    legal = check_legality(design, placed).legal
+    return SimpleNamespace(placement=placed, hpwl=hpwl(design, placed), legal=bool(legal), iterations=0,
+                           times={"total": time.perf_counter() - t0, "dreamplace": info.get("dreamplace_seconds", 0.0)})

@@ -1,8 +1,11 @@
-"""Placer benchmark against DREAMPlace's reference runs (../shared/reference/dreamplace-iccad04).
+"""Placer benchmark: the built-in placer and DREAMPlace side by side on the same input.
 
-Each design is placed by a fresh `flow place` process (1 thread, like the reference), so the wall
-time is the whole process as in `reference.csv`; CPU seconds of the child are reported too (the
-machine may be shared). HPWL, legality and macro positions are checked here on the written .pl.
+Each design is placed by a fresh `flow place` process (1 thread), the built-in placer then, when it is
+installed, DREAMPlace (`flow place --placer dreamplace`, the flow's adapter), one after the other in the
+same run: wall and CPU seconds and peak memory of each process tree, HPWL, legality and macro positions
+checked here on the written .pl, and the ratios built-in / DREAMPlace. Without an install the ratios are
+taken against the stored reference runs (../shared/reference/dreamplace-iccad04, another machine's
+figures), and the rows say so.
 """
 
 from __future__ import annotations
@@ -42,9 +45,23 @@ def _child_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
+# runs a command and reports the peak resident memory of its process tree (the largest process)
+_LAUNCHER = ("import resource, subprocess, sys; p = subprocess.run(sys.argv[1:]); "
+             "print('PEAK_RSS_KB', resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); "
+             "sys.exit(p.returncode)")
+
+
+def _peak_mb(stderr: str) -> float | None:
+    for line in reversed(stderr.splitlines()):
+        if line.startswith("PEAK_RSS_KB "):
+            return round(int(line.split()[1]) / 1024, 1)
+    return None
+
+
 def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int = 0, device: str = "cpu",
-            work: Path | None = None, extra: list[str] | None = None) -> dict:
-    """Place one design in `mode` ('fixed' or 'mixed') in a child process and evaluate it."""
+            work: Path | None = None, extra: list[str] | None = None, placer: str = "builtin") -> dict:
+    """Place one design in `mode` ('fixed' or 'mixed') with `placer` in a child process and evaluate it;
+    without a live DREAMPlace row to compare with, ratios against the stored reference run."""
     from flow.bookshelf import read_placement
     from flow.bookshelf.locate import load_design
     from flow.metrics import hpwl
@@ -55,9 +72,11 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
     d = load_design(design, benchmarks)
     work = Path(work or tempfile.mkdtemp(prefix=f"bench_{design}_"))
     work.mkdir(parents=True, exist_ok=True)
-    out = work / f"{design}.{mode}.pl"
-    cmd = [sys.executable, "-c", "from flow.cli import main; main()", "place", design, "--seed", str(seed),
-           "--out", str(out), "--device", device, "--log", str(work / f"{design}.{mode}.log"), "--quiet"]
+    out = work / f"{design}.{mode}.{placer}.pl"
+    cmd = [sys.executable, "-c", _LAUNCHER, sys.executable, "-c", "from flow.cli import main; main()", "place",
+           design, "--seed", str(seed), "--out", str(out), "--device", device, "--placer", placer, "--quiet"]
+    if placer == "builtin":
+        cmd += ["--log", str(work / f"{design}.{mode}.log")]
     macros_pl = ref_dir / f"{design}.macros.pl"
     if mode == "fixed":
         cmd += ["--fixed-macros", str(macros_pl)]
@@ -74,9 +93,11 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
     cpu = _child_cpu() - cpu0
-    row: dict = {"design": design, "mode": mode, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2)}
+    row: dict = {"design": design, "mode": mode, "placer": placer, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
+                 "peak_mb": _peak_mb(proc.stderr)}
     if proc.returncode != 0:
-        row.update(ok=False, error=(proc.stderr or proc.stdout).strip()[-400:])
+        text = "\n".join(ln for ln in (proc.stderr or proc.stdout).splitlines() if not ln.startswith("PEAK_RSS_KB"))
+        row.update(ok=False, error=text.strip()[-400:])
         return row
     placed = read_placement(out, d)
     rep = check_legality(d, placed)
@@ -92,16 +113,43 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
         a, b = refs[(design, "mixed_size")], refs[(design, "mixed_size_1thread")]
         dp_h = min(float(a["hpwl_exact"]), float(b["hpwl_exact"]))
         dp_t = float(b["wall_s"])
-    row.update(dreamplace_hpwl=dp_h, hpwl_ratio=round(h / dp_h, 4), dreamplace_wall_s=dp_t,
+    row.update(reference="stored", dreamplace_hpwl=dp_h, hpwl_ratio=round(h / dp_h, 4), dreamplace_wall_s=dp_t,
                wall_ratio=round(wall / dp_t, 2), cpu_ratio=round(cpu / dp_t, 2))
     return row
 
 
+def against_live(builtin: dict, dp: dict) -> dict:
+    """The built-in row with its ratios to the DREAMPlace row of the same run."""
+    row = {k: v for k, v in builtin.items() if k not in ("dreamplace_hpwl", "hpwl_ratio", "dreamplace_wall_s",
+                                                         "wall_ratio", "cpu_ratio")}
+    row.update(reference="live", dreamplace_ok=bool(dp.get("ok")), dreamplace_legal=dp.get("legal"),
+               dreamplace_hpwl=dp.get("hpwl"), dreamplace_wall_s=dp.get("wall_s"), dreamplace_cpu_s=dp.get("cpu_s"),
+               dreamplace_peak_mb=dp.get("peak_mb"), dreamplace_error=dp.get("error"))
+    if builtin.get("ok") and dp.get("ok"):
+        row.update(hpwl_ratio=round(builtin["hpwl"] / dp["hpwl"], 4),
+                   wall_ratio=round(builtin["wall_s"] / dp["wall_s"], 2),
+                   cpu_ratio=round(builtin["cpu_s"] / max(dp["cpu_s"], 1e-9), 2))
+        if builtin.get("peak_mb") and dp.get("peak_mb"):
+            row["memory_ratio"] = round(builtin["peak_mb"] / dp["peak_mb"], 2)
+    return row
+
+
 def run_placer_bench(designs=DESIGNS, mode: str = "fixed", *, benchmarks: Path | None = None, seed: int = 0,
-                     device: str = "cpu", work: Path | None = None) -> list[dict]:
-    """One row per design (see :func:`run_one`)."""
-    return [run_one(d, mode, benchmarks=benchmarks, seed=seed, device=device,
-                    work=None if work is None else Path(work) / d) for d in designs]
+                     device: str = "cpu", work: Path | None = None, live: bool | None = None) -> list[dict]:
+    """One row per design (see :func:`run_one`): the built-in placer, then (``live``; default: when
+    DREAMPlace is installed) DREAMPlace on the same input, compared in the row."""
+    if live is None:
+        from flow.stages.placers import dreamplace_root
+
+        live = dreamplace_root() is not None
+    rows = []
+    for d in designs:
+        kw = dict(benchmarks=benchmarks, seed=seed, device=device, work=None if work is None else Path(work) / d)
+        row = run_one(d, mode, **kw)
+        if live:
+            row = against_live(row, run_one(d, mode, placer="dreamplace", **kw))
+        rows.append(row)
+    return rows
 
 
 def run_generated_check(cells: int = 2000, macros: int = 10, pads: int = 40, seed: int = 0, nets: int | None = None,

@@ -148,3 +148,15 @@ def test_doctor_proves_dreamplace_works_in_seconds(tmp_path):
     line = next(x for x in r.stdout.splitlines() if "tiny design" in x)
     assert "legal True" in line and line.endswith("-> works")
     assert float(line.split(", ")[-1].split(" s")[0]) < 60
+
+
+def test_placer_bench_side_by_side_on_ibm01(tmp_path):
+    """`flow bench --suite placer` with the real DREAMPlace: both placers on the same input in one run,
+    DREAMPlace's HPWL within 1% of the reference run, ratios taken against it."""
+    from flow.placer.bench import run_placer_bench
+
+    row = run_placer_bench(["ibm01"], "fixed", work=tmp_path)[0]
+    assert row["reference"] == "live" and row["ok"] and row["dreamplace_ok"] and row["dreamplace_legal"]
+    assert row["dreamplace_hpwl"] == pytest.approx(_reference("ibm01", "fixed_macros"), rel=0.01)
+    assert row["hpwl_ratio"] == pytest.approx(row["hpwl"] / row["dreamplace_hpwl"], rel=1e-3)
+    assert row["dreamplace_peak_mb"] > 50 and row["cpu_ratio"] > 0

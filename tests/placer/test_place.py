@@ -90,23 +90,27 @@ def test_place_fails_clearly_when_cells_do_not_fit(tmp_path):
     assert "FAILED" in (tmp_path / "f.log").read_text()
 
 
-def test_bench_suite_placer_table(monkeypatch, tmp_path):
-    """`flow bench --suite placer` passes mode/designs through and prints one row per design."""
-    import flow.placer.bench as pb
+def test_bench_suite_placer_without_dreamplace_uses_the_stored_reference(monkeypatch, tmp_path):
+    """`flow bench --suite placer` on ibm01 with no DREAMPlace install: one fresh `flow place` process,
+    its row against the stored reference run (said so), legal, macros untouched, peak memory measured."""
+    import json
+
     from flow.commands.bench import bench
 
-    seen = {}
-
-    def fake(designs, mode="fixed", **kw):
-        seen.update(designs=list(designs), mode=mode)
-        return [{"design": d, "mode": mode, "ok": True, "hpwl": 2.4e6, "dreamplace_hpwl": 2.368e6, "hpwl_ratio": 1.0135,
-                 "legal": True, "wall_s": 12.0, "cpu_s": 9.0, "dreamplace_wall_s": 10.1, "wall_ratio": 1.19,
-                 "cpu_ratio": 0.89} for d in designs]
-
-    monkeypatch.setattr(pb, "run_placer_bench", fake)
-    r = CliRunner().invoke(bench, ["--suite", "placer", "--mode", "mixed", "--designs", "ibm01,ibm02", "--work",
-                                   str(tmp_path)])
+    monkeypatch.setenv("DREAMPLACE_ROOT", str(tmp_path / "none"))
+    r = CliRunner().invoke(bench, ["--suite", "placer", "--designs", "ibm01", "--work", str(tmp_path)])
     assert r.exit_code == 0, r.output + repr(r.exception)
-    assert seen == {"designs": ["ibm01", "ibm02"], "mode": "mixed"}
-    assert "ibm02" in r.output and "1.0135" in r.output and "1.19" in r.output
-    assert (tmp_path / "bench_placer_mixed.json").exists()
+    row = json.loads((tmp_path / "bench_placer_fixed.json").read_text())["results"][0]
+    assert row["ok"] and row["legal"] and row["macros_untouched"] and row["reference"] == "stored"
+    assert row["hpwl_ratio"] < 1.03 and row["peak_mb"] > 50 and row["cpu_s"] > 0
+    assert "stored" in r.output and "ibm01" in r.output
+
+
+def test_place_with_dreamplace_not_installed_is_a_clear_error(monkeypatch, tmp_path):
+    from flow.commands.place import place as place_cmd
+
+    monkeypatch.setenv("DREAMPLACE_ROOT", str(tmp_path / "none"))
+    out = tmp_path / "x.pl"
+    r = CliRunner().invoke(place_cmd, [str(bench_aux("iccad04/ibm01/ibm01.aux")), "--placer", "dreamplace", "--out", str(out)])
+    assert r.exit_code != 0 and "not installed" in str(r.exception)
+    assert not out.exists()
