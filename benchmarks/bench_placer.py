@@ -1,4 +1,4 @@
-"""Benchmark the built-in placer against DREAMPlace's reference runs (not a unit test).
+"""Benchmark the built-in placer and DREAMPlace side by side (stored reference runs without an install).
 
     FLOW_BENCHMARKS=../shared/benchmarks python benchmarks/bench_placer.py [--mode fixed|mixed|both]
         [--designs ibm01,ibm02] [--generated small|adaptec1|none] [--json OUT.json]
@@ -12,8 +12,9 @@ import sys
 
 from flow.placer.bench import DESIGNS, run_generated_check, run_placer_bench
 
-COLS = ("design", "mode", "hpwl", "dreamplace_hpwl", "hpwl_ratio", "legal", "macros_untouched", "wall_s",
-        "cpu_s", "dreamplace_wall_s", "wall_ratio", "cpu_ratio")
+COLS = ("design", "mode", "reference", "hpwl", "dreamplace_hpwl", "hpwl_ratio", "legal", "dreamplace_legal",
+        "macros_untouched", "wall_s", "cpu_s", "dreamplace_wall_s", "dreamplace_cpu_s", "wall_ratio", "cpu_ratio",
+        "peak_mb", "dreamplace_peak_mb")
 
 
 def _fmt(v) -> str:

@@ -256,7 +256,7 @@ PLACER_COLUMNS = (("design", "design", "s"), ("ref", "reference", "s"), ("HPWL",
 
 def placer_table(result: dict) -> str:
     """One line per design: built-in against DREAMPlace (live: same run; stored: the reference files)."""
-    lines = ["  ".join(f"{h:>9s}" for h, _, _ in PLACER_COLUMNS)]
+    lines = ["  ".join(f"{h:>11s}" for h, _, _ in PLACER_COLUMNS)]
     for r in result["results"]:
         if not r.get("ok"):
             lines.append(f"{r['design']:>9s}  FAILED after {r['wall_s']:.1f} s: {r.get('error', '')}")
@@ -265,7 +265,7 @@ def placer_table(result: dict) -> str:
         for _, key, fmt in PLACER_COLUMNS:
             v = r.get(key)
             cells.append(format(v, fmt) if isinstance(v, int | float) and not isinstance(v, bool) else str(v or "-"))
-        lines.append("  ".join(f"{c:>9s}" for c in cells))
+        lines.append("  ".join(f"{c:>11s}" for c in cells))
         if r.get("dreamplace_error"):
             lines.append(f"{'':>9s}  DREAMPlace failed: {r['dreamplace_error']}")
     return "\n".join(lines)

@@ -111,6 +111,7 @@ def test_place_with_dreamplace_not_installed_is_a_clear_error(monkeypatch, tmp_p
 
     monkeypatch.setenv("DREAMPLACE_ROOT", str(tmp_path / "none"))
     out = tmp_path / "x.pl"
-    r = CliRunner().invoke(place_cmd, [str(bench_aux("iccad04/ibm01/ibm01.aux")), "--placer", "dreamplace", "--out", str(out)])
+    aux = bench_aux("iccad04/ibm01/ibm01.aux")
+    r = CliRunner().invoke(place_cmd, [str(aux), "--placer", "dreamplace", "--out", str(out)])
     assert r.exit_code != 0 and "not installed" in str(r.exception)
     assert not out.exists()
