@@ -70,20 +70,22 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
     ref_dir = reference_dir(benchmarks)
     refs = read_reference(ref_dir)
     d = load_design(design, benchmarks)
-    work = Path(work or tempfile.mkdtemp(prefix=f"bench_{design}_"))
+    name = d.name
+    has_ref = (name, "fixed_macros") in refs  # ICCAD04: DREAMPlace's macros and runs are stored
+    work = Path(work or tempfile.mkdtemp(prefix=f"bench_{name}_"))
     work.mkdir(parents=True, exist_ok=True)
-    out = work / f"{design}.{mode}.{placer}.pl"
+    out = work / f"{name}.{mode}.{placer}.pl"
     cmd = [sys.executable, "-c", _LAUNCHER, sys.executable, "-c", "from flow.cli import main; main()", "place",
            design, "--seed", str(seed), "--out", str(out), "--device", device, "--placer", placer, "--quiet"]
     if placer == "builtin":
-        cmd += ["--log", str(work / f"{design}.{mode}.log")]
-    macros_pl = ref_dir / f"{design}.macros.pl"
-    if mode == "fixed":
-        cmd += ["--fixed-macros", str(macros_pl)]
-    elif mode == "mixed":
-        cmd += ["--mixed"]
-    else:
+        cmd += ["--log", str(work / f"{name}.{mode}.log")]
+    macros_pl = ref_dir / f"{name}.macros.pl" if has_ref else None  # else: the design's own macros
+    if mode not in ("fixed", "mixed"):
         raise FlowError(f"unknown bench mode {mode!r}")
+    if mode == "mixed":
+        cmd += ["--mixed"]
+    elif macros_pl is not None:
+        cmd += ["--fixed-macros", str(macros_pl)]
     if benchmarks:
         cmd += ["--benchmarks", str(benchmarks)]
     cmd += list(extra or [])
@@ -93,7 +95,7 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
     cpu = _child_cpu() - cpu0
-    row: dict = {"design": design, "mode": mode, "placer": placer, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
+    row: dict = {"design": name, "mode": mode, "placer": placer, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
                  "peak_mb": _peak_mb(proc.stderr)}
     if proc.returncode != 0:
         text = "\n".join(ln for ln in (proc.stderr or proc.stdout).splitlines() if not ln.startswith("PEAK_RSS_KB"))
@@ -103,14 +105,18 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
     rep = check_legality(d, placed)
     h = hpwl(d, placed)
     row.update(ok=True, hpwl=h, legal=bool(rep.legal))
+    m = d.macro_mask
     if mode == "fixed":
-        ref = refs[(design, "fixed_macros")]
-        mac = read_placement(macros_pl, d, require_all=False)
-        m = d.macro_mask
+        mac = read_placement(macros_pl, d, require_all=False) if macros_pl is not None else d.placement
         row["macros_untouched"] = bool(np.array_equal(placed.x[m], mac.x[m]) and np.array_equal(placed.y[m], mac.y[m]))
+    if not has_ref:
+        row["reference"] = "none"
+        return row
+    if mode == "fixed":
+        ref = refs[(name, "fixed_macros")]
         dp_h, dp_t = float(ref["hpwl_exact"]), float(ref["wall_s"])
     else:
-        a, b = refs[(design, "mixed_size")], refs[(design, "mixed_size_1thread")]
+        a, b = refs[(name, "mixed_size")], refs[(name, "mixed_size_1thread")]
         dp_h = min(float(a["hpwl_exact"]), float(b["hpwl_exact"]))
         dp_t = float(b["wall_s"])
     row.update(reference="stored", dreamplace_hpwl=dp_h, hpwl_ratio=round(h / dp_h, 4), dreamplace_wall_s=dp_t,
@@ -144,7 +150,8 @@ def run_placer_bench(designs=DESIGNS, mode: str = "fixed", *, benchmarks: Path |
         live = dreamplace_root() is not None
     rows = []
     for d in designs:
-        kw = dict(benchmarks=benchmarks, seed=seed, device=device, work=None if work is None else Path(work) / d)
+        sub = Path(d).stem if d.endswith(".aux") else d  # a design given as a path: its name
+        kw = dict(benchmarks=benchmarks, seed=seed, device=device, work=None if work is None else Path(work) / sub)
         row = run_one(d, mode, **kw)
         if live:
             row = against_live(row, run_one(d, mode, placer="dreamplace", **kw))

@@ -115,3 +115,18 @@ def test_place_with_dreamplace_not_installed_is_a_clear_error(monkeypatch, tmp_p
     r = CliRunner().invoke(place_cmd, [str(aux), "--placer", "dreamplace", "--out", str(out)])
     assert r.exit_code != 0 and "not installed" in str(r.exception)
     assert not out.exists()
+
+
+def test_bench_suite_placer_takes_a_design_path(monkeypatch, tmp_path):
+    """A design with no stored reference, given as a path: placed with its own macros fixed, the row says
+    `reference: none` when no DREAMPlace is installed."""
+    from flow.bookshelf.writer import write_design
+    from flow.generate import generate_design
+    from flow.placer.bench import run_placer_bench
+
+    monkeypatch.setenv("DREAMPLACE_ROOT", str(tmp_path / "none"))
+    d, ref = generate_design(cells=600, macros=4, pads=16, seed=3, name="pathdesign")
+    aux = write_design(d, tmp_path / "design", name="pathdesign", placement=ref)  # its legal macros
+    row = run_placer_bench([str(aux)], "fixed", work=tmp_path / "work")[0]
+    assert row["design"] == "pathdesign" and row["reference"] == "none"
+    assert row["ok"] and row["legal"] and row["macros_untouched"] and row["peak_mb"] > 0
