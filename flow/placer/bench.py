@@ -58,6 +58,14 @@ def _peak_mb(stderr: str) -> float | None:
     return None
 
 
+def generated_reference(design: str) -> Path | None:
+    """A `flow generate` design's hidden legal placement (`<name>.ref.pl` beside its `.aux`), whose macros
+    the fixed mode keeps; None otherwise (the design's own macros are kept)."""
+    p = Path(design)
+    ref = p.with_name(f"{p.stem}.ref.pl")
+    return ref if p.suffix == ".aux" and ref.is_file() else None
+
+
 def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int = 0, device: str = "cpu",
             work: Path | None = None, extra: list[str] | None = None, placer: str = "builtin") -> dict:
     """Place one design in `mode` ('fixed' or 'mixed') with `placer` in a child process and evaluate it;
@@ -79,7 +87,7 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
            design, "--seed", str(seed), "--out", str(out), "--device", device, "--placer", placer, "--quiet"]
     if placer == "builtin":
         cmd += ["--log", str(work / f"{name}.{mode}.log")]
-    macros_pl = ref_dir / f"{name}.macros.pl" if has_ref else None  # else: the design's own macros
+    macros_pl = ref_dir / f"{name}.macros.pl" if has_ref else generated_reference(design)
     if mode not in ("fixed", "mixed"):
         raise FlowError(f"unknown bench mode {mode!r}")
     if mode == "mixed":

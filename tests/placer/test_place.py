@@ -130,3 +130,15 @@ def test_bench_suite_placer_takes_a_design_path(monkeypatch, tmp_path):
     row = run_placer_bench([str(aux)], "fixed", work=tmp_path / "work")[0]
     assert row["design"] == "pathdesign" and row["reference"] == "none"
     assert row["ok"] and row["legal"] and row["macros_untouched"] and row["peak_mb"] > 0
+
+
+def test_bench_keeps_a_generated_designs_reference_macros(tmp_path):
+    """`flow generate` writes <name>.ref.pl beside the .aux: the placer suite's fixed mode keeps those macros."""
+    from flow.placer.bench import generated_reference
+
+    aux = tmp_path / "g.aux"
+    aux.write_text("RowBasedPlacement : g.nodes g.nets g.wts g.pl g.scl\n")
+    assert generated_reference(str(aux)) is None
+    (tmp_path / "g.ref.pl").write_text("UCLA pl 1.0\n")
+    assert generated_reference(str(aux)) == tmp_path / "g.ref.pl"
+    assert generated_reference("ibm01") is None
