@@ -148,8 +148,8 @@ class CellGuidance:
         tx, ty = self.target(x0, step, num_steps)
         if cfg.start == "x0":
             gp.set_centres(slots, tx, ty)
-        pull = self.pull_toward(slots, tx, ty) if cfg.anchor > 0 or cfg.edge_pull > 0 else None
-        ran = gp.run(max(budget, 1 if last else 0), on_step=pull)
+        pull = self.pulls(slots, tx, ty) if cfg.anchor > 0 or cfg.edge_pull > 0 else None
+        ran = gp.run(max(budget, 1), on_step=pull)  # a leg here has budget > 0 unless it is the last
         c = centres_of(gp, self.c_nodes)
         info = {"steps": ran, "iterations": gp.iterations, "overflow": round(float(gp.state["overflow"]), 4),
                 "clusters": self.clustered.num_clusters if self.clustered else 0}
@@ -159,14 +159,14 @@ class CellGuidance:
             info.update(flat_iterations=flat_its, flat_overflow=round(float(self.flat.state["overflow"]), 4))
         return self.from_core(c[0], c[1], x0), info
 
-    def pull_toward(self, slots: np.ndarray, tx: np.ndarray, ty: np.ndarray):
+    def pulls(self, slots: np.ndarray, tx: np.ndarray, ty: np.ndarray):
         """The placer's ``on_step``: after iteration i < ``anchor_iterations`` the macros at ``slots``
-        move the fraction ``anchor * (1 - i / anchor_iterations)`` of the way to centres (tx, ty)."""
+        move the fraction ``anchor * (1 - i / anchor_iterations)`` of the way to centres (tx, ty); after
+        every iteration the big ones move toward the core edge (:meth:`edge_step`)."""
         cfg, dev = self.config, self.placer.v.device
         idx = torch.as_tensor(slots, dtype=torch.long, device=dev)
         goal = torch.as_tensor(np.stack([tx, ty]), dtype=self.placer.v.dtype, device=dev)
-
-        edge = self.edge_pull(slots) if cfg.edge_pull > 0 else None
+        edge = self.edge_step(slots) if cfg.edge_pull > 0 else None
 
         def pull(opt, iteration: int) -> None:
             if cfg.anchor > 0 and iteration < cfg.anchor_iterations:
@@ -178,9 +178,9 @@ class CellGuidance:
 
         return pull
 
-    def edge_pull(self, slots: np.ndarray):
+    def edge_step(self, slots: np.ndarray):
         """A step that moves each big macro (``edge_macro_area``) ``edge_pull`` of the way to the
-        nearest core edge, along that edge's axis only."""
+        nearest core edge, along that edge's axis only; None when there is no big macro."""
         gp, cfg = self.placer, self.config
         xl, yl, xh, yh = (float(v) for v in self.design.core)
         area = gp.w_np[slots] * gp.h_np[slots]
@@ -189,21 +189,19 @@ class CellGuidance:
             return None
         dev, dt = gp.v.device, gp.v.dtype
         idx = torch.as_tensor(big, dtype=torch.long, device=dev)
+        col = torch.arange(len(big), device=dev)
         half = torch.as_tensor(np.stack([gp.w_np[big], gp.h_np[big]]) * 0.5, dtype=dt, device=dev)
-        lo = torch.tensor([[xl], [yl]], dtype=dt, device=dev) + half
-        hi = torch.tensor([[xh], [yh]], dtype=dt, device=dev) - half
+        lo = torch.tensor([[xl], [yl]], dtype=dt, device=dev) + half  # centre flush with the left / bottom edge
+        hi = torch.tensor([[xh], [yh]], dtype=dt, device=dev) - half  # ... right / top edge
 
         def step(opt) -> None:
             for z in (opt.u, opt.v):
                 c = z[:, idx]
-                gaps = torch.cat([c - lo, hi - c])  # [4, k]: left, bottom, right, top
-                side = gaps.argmin(0)
+                side = torch.cat([c - lo, hi - c]).argmin(0)  # 0 left, 1 bottom, 2 right, 3 top
                 axis = side % 2
-                goal = torch.where(side < 2, lo[axis, torch.arange(len(big), device=dev)],
-                                   hi[axis, torch.arange(len(big), device=dev)])
-                cur = c[axis, torch.arange(len(big), device=dev)]
-                c[axis, torch.arange(len(big), device=dev)] = cur + cfg.edge_pull * (goal - cur)
-                z[:, idx] = c
+                goal = torch.where(side < 2, lo[axis, col], hi[axis, col])
+                cur = c[axis, col]
+                z[axis, idx] = cur + cfg.edge_pull * (goal - cur)
 
         return step
 
