@@ -67,19 +67,23 @@ def generated_reference(design: str) -> Path | None:
 
 
 def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int = 0, device: str = "cpu",
-            work: Path | None = None, extra: list[str] | None = None, placer: str = "builtin") -> dict:
-    """Place one design in `mode` ('fixed' or 'mixed') with `placer` in a child process and evaluate it;
-    without a live DREAMPlace row to compare with, ratios against the stored reference run."""
+            work: Path | None = None, extra: list[str] | None = None, placer: str = "builtin",
+            refs: dict | None = None) -> dict:
+    """Place one design in `mode` ('fixed' or 'mixed') with `placer` in a child process and measure it
+    (wall, CPU, peak memory, HPWL, legality, macros kept). Fixed mode keeps DREAMPlace's stored macros
+    of an ICCAD04 design (`refs`: :func:`read_reference`), else a generated design's reference macros,
+    else the design's own."""
     from flow.bookshelf import read_placement
     from flow.bookshelf.locate import load_design
     from flow.metrics import hpwl
     from flow.metrics.legality import check_legality
 
+    if mode not in ("fixed", "mixed"):
+        raise FlowError(f"unknown bench mode {mode!r}")
     ref_dir = reference_dir(benchmarks)
-    refs = read_reference(ref_dir)
+    refs = read_reference(ref_dir) if refs is None else refs
     d = load_design(design, benchmarks)
     name = d.name
-    has_ref = (name, "fixed_macros") in refs  # ICCAD04: DREAMPlace's macros and runs are stored
     work = Path(work or tempfile.mkdtemp(prefix=f"bench_{name}_"))
     work.mkdir(parents=True, exist_ok=True)
     out = work / f"{name}.{mode}.{placer}.pl"
@@ -87,9 +91,8 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
            design, "--seed", str(seed), "--out", str(out), "--device", device, "--placer", placer, "--quiet"]
     if placer == "builtin":
         cmd += ["--log", str(work / f"{name}.{mode}.log")]
-    macros_pl = ref_dir / f"{name}.macros.pl" if has_ref else generated_reference(design)
-    if mode not in ("fixed", "mixed"):
-        raise FlowError(f"unknown bench mode {mode!r}")
+    stored = (name, "fixed_macros") in refs  # ICCAD04: DREAMPlace's macros and runs are stored
+    macros_pl = ref_dir / f"{name}.macros.pl" if stored else generated_reference(design)
     if mode == "mixed":
         cmd += ["--mixed"]
     elif macros_pl is not None:
@@ -110,16 +113,19 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
         row.update(ok=False, error=text.strip()[-400:])
         return row
     placed = read_placement(out, d)
-    rep = check_legality(d, placed)
-    h = hpwl(d, placed)
-    row.update(ok=True, hpwl=h, legal=bool(rep.legal))
-    m = d.macro_mask
+    row.update(ok=True, hpwl=hpwl(d, placed), legal=bool(check_legality(d, placed).legal))
     if mode == "fixed":
         mac = read_placement(macros_pl, d, require_all=False) if macros_pl is not None else d.placement
+        m = d.macro_mask
         row["macros_untouched"] = bool(np.array_equal(placed.x[m], mac.x[m]) and np.array_equal(placed.y[m], mac.y[m]))
-    if not has_ref:
-        row["reference"] = "none"
-        return row
+    return row
+
+
+def against_stored(row: dict, refs: dict) -> dict:
+    """The row with its ratios to DREAMPlace's stored reference run (``reference`` none without one)."""
+    name, mode = row["design"], row["mode"]
+    if not row.get("ok") or (name, "fixed_macros") not in refs:
+        return {**row, "reference": "none"} if row.get("ok") else row
     if mode == "fixed":
         ref = refs[(name, "fixed_macros")]
         dp_h, dp_t = float(ref["hpwl_exact"]), float(ref["wall_s"])
@@ -127,18 +133,17 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
         a, b = refs[(name, "mixed_size")], refs[(name, "mixed_size_1thread")]
         dp_h = min(float(a["hpwl_exact"]), float(b["hpwl_exact"]))
         dp_t = float(b["wall_s"])
-    row.update(reference="stored", dreamplace_hpwl=dp_h, hpwl_ratio=round(h / dp_h, 4), dreamplace_wall_s=dp_t,
-               wall_ratio=round(wall / dp_t, 2), cpu_ratio=round(cpu / dp_t, 2))
-    return row
+    return {**row, "reference": "stored", "dreamplace_hpwl": dp_h, "hpwl_ratio": round(row["hpwl"] / dp_h, 4),
+            "dreamplace_wall_s": dp_t, "wall_ratio": round(row["wall_s"] / dp_t, 2),
+            "cpu_ratio": round(row["cpu_s"] / dp_t, 2)}
 
 
 def against_live(builtin: dict, dp: dict) -> dict:
     """The built-in row with its ratios to the DREAMPlace row of the same run."""
-    row = {k: v for k, v in builtin.items() if k not in ("dreamplace_hpwl", "hpwl_ratio", "dreamplace_wall_s",
-                                                         "wall_ratio", "cpu_ratio")}
-    row.update(reference="live", dreamplace_ok=bool(dp.get("ok")), dreamplace_legal=dp.get("legal"),
-               dreamplace_hpwl=dp.get("hpwl"), dreamplace_wall_s=dp.get("wall_s"), dreamplace_cpu_s=dp.get("cpu_s"),
-               dreamplace_peak_mb=dp.get("peak_mb"), dreamplace_error=dp.get("error"))
+    row = {**builtin, "reference": "live", "dreamplace_ok": bool(dp.get("ok")), "dreamplace_legal": dp.get("legal"),
+           "dreamplace_hpwl": dp.get("hpwl"), "dreamplace_wall_s": dp.get("wall_s"),
+           "dreamplace_cpu_s": dp.get("cpu_s"), "dreamplace_peak_mb": dp.get("peak_mb"),
+           "dreamplace_error": dp.get("error")}
     if builtin.get("ok") and dp.get("ok"):
         row.update(hpwl_ratio=round(builtin["hpwl"] / dp["hpwl"], 4),
                    wall_ratio=round(builtin["wall_s"] / dp["wall_s"], 2),
@@ -151,19 +156,21 @@ def against_live(builtin: dict, dp: dict) -> dict:
 def run_placer_bench(designs=DESIGNS, mode: str = "fixed", *, benchmarks: Path | None = None, seed: int = 0,
                      device: str = "cpu", work: Path | None = None, live: bool | None = None) -> list[dict]:
     """One row per design (see :func:`run_one`): the built-in placer, then (``live``; default: when
-    DREAMPlace is installed) DREAMPlace on the same input, compared in the row."""
+    DREAMPlace is installed) DREAMPlace on the same input, compared in the row; else compared with the
+    stored reference run."""
     if live is None:
         from flow.stages.placers import dreamplace_root
 
         live = dreamplace_root() is not None
+    refs = read_reference(reference_dir(benchmarks))
     rows = []
     for d in designs:
         sub = Path(d).stem if d.endswith(".aux") else d  # a design given as a path: its name
-        kw = dict(benchmarks=benchmarks, seed=seed, device=device, work=None if work is None else Path(work) / sub)
+        kw = dict(benchmarks=benchmarks, seed=seed, device=device, refs=refs,
+                  work=None if work is None else Path(work) / sub)
         row = run_one(d, mode, **kw)
-        if live:
-            row = against_live(row, run_one(d, mode, placer="dreamplace", **kw))
-        rows.append(row)
+        rows.append(against_live(row, run_one(d, mode, placer="dreamplace", **kw)) if live
+                    else against_stored(row, refs))
     return rows
 
 
