@@ -1,7 +1,7 @@
 """`run_dreamplace`: one DREAMPlace run in a subprocess, fenced by checks.
 
 work_dir/
-  input/<design>.{aux,nodes,nets,wts,pl,scl}   normalized Bookshelf (fixed objects /FIXED, movable N)
+  input/<design>.{aux,nodes,nets,wts,pl,scl}   normalized Bookshelf (fixed objects /FIXED as oriented, movable N)
   params.json                                  the effective parameters
   dreamplace.log                               stdout+stderr of the run
   results/<design>/<design>.gp.pl              DREAMPlace's result (post legalization/detailed placement)
@@ -18,7 +18,7 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +32,6 @@ from flow.dreamplace.locate import dreamplace_version, find_dreamplace
 from flow.dreamplace.log import LogReport, parse_log
 from flow.dreamplace.params import apply_overrides, bins_for, default_threads, render_params, result_path
 from flow.errors import BookshelfError, ExternalToolError, FlowError
-from flow.metrics.hpwl import oriented_offsets
 
 log = logging.getLogger(__name__)
 TAIL_LINES = 40
@@ -84,34 +83,21 @@ def check_names(design: Design) -> None:
 
 def write_input(design: Design, placement: Placement, fixed: np.ndarray, out_dir: Path) -> Path:
     """The normalized Bookshelf copy DREAMPlace reads: every node in `fixed` (and every terminal)
-    written /FIXED, every node in orientation N. DREAMPlace ignores orientation, so a fixed node's
-    orientation is baked in: its oriented footprint goes to `.nodes` and its pins' oriented offsets
-    to `.nets` (same lower-left corner), and DREAMPlace sees the geometry the flow evaluates."""
+    written /FIXED in its own orientation, every movable node in orientation N. DREAMPlace 4.x turns a fixed
+    node to N itself (PyPlaceDB::convertOrient: footprint and pin offsets rotated and flipped exactly as
+    `flow.metrics.hpwl.oriented_offsets` does, for all eight orientations), so it sees the geometry the
+    flow evaluates, and the same input, to the unit, as DREAMPlace run by hand on the design's own files
+    (its pins snap to integer offsets before the turn, so a copy turned by the flow would not be)."""
     fixed = np.asarray(fixed, dtype=bool) | design.terminal
     p = placement.copy()
-    turned = fixed & (p.orient != ORIENT_CODE["N"])
-    d = design
-    if turned.any():
-        w, h = design.oriented_size(p.orient)
-        pin_turned = turned[design.pin_node]
-        ox, oy = oriented_offsets(design.pin_dx, design.pin_dy, p.orient[design.pin_node])
-        d = replace(
-            design,
-            width=np.where(turned, w, design.width),
-            height=np.where(turned, h, design.height),
-            pin_dx=np.where(pin_turned, ox, design.pin_dx),
-            pin_dy=np.where(pin_turned, oy, design.pin_dy),
-            _kind=None,
-            _index=None,
-        )
-    p.orient[:] = ORIENT_CODE["N"]
+    p.orient[~fixed] = ORIENT_CODE["N"]
     p.fixed_flag = fixed.copy()
     lost = ~fixed & ~(np.isfinite(p.x) & np.isfinite(p.y))
     if lost.any():  # movable nodes without a position start at the core centre (DREAMPlace re-inits them)
         xl, yl, xh, yh = design.core
         p.x[lost], p.y[lost] = (xl + xh) / 2, (yl + yh) / 2
     out_dir.mkdir(parents=True, exist_ok=True)
-    return write_design(d.with_placement(p), out_dir, name=design.name, placement=p, fixed=fixed)
+    return write_design(design.with_placement(p), out_dir, name=design.name, placement=p, fixed=fixed)
 
 
 def run_dreamplace(

@@ -4,9 +4,12 @@ detailed placement of the cells it moved).
 Repaired (cell-level; the placer's macros and every fixed object stay exactly where they are):
   `cells_off_row`, `cells_off_site`, `cell_cell_overlaps`, `cell_macro_overlaps`, and `outside_core` when
   only std cells lie outside the core.
-Not repaired, the seed fails (the macro positions are the method's answer, fixed objects are the design's):
-  `fixed_moved` (a fixed macro or pad moved), `macro_macro_overlaps`, a movable macro outside the core,
-  and any cell-level illegality the legalizer cannot resolve (no room left in the rows).
+Repaired only where the placer itself placed the macros (a mixed-size method, whose placement is the
+result): `macro_macro_overlaps` and movable macros outside the core, by the flow's macro legalizer
+(minimal displacement, fixed objects stay) before the cells.
+Not repaired, the seed fails (otherwise the macro positions are the method's answer, already legalized by
+the flow; fixed objects are the design's): `fixed_moved` (a fixed macro or pad moved), macro overlaps or a
+macro outside the core, and any cell-level illegality the legalizer cannot resolve (no room left in rows).
 """
 
 from __future__ import annotations
@@ -18,7 +21,9 @@ from flow.errors import PlacementError
 from flow.metrics import hpwl
 
 REPAIR = "built-in Abacus cell legalizer, then one round of detailed placement of the cells it moved (flow.placer)"
+MACRO_REPAIR = "the flow's macro legalizer (flow.macrolegal, minimal displacement), then " + REPAIR
 REPAIRABLE = ("cells_off_row", "cells_off_site", "cell_cell_overlaps", "cell_macro_overlaps", "outside_core")
+MACRO_REPAIRABLE = ("macro_macro_overlaps", "macros_outside_core")
 TOL = 1e-6
 
 
@@ -37,14 +42,31 @@ def outside_core(design: Design, placement: Placement) -> list[tuple[str, float]
     return [(str(d.node_names[m[i]]), float(dist[i])) for i in order if dist[i] > TOL]
 
 
-def unrepairable(design: Design, placement: Placement, found: dict) -> dict:
-    """The violations the finalize stage does not repair (empty: it may try)."""
+def unrepairable(design: Design, placement: Placement, found: dict, macros: bool = False) -> dict:
+    """The violations the finalize stage does not repair (empty: it may try); `macros`: the placer placed
+    the macros, so their overlaps and a macro outside the core are repairable too."""
     bad = {k: v for k, v in found.items() if k not in REPAIRABLE}
     if found.get("outside_core"):
         n = len(outside_core(design, placement))
         if n:
             bad["macros_outside_core"] = n
+    if macros:
+        bad = {k: v for k, v in bad.items() if k not in MACRO_REPAIRABLE}
     return bad
+
+
+def macro_violations(found: dict, design: Design, placement: Placement) -> bool:
+    """Whether the macros themselves need the macro legalizer (overlapping, or outside the core)."""
+    return bool(found.get("macro_macro_overlaps")) or bool(outside_core(design, placement))
+
+
+def repair_macros(design: Design, placement: Placement) -> tuple[Placement, dict]:
+    """The movable macros legalized by the flow's macro legalizer; (placement, what moved)."""
+    from flow.macrolegal import legalize_macros
+
+    res = legalize_macros(design, placement)
+    return res.placement, {"macros_moved": res.moved, "macro_displacement_total": res.displacement_total,
+                           "macro_displacement_max": res.displacement_max}
 
 
 def _moved_stats(before: Placement, after: Placement, nodes: np.ndarray) -> dict:
@@ -82,16 +104,23 @@ def repair_cells(design: Design, placement: Placement, seed: int) -> tuple[Place
     return out, report
 
 
-def repair(design: Design, placement: Placement, found: dict, seed: int, evidence: str = "") -> tuple[Placement, dict]:
+def repair(design: Design, placement: Placement, found: dict, seed: int, evidence: str = "",
+           macros: bool = False) -> tuple[Placement, dict]:
     """Repair `placement` whose violations are `found`, or raise PlacementError naming why it cannot be
-    (with `evidence`, e.g. the placer's own log line, appended)."""
+    (with `evidence`, e.g. the placer's own log line, appended). `macros`: the placer placed the macros (a
+    mixed-size method), so overlapping macros are legalized first."""
     why = f"; {evidence}" if evidence else ""
-    bad = unrepairable(design, placement, found)
+    bad = unrepairable(design, placement, found, macros)
     if bad:
         raise PlacementError(f"final placement not legal and not repairable by the flow ({bad}; all: {found}): "
                              f"the flow does not move a method's macros or a fixed object{why}")
     try:
-        return repair_cells(design, placement, seed)
+        if not (macros and macro_violations(found, design, placement)):
+            return repair_cells(design, placement, seed)
+        start, moved = repair_macros(design, placement)
+        out, report = repair_cells(design, start, seed)
+        report.update(moved, method=MACRO_REPAIR, hpwl_before=float(hpwl(design, placement)))
+        return out, report
     except PlacementError as exc:
         raise PlacementError(f"final placement not legal ({found}) and the cell legalizer cannot repair it: "
                              f"{exc}{why}") from exc

@@ -142,7 +142,7 @@ def _placer_evidence(ctx: SeedContext) -> str:
 
 
 def run_finalize(ctx: SeedContext, placement: Placement) -> StageOut:
-    from flow.stages.repair import REPAIR, repair
+    from flow.stages.repair import repair
 
     d = ctx.design
     pads = _moved(placement, d.placement, d.pad_mask)
@@ -159,17 +159,26 @@ def run_finalize(ctx: SeedContext, placement: Placement) -> StageOut:
         return StageOut(placement, {}, {"legal": True, "repaired": False})
     before = rep.found()
     evidence = _placer_evidence(ctx)
-    ctx.log.warning("finalize: not legal (%s); repairing with %s", before, REPAIR)
-    fixed, report = repair(d, placement, before, ctx.seed, evidence)
+    ctx.log.warning("finalize: not legal (%s); repairing", before)
+    macros = bool(ctx.stage_info.get("place", {}).get("passed_through"))  # the placer's own macros
+    fixed, report = repair(d, placement, before, ctx.seed, evidence, macros=macros)
     rep2 = check_legality(d, fixed)
     if not rep2.legal:
         raise PlacementError(f"final placement still not legal after repair: {rep2.found()}"
                              + (f"; {evidence}" if evidence else ""))
-    warn = (f"illegal placement ({before}) repaired by {REPAIR}: {report['cells_moved']} cells moved, "
+    warn = (f"illegal placement ({before}) repaired by {report['method']}: {report['macros_moved']} macros moved"
+            f"{_macro_moves(report)}, {report['cells_moved']} cells moved, "
             f"displacement total {report['displacement_total']:.6g} max {report['displacement_max']:.6g}; "
             f"HPWL {report['hpwl_before']:.6g} -> {report['hpwl_after']:.6g}")
     return StageOut(fixed, {}, {"legal": True, "repaired": True, "violations_before_repair": before,
                                 "repair": report, "warnings": [warn]})
+
+
+def _macro_moves(report: dict) -> str:
+    if not report.get("macros_moved"):
+        return ""
+    return (f" (displacement total {report['macro_displacement_total']:.6g} max "
+            f"{report['macro_displacement_max']:.6g})")
 
 
 # ----- evaluate ----------------------------------------------------------------------------------

@@ -84,7 +84,7 @@ def test_success_ibm01(standin, tmp_path):
     assert (q.orient[~fixed] == ORIENT_CODE["N"]).all()
     gp = (tmp_path / "dp" / "results" / "ibm01" / "ibm01.gp.pl").read_text()
     assert " : FS" in gp  # the stand-in writes FS on odd rows, as DREAMPlace does
-    # the logged wHPWL is the flow's own exact HPWL of the result (orientations baked into the copy)
+    # the logged wHPWL is the flow's own exact HPWL of the result (fixed nodes' orientations turned by DREAMPlace)
     assert res.whpwl == pytest.approx(hpwl(d, q, weighted=True), rel=1e-5)
     xl, yl, xh, yh = d.core
     cells = ~fixed

@@ -24,8 +24,9 @@ def _reference(design: str, run: str) -> float:
 
 
 def test_fixed_macros_ibm01_matches_the_reference(ibm01, tmp_path):
-    """Cells around DREAMPlace's own ibm01 macros: legal, macros untouched, HPWL within 1% of the reference
-    run; the adapter's log parser reads the real log."""
+    """Cells around DREAMPlace's own ibm01 macros: legal, macros untouched; with the reference run's seed and
+    thread count its HPWL exactly (the adapter's copy is, to the unit, the input DREAMPlace reads from the
+    design's own files); the adapter's log parser reads the real log."""
     from flow.methods.registry import get_method
     from flow.metrics import hpwl
     from flow.metrics.legality import check_legality
@@ -34,10 +35,11 @@ def test_fixed_macros_ibm01_matches_the_reference(ibm01, tmp_path):
     start = get_method(f"pl:{macros_pl}").sample(ibm01, seed=0, device="cpu", work_dir=tmp_path,
                                                  options={}).placement
     mac = ibm01.macro_mask
-    res = run_dreamplace(ibm01, start, fixed=ibm01.fixed | mac, work_dir=tmp_path, seed=1, device="cpu", timeout=900)
+    res = run_dreamplace(ibm01, start, fixed=ibm01.fixed | mac, work_dir=tmp_path, seed=0, device="cpu", timeout=900,
+                         overrides={"num_threads": 1})
     assert np.array_equal(res.placement.x[mac], start.x[mac]) and np.array_equal(res.placement.y[mac], start.y[mac])
     assert check_legality(ibm01, res.placement).legal
-    assert hpwl(ibm01, res.placement) == pytest.approx(_reference("ibm01", "fixed_macros"), rel=0.01)
+    assert hpwl(ibm01, res.placement) == pytest.approx(_reference("ibm01", "fixed_macros"), rel=1e-6)
     rep = parse_log(res.log_path.read_text())
     assert rep.ok and rep.iterations > 100 and rep.legalized and rep.detailed
     assert rep.whpwl == pytest.approx(res.whpwl)
@@ -74,8 +76,10 @@ def test_mixed_size_is_one_run_through_the_flow(gen_aux, tmp_path):
 
 
 def test_ibm06_mixed_size_illegal_result_is_repaired_and_marked(tmp_path):
-    """DREAMPlace's mixed-size ibm06 (2 threads) ends `Independent set matching legal flag = 0` with a macro
-    over two cells: the finalize stage repairs it, metrics.json says what moved; the log parser reads it."""
+    """DREAMPlace's mixed-size ibm06 (2 threads) ends `Independent set matching legal flag = 0` with two
+    macro-macro overlaps, as in reference.csv (the same input as DREAMPlace run by hand, so the same result):
+    the finalize stage repairs it with the macro legalizer (the shifts of 21 and 9 sites the reference's
+    macros.pl notes), metrics.json says what moved; the log parser reads it."""
     from tests.conftest import bench_aux
 
     bench_aux("iccad04/ibm06/ibm06.aux")
@@ -86,9 +90,11 @@ def test_ibm06_mixed_size_illegal_result_is_repaired_and_marked(tmp_path):
     m = _metrics(tmp_path / "runs")
     assert m["legal"] is True and m["repaired_in_finalize"] is True, m.get("violations_before_repair")
     assert "Independent set matching legal flag = 0" in m["dreamplace_illegal"][0]
-    assert set(m["violations_before_repair"]) == {"cell_macro_overlaps"}
+    assert m["violations_before_repair"] == {"macro_macro_overlaps": 2}
     rep = m["repair"]
-    assert rep["macros_moved"] == 0 and 1 <= rep["cells_moved"] <= 20
+    assert rep["macros_moved"] == 2 and rep["macro_displacement_total"] == pytest.approx(30)
+    assert rep["cells_moved"] <= 20
+    assert rep["hpwl_before"] == pytest.approx(_reference("ibm06", "mixed_size"), rel=1e-6)
     assert "repaired by" in r.stderr and "Independent set matching legal flag = 0" in r.stderr
     assert m["hpwl"] == pytest.approx(_reference("ibm06", "mixed_size"), rel=0.02)
     log = parse_log((tmp_path / "runs" / "ibm06" / "dreamplace-mixed" / "seed0" / "sample" /

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flow.bookshelf import read_placement, write_design
+from flow.bookshelf import read_design, read_placement, write_design
+from flow.metrics import check_legality
 from flow.stages.runner import RunConfig, resolve, run_seed
 
 pytest.importorskip("flow.placer", reason="built-in placer not in this build")
@@ -72,8 +73,6 @@ def legal_aux(gen_design, ref_pl, tmp_path):
 
 
 def test_an_illegal_dreamplace_mixed_result_is_repaired_and_marked(legal_aux, tmp_path, monkeypatch, capsys):
-    from flow.bookshelf import read_design
-    from flow.metrics import check_legality
     from flow.tables import build_table
 
     monkeypatch.setenv("DREAMPLACE_ROOT", str(STANDIN))
@@ -101,13 +100,20 @@ def test_an_illegal_dreamplace_mixed_result_is_repaired_and_marked(legal_aux, tm
     assert r"$^\dagger$" in paths["tex"].read_text()
 
 
-def test_overlapping_macros_in_a_mixed_result_fail_the_seed_with_dreamplaces_line(gen_design, tmp_path,
-                                                                                     monkeypatch):
+def test_overlapping_macros_in_a_mixed_result_are_legalized_and_marked(gen_design, tmp_path, monkeypatch, capsys):
+    """A mixed-size method's macros are the placer's own: overlapping ones are legalized in finalize by the
+    flow's macro legalizer, then the cells; metrics.json and the run's output say what moved."""
     monkeypatch.setenv("DREAMPLACE_ROOT", str(STANDIN))  # the stand-in keeps the .pl's overlapping macros
     monkeypatch.delenv("DREAMPLACE_STANDIN_MODE", raising=False)
     r = run_seed(gen_design, _cfg(tmp_path, "dreamplace-mixed", placer="dreamplace", params={}), 0)
-    assert r.status == "failed" and r.stage == "finalize"
+    assert r.status == "ok", r
     m = _json(r.folder, "metrics.json")
-    assert m["error"] == "PlacementError" and "not repairable" in m["reason"]
-    assert "macro_macro_overlaps" in m["reason"] and "DREAMPlace's log (" in m["reason"]
-    assert "Macro legality check FAILED" in m["reason"] or "overlaps with macro" in m["reason"]
+    assert m["legal"] is True and m["repaired_in_finalize"] is True
+    assert m["violations_before_repair"].get("macro_macro_overlaps", 0) >= 1
+    rep = m["repair"]
+    assert rep["macros_moved"] >= 1 and rep["macro_displacement_max"] > 0 and "macro legalizer" in rep["method"]
+    d = gen_design
+    assert check_legality(d, read_placement(r.folder / "04-final.pl", d)).legal
+    err = capsys.readouterr().err
+    assert "DREAMPlace reported its mixed-size result illegal" in err
+    assert f"{rep['macros_moved']} macros moved" in err

@@ -10,7 +10,7 @@ import pytest
 
 from flow.bookshelf import read_placement
 from flow.errors import PlacementError
-from flow.metrics import check_legality
+from flow.metrics import check_legality, hpwl
 from flow.stages.repair import REPAIRABLE, repair
 
 pytest.importorskip("flow.placer.legalize")
@@ -86,6 +86,22 @@ def test_overlapping_or_outside_macros_are_not_repaired(legal):
     q.x[a] = d.core[2] - 1.0  # reaches past the right edge of the core
     with pytest.raises(PlacementError, match="macros_outside_core"):
         repair(d, q, check_legality(d, q).found(), seed=0)
+
+
+def test_a_placers_own_macros_are_legalized_first(legal):
+    """macros=True (a mixed-size method): overlapping and outside macros go through the macro legalizer,
+    then the cells; the report says how far the macros moved."""
+    d = legal
+    a, b, c = np.flatnonzero(d.macro_mask & d.movable)[:3]
+    p = d.placement.copy()
+    p.x[b], p.y[b] = p.x[a] + 1.0, p.y[a]
+    p.x[c] = d.core[2] - 1.0  # c reaches past the right edge of the core
+    found = check_legality(d, p).found()
+    assert found.get("macro_macro_overlaps") and found.get("outside_core")
+    out, rep = repair(d, p, found, seed=0, macros=True)
+    assert check_legality(d, out).legal
+    assert rep["macros_moved"] >= 2 and rep["macro_displacement_max"] > 0 and "macro legalizer" in rep["method"]
+    assert rep["hpwl_before"] == pytest.approx(hpwl(d, p))
 
 
 def test_no_room_for_the_cells_fails_naming_the_legalizer(legal):

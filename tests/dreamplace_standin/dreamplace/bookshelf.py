@@ -166,6 +166,30 @@ def read_scl(path):
     return rows
 
 
+# PyPlaceDB::convertOrient: a fixed node in orientation O is turned to N (rotation, then a flip about the
+# Y axis); written here on centre-relative pin offsets. Rotated ones (E, W, FE, FW) swap width and height.
+_TURN = {
+    "S": lambda dx, dy: (-dx, -dy), "E": lambda dx, dy: (dy, -dx), "W": lambda dx, dy: (-dy, dx),
+    "FN": lambda dx, dy: (-dx, dy), "FS": lambda dx, dy: (dx, -dy), "FE": lambda dx, dy: (-dy, -dx),
+    "FW": lambda dx, dy: (dy, dx),
+}
+
+
+def convert_orient(w, h, pin_node, dx, dy, orient, fixed):
+    """Footprints and pin offsets of the fixed nodes turned to N (movable nodes' orientations are ignored)."""
+    w, h, dx, dy = w.copy(), h.copy(), dx.copy(), dy.copy()
+    orient = np.asarray(orient, dtype=object)
+    for name, turn in _TURN.items():
+        nodes = fixed & (orient == name)
+        if not nodes.any():
+            continue
+        pins = nodes[pin_node]
+        dx[pins], dy[pins] = turn(dx[pins], dy[pins])
+        if name in ("E", "W", "FE", "FW"):
+            w[nodes], h[nodes] = h[nodes], w[nodes]
+    return w, h, dx, dy
+
+
 def read_design(aux):
     f = read_aux(aux)
     names, w, h, term = read_nodes(f["nodes"])
@@ -176,6 +200,7 @@ def read_design(aux):
         for k, v in read_wts(f["wts"], {nm: i for i, nm in enumerate(net_names)}, index).items():
             weights[k] = v
     x, y, orient, fixed, tags = read_pl(f["pl"], index, len(names))
+    w, h, dx, dy = convert_orient(w, h, pin_node, dx, dy, orient, fixed | term)
     rows = read_scl(f["scl"])
     return {
         "names": names, "w": w, "h": h, "terminal": term, "x": x, "y": y, "orient": orient, "fixed": fixed,
