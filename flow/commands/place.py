@@ -54,9 +54,12 @@ def _parse_params(items: tuple[str, ...]) -> dict:
 @click.option("--param", "param", multiple=True, help="Placer parameter KEY=VALUE (see PlacerParams).")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("--quiet", is_flag=True, help="No progress bars.")
+@click.option("--timeout", type=float, default=3600.0, show_default=True,
+              help="--placer dreamplace: seconds before its run is stopped (a failure).")
 @benchmarks_option
 def place(design: str, fixed_macros: str | None, mixed: bool, placer: str, seed: int, out: str, device: str | None,
-          log_file: str | None, param: tuple[str, ...], as_json: bool, quiet: bool, benchmarks: str | None) -> None:
+          log_file: str | None, param: tuple[str, ...], as_json: bool, quiet: bool, timeout: float,
+          benchmarks: str | None) -> None:
     """Place DESIGN's std cells around its macros (or everything with --mixed) and write OUT.pl."""
     from pathlib import Path
 
@@ -80,7 +83,8 @@ def place(design: str, fixed_macros: str | None, mixed: bool, placer: str, seed:
     elif not mixed:
         placement.fixed_flag[macros] = True
     if placer == "dreamplace":
-        res = _run_dreamplace(d, placement, mixed=mixed, seed=seed, device=device, out=Path(out), params=param)
+        res = _run_dreamplace(d, placement, mixed=mixed, seed=seed, device=device, out=Path(out), params=param,
+                              timeout=timeout)
     else:
         res = run(d, placement, mixed=mixed, seed=seed, device=device, params=params,
                   log_path=Path(log_file) if log_file else None, progress=not quiet)
@@ -101,7 +105,8 @@ def place(design: str, fixed_macros: str | None, mixed: bool, placer: str, seed:
         click.echo(f"{d.name}: HPWL {res.hpwl:.6g}, legal {res.legal}, {how}, {t:.1f} s -> {out}")
 
 
-def _run_dreamplace(design, placement, *, mixed: bool, seed: int, device: str | None, out, params: tuple[str, ...]):
+def _run_dreamplace(design, placement, *, mixed: bool, seed: int, device: str | None, out, params: tuple[str, ...],
+                    timeout: float = 3600.0):
     """DREAMPlace through the flow's adapter (work folder beside OUT), as a result with the built-in
     placer's fields (placement, hpwl, legal, iterations, times)."""
     import time
@@ -118,7 +123,7 @@ def _run_dreamplace(design, placement, *, mixed: bool, seed: int, device: str | 
     t0 = time.perf_counter()
     placed, _, info = (place_mixed if mixed else place_cells)(
         design, placement, placer="dreamplace", seed=seed, device=device or "cpu",
-        work_dir=out.parent / f"{out.stem}.dreamplace", placer_params={}, timeout=3600.0)
+        work_dir=out.parent / f"{out.stem}.dreamplace", placer_params={}, timeout=timeout)
     legal = check_legality(design, placed).legal
     return SimpleNamespace(placement=placed, hpwl=hpwl(design, placed), legal=bool(legal), iterations=0,
                            times={"total": time.perf_counter() - t0, "dreamplace": info.get("dreamplace_seconds", 0.0)})

@@ -40,6 +40,9 @@ def read_reference(ref_dir: Path) -> dict[tuple[str, str], dict]:
         return {(r["design"], r["run"]): r for r in csv.DictReader(f)}
 
 
+DREAMPLACE_TIMEOUT = 6 * 3600.0
+
+
 def _child_cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
@@ -91,6 +94,8 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
            design, "--seed", str(seed), "--out", str(out), "--device", device, "--placer", placer, "--quiet"]
     if placer == "builtin":
         cmd += ["--log", str(work / f"{name}.{mode}.log")]
+    else:  # a bigblue4-scale design on one thread takes DREAMPlace longer than flow place's default hour
+        cmd += ["--timeout", str(DREAMPLACE_TIMEOUT)]
     stored = (name, "fixed_macros") in refs  # ICCAD04: DREAMPlace's macros and runs are stored
     macros_pl = ref_dir / f"{name}.macros.pl" if stored else generated_reference(design)
     if mode == "mixed":
