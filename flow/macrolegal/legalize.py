@@ -5,8 +5,12 @@
    from the geometry, every macro-obstacle overlap a side; the L1-displacement LP is re-solved until
    the solution has no overlap (constraints accumulate; few rounds in practice).
 3. Fallback for whatever still overlaps (LP infeasible, round limit): keep a non-overlapping
-   subset, re-place the rest one by one (largest first) on the nearest free grid spot.
-4. Verify: inside the core, on the grid, no overlap with any macro or obstacle; else PlacementError.
+   subset, re-place the rest one by one (largest first) on the nearest free grid spot; then LP
+   rounds whose directions are read off that legal placement.
+4. Small sets (at most SMALL macros): a local search over the separation directions (from the LP
+   rounds' clean solution, or from the fallback's legal one), then a branch and bound over the
+   separation of overlapping pairs from that incumbent; both bounded by a number of LP solves.
+5. Verify: inside the core, on the grid, no overlap with any macro or obstacle; else PlacementError.
 """
 
 from __future__ import annotations
@@ -28,9 +32,9 @@ log = logging.getLogger(__name__)
 
 MAX_ROUNDS = 12
 DENSE = 8  # more overlapping pairs per macro than this: skip the overlap-geometry LP
-SMALL = 12  # at most this many macros: local search over separation directions
-ENUMERATE = 6  # at most this many overlapping pairs on a small set: try every direction choice
-BB_BUDGET = 200  # LP solves the branch and bound may spend
+SMALL = 20  # at most this many macros: search over the separation directions
+SEARCH_TRIALS = 200  # direction changes the local search may try (each up to 5 LP solves)
+BB_BUDGET = 500  # LP solves the branch and bound may spend
 
 
 @dataclass
@@ -114,6 +118,10 @@ def legalize_macros(design: Design, placement: Placement, movable: np.ndarray | 
         log.info("macro legalizer: %d macros still overlap after %d LP rounds; greedy fallback", int(bad.sum()), rounds)
         rx, ry = _greedy_repair(d, idx, prob, ix, iy, bad)
         ix, iy = _refine(prob, rx, ry)
+        if prob.m <= SMALL:
+            ix, iy = _search_from_legal(prob, ix, iy)
+    if prob.m <= SMALL:
+        ix, iy = _branch_and_bound(prob, ix, iy)
     x, y = g.from_ix(ix), g.from_iy(iy)
     _verify(d, idx, prob, x, y)
     out.x[idx], out.y[idx] = x, y
@@ -220,27 +228,29 @@ def _cost(p: Problem, ix: np.ndarray, iy: np.ndarray) -> float:
 
 
 def _lp_rounds(p: Problem) -> tuple[np.ndarray, np.ndarray, int]:
-    """Constraint-graph LP from the overlap geometry; on small sets, then a local search that
-    tries the other separation directions of each constraint and keeps any improvement."""
+    """Constraint-graph LP from the overlap geometry; on small sets, then a local search over the
+    separation directions that keeps any improvement."""
     ix, iy, cons, clean = _rounds_from(p, {})
-    if p.m > SMALL or len(cons) > 3 * SMALL:
-        return ix, iy, len(cons)
-    best = _cost(p, ix, iy) if clean else np.inf
-    i, j = overlap_pairs(*_all_rects(p, p.tx, p.ty))
-    first = [(a, b) for a, b in zip(i.tolist(), j.tolist(), strict=True) if a < p.m]
-    if len(first) <= ENUMERATE:  # branch and bound over the directions of the input's overlapping pairs
-        sol = _branch_and_bound(p, first, best)
-        if sol is not None:
-            ix, iy, cons, best = sol
-        return ix, iy, len(cons)
-    if not np.isfinite(best):
-        return ix, iy, len(cons)
+    if clean and p.m <= SMALL and len(cons) <= 3 * SMALL:
+        ix, iy, cons = _local_search(p, ix, iy, cons)
+    return ix, iy, len(cons)
+
+
+def _local_search(p: Problem, ix: np.ndarray, iy: np.ndarray, cons: Constraints):
+    """Try the other separation directions of each constraint of the clean solution (ix, iy),
+    completing each trial with geometry-chosen constraints, and keep any improvement (at most
+    3 passes and SEARCH_TRIALS trials). Returns (ix, iy, constraints)."""
+    best = _cost(p, ix, iy)
+    trials = SEARCH_TRIALS
     for _ in range(3):
         improved = False
         for key in list(cons):
             for alt in range(4):
                 if alt == cons[key]:
                     continue
+                if trials <= 0:
+                    return ix, iy, cons
+                trials -= 1
                 trial = dict(cons)
                 trial[key] = alt
                 tx, ty, tcons, tclean = _rounds_from(p, trial, rounds=4)
@@ -250,36 +260,55 @@ def _lp_rounds(p: Problem) -> tuple[np.ndarray, np.ndarray, int]:
                     break
         if not improved:
             break
-    return ix, iy, len(cons)
+    return ix, iy, cons
 
 
-def _branch_and_bound(p: Problem, pairs: list[tuple[int, int]], best: float):
-    """Depth-first over the 4 separation options of each pair; the LP of a partial choice bounds
-    every completion from below, so branches no better than the incumbent are cut. A leaf is
-    completed with geometry-chosen constraints for whatever else overlaps. At most BB_BUDGET nodes."""
-    found = None
+def _branch_and_bound(p: Problem, ix: np.ndarray, iy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Depth-first branch and bound from the legal incumbent (ix, iy) over the separation of the
+    overlapping pairs: a node's LP (constraints for the pairs branched on so far) bounds every
+    completion from below, and a node whose LP solution has no overlap is legal. Branches on the
+    pair of largest overlap, its options cheapest first; at most BB_BUDGET LP solves."""
+    best: list = [_cost(p, ix, iy), ix, iy]
     budget = [BB_BUDGET]
 
-    def dfs(cons: Constraints, depth: int) -> None:
-        nonlocal best, found
-        if budget[0] <= 0:
+    def dfs(cons: Constraints, sx: np.ndarray, sy: np.ndarray) -> None:
+        key = _largest_overlap(p, sx, sy)
+        if key is None:
+            c = _cost(p, sx, sy)
+            if c < best[0] - 1e-9:
+                best[:] = [c, sx, sy]
             return
-        budget[0] -= 1
-        if depth == len(pairs):
-            tx, ty, tcons, clean = _rounds_from(p, cons, rounds=4)
-            c = _cost(p, tx, ty) if clean else np.inf
-            if c < best - 1e-9:
-                best, found = c, (tx, ty, tcons, c)
+        if key in cons:  # cannot happen: a constrained pair is separated in the LP solution
             return
+        kids = []
         for opt in range(4):
-            trial = {**cons, pairs[depth]: opt}
+            if budget[0] <= 0:
+                return
+            budget[0] -= 1
+            trial = {**cons, key: opt}
             sol = _solve_constraints(p, trial)
-            if sol is None or _cost(p, *sol) >= best - 1e-9:
-                continue
-            dfs(trial, depth + 1)
+            if sol is not None and (c := _cost(p, *sol)) < best[0] - 1e-9:
+                kids.append((c, opt, trial, sol))
+        for c, _, trial, sol in sorted(kids, key=lambda k: k[:2]):
+            if c < best[0] - 1e-9:
+                dfs(trial, *sol)
 
-    dfs({}, 0)
-    return found
+    dfs({}, p.tx, p.ty)
+    return best[1], best[2]
+
+
+def _largest_overlap(p: Problem, ix: np.ndarray, iy: np.ndarray) -> tuple[int, int] | None:
+    """The overlapping pair (movable i, macro or obstacle j) of largest overlap area, or None."""
+    x, y, w, h = _all_rects(p, ix, iy)
+    i, j = overlap_pairs(x, y, w, h)
+    sel = i < p.m
+    if not sel.any():
+        return None
+    i, j = i[sel], j[sel]
+    ox = np.minimum(x[i] + w[i], x[j] + w[j]) - np.maximum(x[i], x[j])
+    oy = np.minimum(y[i] + h[i], y[j] + h[j]) - np.maximum(y[i], y[j])
+    k = int(np.argmax(ox * oy))
+    return int(i[k]), int(j[k])
 
 
 def _refine(p: Problem, rx: np.ndarray, ry: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -331,6 +360,40 @@ def _refine_rounds(p: Problem, rx: np.ndarray, ry: np.ndarray, grow: float | Non
             return None
         ix, iy = sol
     return None if _conflicts(p, ix, iy).any() else (ix, iy)
+
+
+def _search_from_legal(p: Problem, rx: np.ndarray, ry: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Small sets after the greedy fallback: constraints read off the legal (rx, ry) for every pair
+    that overlaps at the targets or in the LP's solution (feasible: (rx, ry) satisfies them), then
+    the local search over their directions. Never worse than (rx, ry)."""
+    x, y = p.grid.from_ix(rx), p.grid.from_iy(ry)
+    cons: Constraints = {}
+    ix, iy = p.tx.copy(), p.ty.copy()
+    for _ in range(MAX_ROUNDS):
+        i, j = overlap_pairs(*_all_rects(p, ix, iy))
+        sel = i < p.m
+        new = {(a, b) for a, b in zip(i[sel].tolist(), j[sel].tolist(), strict=True)} - cons.keys()
+        if not new:
+            break
+        cons.update(_legal_constraints(p, x, y, np.array(sorted(new), dtype=np.int64)))
+        sol = _solve_constraints(p, cons)
+        if sol is None:  # cannot happen: (rx, ry) satisfies every constraint
+            return rx, ry
+        ix, iy = sol
+    if _conflicts(p, ix, iy).any() or _cost(p, ix, iy) > _cost(p, rx, ry):
+        return rx, ry
+    return _local_search(p, ix, iy, cons)[:2]
+
+
+def _legal_constraints(p: Problem, x: np.ndarray, y: np.ndarray, pairs: np.ndarray) -> Constraints:
+    """The option (as in Constraints) that holds in the legal (x, y) for each pair (i < j)."""
+    i, j = pairs[:, 0], pairs[:, 1]
+    mm = j < p.m
+    first, _, horiz = _legal_directions(p, x, y, i[mm], j[mm])
+    opts = np.where(first == i[mm], 0, 1) + np.where(horiz, 0, 2)
+    sides = _legal_sides(p, x, y, i[~mm], j[~mm] - p.m)
+    keys = [*zip(i[mm].tolist(), j[mm].tolist(), strict=True), *zip(i[~mm].tolist(), j[~mm].tolist(), strict=True)]
+    return dict(zip(keys, [*opts.tolist(), *sides.tolist()], strict=True))
 
 
 def _legal_directions(p: Problem, x: np.ndarray, y: np.ndarray, a: np.ndarray, b: np.ndarray):

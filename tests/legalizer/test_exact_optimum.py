@@ -169,33 +169,13 @@ def check_near_exact(d):
     assert res.displacement_total <= 1.05 * exact, (res.displacement_total, exact)
 
 
-def _short(reason: str):
-    return pytest.mark.xfail(strict=False, reason=reason)
-
-
-# Measured (legalizer vs exact): the cases marked xfail miss the optimum by more than 5%. With more
-# than legalize.SMALL (12) macros the legalizer keeps the separation directions its overlap geometry
-# picks (no search over them); where those directions make the LP infeasible (perturbed 14, the
-# dense scattered 2 and 3) it re-places macros greedily and only refines that, with no search.
-PERTURBED = [
-    *range(8),
-    pytest.param(8, marks=_short("13 macros: geometry-chosen directions, 25 vs 20")),
-    9,
-    10,
-    pytest.param(11, marks=_short("16 macros: geometry-chosen directions, 31 vs 24")),
-    pytest.param(12, marks=_short("17 macros: geometry-chosen directions, 14 vs 13")),
-    13,
-    pytest.param(14, marks=_short("19 macros: LP rounds fail, greedy fallback, 38 vs 23")),
-    pytest.param(15, marks=_short("20 macros: geometry-chosen directions, 21 vs 17")),
-]
-SCATTERED = [
-    0,
-    1,
-    pytest.param(2, marks=_short("7 macros, 9 overlaps: LP rounds fail, greedy fallback, 195 vs 71")),
-    pytest.param(3, marks=_short("8 macros, 10 overlaps: LP rounds fail, greedy fallback, 144 vs 85")),
-    4,
-    5,
-]
+# Measured (legalizer vs exact): every case below is at the exact optimum (ratio 1.000; perturbed 8,
+# 11, 12, 14, 15 and scattered 2, 3 were 1.25, 1.29, 1.08, 1.65, 1.24, 2.75, 1.69 while the search
+# over separation directions stopped at 12 macros and skipped the greedy fallback's result). Up to
+# legalize.SMALL (20) macros the legalizer searches the directions from its legal solution (local
+# search, then branch and bound over the overlapping pairs, both bounded by LP solves).
+PERTURBED = list(range(16))
+SCATTERED = list(range(6))
 
 
 @pytest.mark.parametrize("seed", PERTURBED)
