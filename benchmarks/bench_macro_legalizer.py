@@ -5,7 +5,8 @@
 The macros of a set cover `util` of a square core of side `--core`, whatever their number: for
 10,000 macros of the size the 1000-macro set has, pass --core 3162 (1000 * sqrt(10)). In the
 default 1000 x 1000 core, 10,000 macros are held at synth's minimum size (15 x 12, two 10-unit rows
-tall on the grid) and do not fit: the legalizer refuses the set.
+tall on the grid) and do not fit: the legalizer refuses the set. `s_*` are wall seconds, `cpu_s_mean`
+the process's CPU seconds (steadier on a shared machine).
 """
 
 from __future__ import annotations
@@ -28,10 +29,10 @@ def main() -> None:
     ap.add_argument("--core", type=float, default=1000.0, help="side of the square core")
     ap.add_argument("--stacked", action="store_true", help="every macro starts at the core centre")
     args = ap.parse_args()
-    cols = ("macros", "util", "overlaps_in", "overlaps_out", "disp_total", "disp_max", "s_mean", "s_max")
+    cols = ("macros", "util", "overlaps_in", "overlaps_out", "disp_total", "disp_max", "s_mean", "s_max", "cpu_s_mean")
     print(" ".join(f"{c:>12}" for c in cols))
     for n in (int(v) for v in args.sizes.split(",")):
-        times, ins, outs, tot, mx = [], [], [], [], []
+        times, cpu, ins, outs, tot, mx = [], [], [], [], [], []
         for seed in range(args.seeds):
             d = random_macros(n, seed, args.util, core=args.core)
             if args.stacked:
@@ -39,14 +40,15 @@ def main() -> None:
                 d.placement.y[:] = args.core / 2 - d.height / 2
             p = d.placement
             ins.append(len(overlap_pairs(p.x, p.y, d.width, d.height)[0]))
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             r = legalize_macros(d, p)
             times.append(time.perf_counter() - t)
+            cpu.append(time.process_time() - c)
             q = r.placement
             outs.append(len(overlap_pairs(q.x, q.y, d.width, d.height)[0]))
             tot.append(r.displacement_total)
             mx.append(r.displacement_max)
-        vals = (n, args.util, np.mean(ins), max(outs), np.mean(tot), max(mx), np.mean(times), max(times))
+        vals = (n, args.util, np.mean(ins), max(outs), np.mean(tot), max(mx), np.mean(times), max(times), np.mean(cpu))
         print(" ".join(f"{v:>12.4g}" if isinstance(v, float) else f"{v:>12}" for v in vals))
 
 

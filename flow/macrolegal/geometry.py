@@ -90,9 +90,10 @@ def overlap_pairs(
             continue
         a = np.broadcast_to(ii[:, None], jj.shape)[valid]
         b = jj[valid]
-        ox = np.minimum(xs[a] + ws[a], xs[b] + ws[b]) - np.maximum(xs[a], xs[b])
         oy = np.minimum(ys[a] + hs[a], ys[b] + hs[b]) - np.maximum(ys[a], ys[b])
-        hit = (ox > EPS) & (oy > EPS)
+        a, b = a[oy > EPS], b[oy > EPS]  # few pairs overlap in y as well: test x on those only
+        ox = np.minimum(xs[a] + ws[a], xs[b] + ws[b]) - xs[b]  # xs[b] >= xs[a]: sorted
+        hit = ox > EPS
         out_i.append(order[a[hit]])
         out_j.append(order[b[hit]])
     if not out_i:

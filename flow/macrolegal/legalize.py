@@ -108,7 +108,7 @@ def legalize_macros(design: Design, placement: Placement, movable: np.ndarray | 
     tx = np.clip(np.round(g.to_ix(placement.x[idx])), 0, g.max_ix(w))
     ty = np.clip(np.round(g.to_iy(placement.y[idx])), 0, g.max_iy(h))
     prob = Problem(g, w, h, tx, ty, ox, oy, ow, oh)
-    n_pairs = len(overlap_pairs(*_all_rects(prob, tx, ty))[0])
+    n_pairs = len(_pairs(prob, tx, ty)[0])
     if n_pairs > DENSE * prob.m:  # stacked targets: an all-pairs LP is slow and mostly infeasible
         ix, iy, rounds = tx.copy(), ty.copy(), 0
     else:
@@ -168,9 +168,22 @@ def _all_rects(p: Problem, ix: np.ndarray, iy: np.ndarray):
     return x, y, np.concatenate([p.w, p.ow]), np.concatenate([p.h, p.oh])
 
 
+def _pairs(p: Problem, ix: np.ndarray, iy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """overlap_pairs of the movable macros at grid positions (ix, iy) and the obstacles. The
+    last few answers are kept: the same positions are often tested several times in a row."""
+    key = (ix.dtype.str, ix.tobytes(), iy.tobytes())
+    hit = p.seen.get(key)
+    if hit is None:
+        hit = overlap_pairs(*_all_rects(p, ix, iy))
+        if len(p.seen) >= 4:
+            del p.seen[next(iter(p.seen))]
+        p.seen[key] = hit
+    return hit
+
+
 def _conflicts(p: Problem, ix: np.ndarray, iy: np.ndarray) -> np.ndarray:
     """Movable macros overlapping another macro or an obstacle."""
-    i, j = overlap_pairs(*_all_rects(p, ix, iy))
+    i, j = _pairs(p, ix, iy)
     bad = np.zeros(p.m + len(p.ox), dtype=bool)
     keep = (i < p.m) | (j < p.m)
     bad[i[keep]] = True
@@ -205,7 +218,7 @@ def _rounds_from(p: Problem, cons: Constraints, rounds: int = MAX_ROUNDS):
             return ix, iy, cons, False
         ix, iy = sol
     for _ in range(rounds):
-        i, j = overlap_pairs(*_all_rects(p, ix, iy))
+        i, j = _pairs(p, ix, iy)
         sel = (i < p.m) & np.array([(a, b) not in cons for a, b in zip(i.tolist(), j.tolist(), strict=True)], bool)
         i, j = i[sel], j[sel]
         if len(i) == 0:
@@ -300,7 +313,7 @@ def _branch_and_bound(p: Problem, ix: np.ndarray, iy: np.ndarray) -> tuple[np.nd
 def _largest_overlap(p: Problem, ix: np.ndarray, iy: np.ndarray) -> tuple[int, int] | None:
     """The overlapping pair (movable i, macro or obstacle j) of largest overlap area, or None."""
     x, y, w, h = _all_rects(p, ix, iy)
-    i, j = overlap_pairs(x, y, w, h)
+    i, j = _pairs(p, ix, iy)
     sel = i < p.m
     if not sel.any():
         return None
@@ -318,7 +331,7 @@ def _refine(p: Problem, rx: np.ndarray, ry: np.ndarray) -> tuple[np.ndarray, np.
     with every neighbouring pair of the legal solution constrained from the start (fewer rounds,
     and no all-pairs constraint set when the targets are stacked on one spot)."""
     seeded = 0.5 * float(np.median(np.minimum(p.w, p.h)))
-    dense = len(overlap_pairs(*_all_rects(p, p.tx, p.ty))[0]) > DENSE * p.m
+    dense = len(_pairs(p, p.tx, p.ty)[0]) > DENSE * p.m
     for grow in ((None, seeded) if p.m <= 200 and not dense else (seeded,)):
         sol = _refine_rounds(p, rx, ry, grow)
         if sol is not None:
@@ -329,32 +342,33 @@ def _refine(p: Problem, rx: np.ndarray, ry: np.ndarray) -> tuple[np.ndarray, np.
 def _refine_rounds(p: Problem, rx: np.ndarray, ry: np.ndarray, grow: float | None):
     g = p.grid
     x, y = g.from_ix(rx), g.from_iy(ry)
-    pairs: set[tuple[int, int]] = set()
+    size = p.m + len(p.ox)  # a pair (i, j) is the code i * size + j: sorted codes = sorted pairs
+    pairs = np.zeros(0, np.int64)
     ix, iy = p.tx.copy(), p.ty.copy()
 
+    def codes(i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        sel = i < p.m
+        return i[sel].astype(np.int64) * size + j[sel]
+
     def solve_pairs():
-        arr = np.array(sorted(pairs), dtype=np.int64).reshape(-1, 2)
-        mm = arr[:, 1] < p.m
-        first, second, horiz = _legal_directions(p, x, y, arr[mm, 0], arr[mm, 1])
-        k, o = arr[~mm, 0], arr[~mm, 1] - p.m
+        a, b = pairs // size, pairs % size
+        mm = b < p.m
+        first, second, horiz = _legal_directions(p, x, y, a[mm], b[mm])
+        k, o = a[~mm], b[~mm] - p.m
         return solve(p, first, second, horiz, bounds_of(p, k, o, _legal_sides(p, x, y, k, o)))
 
     if grow is not None:  # seed with the neighbours in the legal solution
         ax, ay, aw, ah = _all_rects(p, rx, ry)
-        i, j = overlap_pairs(ax - grow, ay - grow, aw + 2 * grow, ah + 2 * grow)
-        sel = (i < p.m) | (j < p.m)
-        pairs = set(zip(i[sel].tolist(), j[sel].tolist(), strict=True))
+        pairs = np.unique(codes(*overlap_pairs(ax - grow, ay - grow, aw + 2 * grow, ah + 2 * grow)))
         sol = solve_pairs()
         if sol is None:  # cannot happen with consistent constraints
             return None
         ix, iy = sol
     for _ in range(MAX_ROUNDS):
-        i, j = overlap_pairs(*_all_rects(p, ix, iy))
-        sel = (i < p.m) | (j < p.m)
-        new = set(zip(i[sel].tolist(), j[sel].tolist(), strict=True)) - pairs
-        if not new:
+        new = np.setdiff1d(codes(*_pairs(p, ix, iy)), pairs)
+        if len(new) == 0:
             return None if _conflicts(p, ix, iy).any() else (ix, iy)
-        pairs |= new
+        pairs = np.union1d(pairs, new)
         sol = solve_pairs()
         if sol is None:
             return None
@@ -370,7 +384,7 @@ def _search_from_legal(p: Problem, rx: np.ndarray, ry: np.ndarray) -> tuple[np.n
     cons: Constraints = {}
     ix, iy = p.tx.copy(), p.ty.copy()
     for _ in range(MAX_ROUNDS):
-        i, j = overlap_pairs(*_all_rects(p, ix, iy))
+        i, j = _pairs(p, ix, iy)
         sel = i < p.m
         new = {(a, b) for a, b in zip(i[sel].tolist(), j[sel].tolist(), strict=True)} - cons.keys()
         if not new:
@@ -484,7 +498,7 @@ def _greedy_repair(d: Design, idx: np.ndarray, p: Problem, ix, iy, bad: np.ndarr
 def _drop_set(p: Problem, ix, iy) -> np.ndarray:
     """A set of movable macros whose removal leaves no overlap: for every conflicting pair, the
     movable one, or the smaller of two movable ones."""
-    i, j = overlap_pairs(*_all_rects(p, ix, iy))
+    i, j = _pairs(p, ix, iy)
     area = p.w * p.h
     dropped = np.zeros(p.m, dtype=bool)
     for a, b in zip(i.tolist(), j.tolist(), strict=True):

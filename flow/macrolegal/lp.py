@@ -8,7 +8,7 @@ min-cost tension problem, so the vertex HiGHS returns is integral: no rounding l
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import sparse
@@ -30,6 +30,7 @@ class Problem:
     oy: np.ndarray
     ow: np.ndarray
     oh: np.ndarray
+    seen: dict = field(default_factory=dict, repr=False, compare=False)  # legalize._pairs' answers
 
     @property
     def m(self) -> int:
