@@ -25,6 +25,7 @@ from flow.errors import BookshelfError
 log = logging.getLogger(__name__)
 
 TERMINAL_TOKENS = ("terminal", "terminal_NI")
+FIXED_TOKENS = ("/FIXED", "/FIXED_NI")
 EXTENSIONS = ("nodes", "nets", "wts", "pl", "scl")
 
 
@@ -300,10 +301,10 @@ def read_pl(path: Path, check_unique: bool = True):
     """(names, x, y, orient, fixed) from a Bookshelf `.pl` (orientation and header optional)."""
     if FAST:
         try:
-            tok, name_tok, x, y, orient, fixed = _fast_pl(Path(path))
+            tok, name_s, name_len, x, y, orient, fixed = _fast_pl(Path(path))
             if check_unique:
-                NameTable(tok, name_tok)  # Fallback on a duplicate name
-            return tok.strings(name_tok), x, y, orient, fixed
+                NameTable.from_spans(tok, name_s, name_len)  # Fallback on a duplicate name
+            return tok.strings_at(name_s, name_len), x, y, orient, fixed
         except _DECLINED:
             pass
     return _read_pl_ref(path, check_unique)
@@ -560,8 +561,9 @@ def _fast_header(path: Path, tok: Tokens, kind: str, keys: tuple[str, ...]) -> t
     return counts, start
 
 
-def _fast_int(tok: Tokens, sel: np.ndarray) -> np.ndarray:
-    f = tok.floats(sel)
+def _fast_int_at(tok: Tokens, s: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """Non-negative integers (as written by to_int's checks); Fallback otherwise."""
+    f = tok.floats_at(s, length)
     if (f != np.round(f)).any() or (f < 0).any():
         raise Fallback
     return f.astype(np.int64)
@@ -569,65 +571,103 @@ def _fast_int(tok: Tokens, sel: np.ndarray) -> np.ndarray:
 
 def _fast_nodes(path: Path):
     """_read_nodes on the scanner; the last item is a NameTable instead of a pandas Index."""
-    tok = Tokens(scan.read_bytes(path))
+    tok = Tokens.read(path, TERMINAL_TOKENS)
     counts, start = _fast_header(path, tok, "nodes", ("NumNodes", "NumTerminals"))
-    is_t = tok.equals("terminal")[start:]
-    is_ni = tok.equals("terminal_NI")[start:]
-    flag = is_t | is_ni
-    rest = np.flatnonzero(~flag) + start
-    if len(rest) % 3 == 1:
+    flag_tok, is_ni = _flag_tokens(tok, start, TERMINAL_TOKENS)
+    n_rest = len(tok) - start - len(flag_tok)
+    if n_rest % 3 == 1:
         last = len(tok) - 1
-        gap = tok.text(int(tok.start[last - 1] + tok.length[last - 1]), int(tok.start[last]))
-        if rest[-1] == last and (b"\n" in gap or b"\r" in gap):  # alone on the last non-empty line
+        gap = tok.text(int(tok.end[last - 1]), int(tok.start[last]))
+        alone = b"\n" in gap or b"\r" in gap  # the last token alone on the last non-empty line
+        if (len(flag_tok) == 0 or flag_tok[-1] != last) and alone:
             log.warning("%s: last line %r has no size: skipped", path, tok.head(last + 1)[-1])
-            rest = rest[:-1]
-    flags = _terminal_flags(flag, is_ni, len(rest))
-    if flags is None:
+            n_rest -= 1
+    owner = _flag_owners(flag_tok - start, n_rest, 3)
+    if owner is None:
         raise Fallback
-    terminal, terminal_ni = flags
-    name_tok = rest[0::3]
-    size = tok.floats(rest[np.flatnonzero(np.arange(len(rest)) % 3)]).reshape(-1, 2)
+    n = n_rest // 3
+    terminal = np.zeros(n, dtype=bool)
+    terminal_ni = np.zeros(n, dtype=bool)
+    terminal[owner] = True
+    terminal_ni[owner[is_ni]] = True
+    name_s, name_len, size = _records(tok, _record_tokens(start, n, 3, owner), 3, (1, 2))
     width, height = size[:, 0].copy(), size[:, 1].copy()
-    n = len(name_tok)
     if "NumNodes" in counts and counts["NumNodes"] != n:
         raise Fallback
     if "NumTerminals" in counts and counts["NumTerminals"] != int(terminal.sum()):
         raise Fallback
     if (width < 0).any() or (height < 0).any():
         raise Fallback
-    table = NameTable(tok, name_tok)  # Fallback on a duplicate name
-    return tok.strings(name_tok), width, height, terminal, terminal_ni, table
+    table = NameTable.from_spans(tok, name_s, name_len)  # Fallback on a duplicate name
+    return table.strings(tok, name_s, name_len), width, height, terminal, terminal_ni, table
+
+
+def _flag_tokens(tok: Tokens, lo: int, words: tuple[str, str]) -> tuple[np.ndarray, np.ndarray]:
+    """(indices of the tokens from `lo` on equal to either word, sorted; whether each is the second)."""
+    one, two = tok.find(words[0], lo), tok.find(words[1], lo)
+    both = np.concatenate([one, two])
+    order = np.argsort(both, kind="stable")
+    return both[order], order >= len(one)
+
+
+def _flag_owners(rel: np.ndarray, n_rest: int, per: int) -> np.ndarray | None:
+    """The record owning each flag token (`rel`: its index in the body) when the other `n_rest`
+    body tokens are records of `per` tokens and each flag follows a whole record; None otherwise."""
+    if n_rest % per:
+        return None
+    pos = rel - np.arange(len(rel))  # other tokens up to and including each flag's record
+    if (pos % per).any() or (pos == 0).any():
+        return None
+    return pos // per - 1
+
+
+def _record_tokens(start: int, n: int, per: int, owner: np.ndarray) -> np.ndarray:
+    """First token of each of n records of `per` tokens from `start`, the flags after each record
+    (`owner`: the record of each flag, sorted) skipped."""
+    first = np.arange(n, dtype=np.int64)
+    first *= per
+    first += start
+    if len(owner):  # every flag shifts the records after its own by one token
+        first += np.repeat(np.arange(len(owner) + 1), np.diff(np.concatenate([[0], owner + 1, [n]])))
+    return first
+
+
+def _records(tok: Tokens, first: np.ndarray, per: int, numeric: tuple[int, ...]):
+    """(name start, name length, numbers) of the records of `per` tokens starting at `first`: the
+    name is the first token, `numbers` (n, len(numeric)) the floats of the tokens `numeric`."""
+    n = len(first)
+    name_s = np.empty(n, dtype=tok.edges.dtype)
+    name_len = np.empty(n, dtype=tok.edges.dtype)
+    num = np.empty((n, len(numeric)))
+    cols = list(numeric)
+    for a in range(0, n, scan._BATCH):
+        s, length = tok.spans(first[a : a + scan._BATCH], per)
+        b = a + len(s)
+        name_s[a:b], name_len[a:b] = s[:, 0], length[:, 0]
+        num[a:b] = tok.floats_at(s[:, cols].ravel(), length[:, cols].ravel()).reshape(-1, len(cols))
+    return name_s, name_len, num
 
 
 def _fast_nets(path: Path, table: NameTable):
     """read_nets on the scanner, pin names matched against `table`."""
-    tok = Tokens(scan.read_bytes(path))
+    tok = Tokens.read(path, ("NetDegree",))
     counts, start = _fast_header(path, tok, "nets", ("NumNets", "NumPins"))
     nb = len(tok) - start
-    nd = np.flatnonzero(tok.equals("NetDegree")[start:])
+    nd_abs = tok.find("NetDegree", start)
+    nd = nd_abs - start
     if nb and (len(nd) == 0 or nd[0] != 0):
         raise Fallback
     num_nets = len(nd)
     if num_nets and (nd[-1] + 2 >= nb):
         raise Fallback
-    colon = tok.equals(":")[start:]
-    if num_nets and not colon[nd + 1].all():
-        raise Fallback
-    degree = _fast_int(tok, nd + 2 + start) if num_nets else np.zeros(0, np.int64)
+    degree, name_s, name_len = _net_heads(tok, nd_abs, num_nets > 0 and nd[-1] + 3 < nb)
     seg_start = nd + 3
     seg_end = np.append(nd[1:], nb)
     if num_nets and ((seg_end - nd) == 4 + 5 * degree).all():
-        pin_net = np.repeat(np.arange(num_nets, dtype=np.int64), degree)
-        first = np.concatenate([[0], np.cumsum(degree)])
-        pos = nd[pin_net] + 4 + 5 * (np.arange(len(pin_net), dtype=np.int64) - first[pin_net])
-        if not len(pos) or colon[pos + 2].all():
-            pos += start
-            pin_dir = tok.codes(pos + 1, DIR_CODE)
-            if (pin_dir < 0).any():
-                raise Fallback
-            both = tok.floats((pos[:, None] + np.array([3, 4])).ravel()).reshape(-1, 2)
-            net_names = tok.strings(nd + 3 + start)
-            return _fast_finish(counts, table, tok, degree, pos, net_names, pin_dir, both[:, 0], both[:, 1])
+        pins = _regular_pins(tok, _regular_pin_tokens(nd_abs, degree), table)
+        if pins is not None:
+            return _fast_finish(counts, degree, tok.strings_at(name_s, name_len), *pins)
+    colon = tok.equals(":")[start:]
     colon[nd + 1] = False
     ccum = np.concatenate([[0], np.cumsum(colon, dtype=np.int32)])
     k = ccum[seg_end] - ccum[seg_start]
@@ -658,13 +698,63 @@ def _fast_nets(path: Path, table: NameTable):
     pin_dy[owner] = tok.floats(cpos + 2 + start)
     net_names = np.empty(num_nets, dtype=object)
     net_names[has_name] = tok.strings(seg_start[has_name] + start)
-    return _fast_finish(counts, table, tok, degree, pin_tok, net_names, pin_dir, pin_dx, pin_dy)
+    pin_node = table.lookup(tok, pin_tok)
+    return _fast_finish(counts, degree, net_names, pin_node, pin_dir, pin_dx, pin_dy)
 
 
-def _fast_finish(counts, table, tok, degree, pin_tok, net_names, pin_dir, pin_dx, pin_dy):
+def _net_heads(tok: Tokens, nd: np.ndarray, named: bool):
+    """(degree, name start, name length) of the nets whose `NetDegree` tokens are `nd`: each must
+    be followed by ':' and a degree (Fallback otherwise); the token after them when `named`."""
+    n = len(nd)
+    degree = np.empty(n, dtype=np.int64)
+    name_s = np.empty(n, dtype=tok.edges.dtype)
+    name_len = np.empty(n, dtype=tok.edges.dtype)
+    k = 4 if named else 3
+    for a in range(0, n, scan._BATCH):
+        s, length = tok.spans(nd[a : a + scan._BATCH], k)
+        if not tok.equals_at(":", s[:, 1], length[:, 1]).all():
+            raise Fallback
+        b = a + len(s)
+        degree[a:b] = _fast_int_at(tok, s[:, 2], length[:, 2])
+        if named:
+            name_s[a:b], name_len[a:b] = s[:, 3], length[:, 3]
+    return degree, name_s, name_len
+
+
+def _regular_pin_tokens(nd: np.ndarray, degree: np.ndarray) -> np.ndarray:
+    """Token index of every pin's name when each net is `NetDegree : d name` and d pin lines of
+    five tokens (`nd`: the NetDegree token of each net)."""
+    first = np.cumsum(degree) - degree  # first pin of each net
+    pos = np.arange(int(degree.sum()), dtype=np.int64)
+    pos *= 5
+    pos += np.repeat(nd + 4 - 5 * first, degree)
+    return pos
+
+
+def _regular_pins(tok: Tokens, pos: np.ndarray, table: NameTable):
+    """(pin_node, pin_dir, pin_dx, pin_dy) of pins `name dir : dx dy` whose name tokens are `pos`,
+    one cache-sized batch at a time; None when some pin has no ':' there (not this layout)."""
+    n = len(pos)
+    node = np.empty(n, dtype=np.int64)
+    pdir = np.empty(n, dtype=np.int8)
+    dx, dy = np.empty(n), np.empty(n)
+    for a in range(0, n, scan._BATCH):
+        s, length = tok.spans(pos[a : a + scan._BATCH], 5)
+        if not tok.equals_at(":", s[:, 2], length[:, 2]).all():
+            return None
+        b = a + len(s)
+        pdir[a:b] = tok.codes_at(s[:, 1], length[:, 1], DIR_CODE)
+        both = tok.floats_at(s[:, 3:].ravel(), length[:, 3:].ravel()).reshape(-1, 2)
+        dx[a:b], dy[a:b] = both[:, 0], both[:, 1]
+        node[a:b] = table.lookup_at(tok, s[:, 0], length[:, 0])
+    if (pdir < 0).any():
+        raise Fallback
+    return node, pdir, dx, dy
+
+
+def _fast_finish(counts, degree, net_names, pin_node, pin_dir, pin_dx, pin_dy):
     num_nets = len(degree)
     net_start = np.concatenate([[0], np.cumsum(degree)]).astype(np.int64)
-    pin_node = table.lookup(tok, pin_tok)
     if (pin_node < 0).any():
         raise Fallback
     unnamed = np.flatnonzero(np.equal(net_names, None))
@@ -678,11 +768,14 @@ def _fast_finish(counts, table, tok, degree, pin_tok, net_names, pin_dir, pin_dx
 
 
 def _fast_pl(path: Path):
-    """read_pl on the scanner: (tokens, name token indices, x, y, orient, fixed)."""
-    tok = Tokens(scan.read_bytes(path))
+    """read_pl on the scanner: (tokens, name starts, name lengths, x, y, orient, fixed)."""
+    tok = Tokens.read(path, FIXED_TOKENS)
     start = 3 if len(tok) and tok.equals("UCLA", np.zeros(1, np.int64))[0] else 0
     if start > len(tok):
         raise Fallback
+    regular = _regular_pl(tok, start)
+    if regular is not None:
+        return (tok, *regular)
     nb = len(tok) - start
     colon = np.flatnonzero(tok.equals(":")[start:])
     fixed_any = tok.equals("/FIXED")[start:] | tok.equals("/FIXED_NI")[start:]
@@ -708,18 +801,47 @@ def _fast_pl(path: Path):
     orient[before_colon // 3 - 1] = codes
     fixed = np.zeros(len(name_tok), dtype=bool)
     fixed[cs[np.flatnonzero(fixed_any)].astype(np.int64) // 3 - 1] = True
-    return tok, name_tok, x, y, orient, fixed
+    return (tok, *tok.span(name_tok), x, y, orient, fixed)
+
+
+def _regular_pl(tok: Tokens, start: int):
+    """(name starts, name lengths, x, y, orient, fixed) when every line is `name x y : orient`
+    (a /FIXED or /FIXED_NI after it or not); None when the layout is another."""
+    flag_tok, _ = _flag_tokens(tok, start, FIXED_TOKENS)
+    n_rest = len(tok) - start - len(flag_tok)
+    owner = _flag_owners(flag_tok - start, n_rest, 5)
+    if owner is None:
+        return None
+    n = n_rest // 5
+    first = _record_tokens(start, n, 5, owner)
+    name_s = np.empty(n, dtype=tok.edges.dtype)
+    name_len = np.empty(n, dtype=tok.edges.dtype)
+    xy = np.empty((n, 2))
+    orient = np.empty(n, dtype=np.int8)
+    for a in range(0, n, scan._BATCH):
+        s, length = tok.spans(first[a : a + scan._BATCH], 5)
+        if not tok.equals_at(":", s[:, 3], length[:, 3]).all() or tok.equals_at(":", s[:, 0], length[:, 0]).any():
+            return None  # the ':' tokens are not exactly the fourth of each record
+        b = a + len(s)
+        name_s[a:b], name_len[a:b] = s[:, 0], length[:, 0]
+        xy[a:b] = tok.floats_at(s[:, 1:3].ravel(), length[:, 1:3].ravel()).reshape(-1, 2)
+        orient[a:b] = tok.codes_at(s[:, 4], length[:, 4], ORIENT_CODE)
+    if (orient < 0).any():
+        raise Fallback
+    fixed = np.zeros(n, dtype=bool)
+    fixed[owner] = True
+    return name_s, name_len, xy[:, 0].copy(), xy[:, 1].copy(), orient, fixed
 
 
 def _fast_placement(path: Path, design: Design, table: NameTable, require_all: bool) -> Placement:
-    tok, name_tok, x, y, orient, fixed = _fast_pl(path)
+    tok, name_s, name_len, x, y, orient, fixed = _fast_pl(path)
     n = design.num_nodes
     if len(table) != n:
         raise Fallback
-    if table.same_order(tok, name_tok):
-        idx = np.arange(len(name_tok), dtype=np.int64)
+    if table.same_order_at(tok, name_s, name_len):
+        idx = np.arange(len(name_s), dtype=np.int64)
     else:
-        idx = table.lookup(tok, name_tok)
+        idx = table.lookup_at(tok, name_s, name_len)
     if (idx < 0).any():
         raise Fallback
     if len(idx) and np.bincount(idx, minlength=n).max() > 1:

@@ -13,6 +13,7 @@ kind) raises :class:`Fallback`: the reference reader then reads the file and loc
 from __future__ import annotations
 
 import gzip
+import os
 import re
 from pathlib import Path
 
@@ -27,12 +28,22 @@ class Fallback(Exception):
 # 2 anything the fast path leaves to the reference reader (other control bytes, non-ASCII)
 _CLASS = bytes(0 if b in (9, 10, 13, 32) else 2 if (b < 32 or b >= 127) else 1 for b in range(256))
 _COMMENT = re.compile(rb"#[^\n]*")
-_CHUNK = 1 << 22  # bytes per tokenizing chunk
-_BATCH = 1 << 20  # tokens per batch of number parsing / name lookup
+_CHUNK = 1 << 18  # bytes per tokenizing chunk (ends at a line break): temporaries that stay in cache
+_BATCH = 1 << 15  # tokens per batch of number parsing / name lookup: temporaries that stay in cache
 _PAD = 264  # zero bytes after the data, so that fixed-width gathers never run off the end
+_NAME_WORDS = 4  # tokens of up to 31 bytes become str through zero-padded words
+_NEWLINE_AT = np.array([10 << (8 * k) for k in range(8)], dtype=np.uint64)  # '\n' as byte k of a word
 _P10_INT = 10 ** np.arange(19, dtype=np.int64)
 _P10_FLOAT = np.array([10.0**k for k in range(23)])  # exact: 10**22 is the largest exact power
 _MIX = np.uint64(0x9E3779B97F4A7C15)
+_ZEROS = np.uint64(0x3030303030303030)  # eight '0' bytes
+_HIGH = np.uint64(0x8080808080808080)
+_SWAR_GE0 = np.uint64(0x5050505050505050)  # byte + 0x50 has its high bit set iff byte >= '0'
+_SWAR_LE9 = np.uint64(0x4646464646464646)  # byte + 0x46 has its high bit clear iff byte <= '9'
+# a name of L <= 8 bytes: its L - 1 digits shifted to the top of the word, '0' bytes below them
+_DIGIT_SHIFT = np.array([64] + [72 - 8 * n for n in range(1, 9)] + [64] * 7, dtype=np.uint64)
+_ZERO_FILL = np.array([0] + [0x3030303030303030 >> (8 * n - 8) for n in range(1, 9)] + [0] * 7, dtype=np.uint64)
+_LOW_NIBBLES = np.uint64(0x0F0F0F0F0F0F0F0F)
 _MASK = np.array([(1 << (8 * k)) - 1 for k in range(8)] + [2**64 - 1], dtype=np.uint64)  # low k bytes
 
 
@@ -47,42 +58,91 @@ def read_bytes(path: Path) -> bytes:
     return raw
 
 
+def _read_raw(path: Path) -> tuple[bytearray, int] | None:
+    """A plain file read straight into the tokenizer's layout (see Tokens); None when it is gzip,
+    holds a comment or changed while read (Tokens(read_bytes(path)) then handles it)."""
+    try:
+        with open(path, "rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            raw = bytearray(size + 2 + _PAD)
+            got = fh.readinto(memoryview(raw)[1 : size + 1])
+            if got != size or fh.read(1):
+                return None
+    except OSError:
+        raise Fallback from None
+    if raw[1:3] == b"\x1f\x8b" or raw.find(b"#", 1, size + 1) >= 0:
+        return None
+    raw[0] = raw[size + 1] = 10
+    return raw, size
+
+
+def _layout(data: bytes) -> tuple[bytearray, int]:
+    """(raw, n): the data, comments removed (n bytes), as the tokenizer reads it: a separator,
+    the data, a separator, _PAD zero bytes."""
+    if b"#" in data:
+        data = _COMMENT.sub(b"", data)
+    n = len(data)
+    raw = bytearray(n + 2 + _PAD)
+    raw[1 : n + 1] = data
+    raw[0] = raw[n + 1] = 10
+    return raw, n
+
+
 class Tokens:
-    """The whitespace-separated tokens of a file's bytes, comments removed."""
+    """The whitespace-separated tokens of a file's bytes, comments removed.
+
+    ``edges`` holds every token's start and (exclusive) end offset, interleaved (int32 below
+    2 GB); ``start`` / ``end`` are views of it, ``first`` the first byte of every token, all made
+    in one pass over cache-sized chunks. ``length`` is made on first use: a layout checked at a
+    few token positions never needs it."""
 
     def __init__(self, data: bytes):
-        if b"#" in data:
-            data = _COMMENT.sub(b"", data)
-        starts, lengths = [], []
-        a = 0
-        while a < len(data):  # chunks that end at a line break: small temporaries, whole tokens
-            b = data.find(b"\n", a + _CHUNK)
-            b = len(data) if b < 0 else b
-            cls = data[a:b].translate(_CLASS)
-            if b"\x02" in cls:
-                raise Fallback
-            c = np.frombuffer(cls, dtype=np.int8)
-            edges = np.flatnonzero(c[1:] != c[:-1])
-            edges += 1
-            if c[0]:
-                edges = np.concatenate([[0], edges])
-            if c[-1]:
-                edges = np.append(edges, len(c))
-            starts.append(edges[0::2] + a)
-            lengths.append((edges[1::2] - edges[0::2]).astype(np.int32))
-            a = b
-        self.start = np.concatenate(starts) if starts else np.zeros(0, np.int64)
-        self.length = np.concatenate(lengths) if lengths else np.zeros(0, np.int32)
-        del starts, lengths
-        self.buf = np.frombuffer(data + bytes(_PAD), dtype=np.uint8)
-        self.size = len(data)
+        self._scan(*_layout(data))
+
+    @classmethod
+    def read(cls, path: Path, marks: tuple[str, ...] = ()) -> Tokens:
+        """The tokens of a file, plain or gzip; Fallback on any error. The tokens equal to each
+        word of `marks` are found while tokenizing (see find)."""
+        got = _read_raw(path)
+        tok = cls.__new__(cls)
+        tok._scan(*(got or _layout(read_bytes(path))), marks)
+        return tok
+
+    def _scan(self, raw: bytearray, n: int, marks: tuple[str, ...] = ()) -> None:
+        """Tokenize `raw`: a separator, the n data bytes, a separator, _PAD zero bytes."""
+        self.raw = raw
+        self.buf = np.frombuffer(raw, dtype=np.uint8)[1:]  # buf[i] is data[i]
+        self.size = n
+        self.edges, self.first, self._found = _tokenize(raw, n, marks)
+        self.start = self.edges[0::2]
+        self.end = self.edges[1::2]
         # the 8 bytes from every offset, as one little-endian uint64 (an unaligned, overlapping view)
         self.u64 = np.ndarray(shape=(len(self.buf) - 7,), dtype="<u8", buffer=self.buf, strides=(1,))
-        self.first = self.buf[self.start]
+        self._length: np.ndarray | None = None
 
     @property
-    def end(self) -> np.ndarray:
-        return self.start + self.length
+    def length(self) -> np.ndarray:
+        """Byte length of every token."""
+        if self._length is None:
+            self._length = self.end - self.start
+        return self._length
+
+    def span(self, sel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(start, length) of the tokens `sel`."""
+        s = self.start[sel]
+        return s, self.end[sel] - s
+
+    def spans(self, sel: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(start, length), each (len(sel), k), of the k tokens from each of `sel`: one gather of
+        2k edges per item (through an overlapping view of fixed-size records: a memcpy each)."""
+        if len(sel) and (int(sel.max()) + k > len(self) or int(sel.min()) < 0):
+            raise Fallback
+        e = self.edges
+        rec = np.ndarray(shape=(max(len(self) - k + 1, 0),), dtype=f"V{2 * k * e.itemsize}", buffer=e,
+                         offset=0, strides=(2 * e.itemsize,))
+        w = rec[sel].view(e.dtype).reshape(-1, 2 * k)
+        s = w[:, 0::2]
+        return s, w[:, 1::2] - s
 
     def text(self, a: int, b: int) -> bytes:
         """The bytes from offset a to b."""
@@ -94,91 +154,136 @@ class Tokens:
     # ----- classification ----------------------------------------------------------------------
     def equals(self, word: str, sel: np.ndarray | None = None) -> np.ndarray:
         """Bool mask: token == word (over all tokens, or over the token indices `sel`)."""
-        w = word.encode("ascii")
         if sel is None:
-            length, first, start = self.length, self.first, self.start
-        else:
-            length, first, start = self.length[sel], self.first[sel], self.start[sel]
-        out = (length == len(w)) & (first == w[0])
-        cand = np.flatnonzero(out)
-        if len(cand) and len(w) > 1:
-            s = start[cand]
-            ok = np.ones(len(cand), dtype=bool)
-            for k in range(1, len(w)):
-                ok &= self.buf[s + k] == w[k]
-            out[cand[~ok]] = False
+            return self.equals_at(word, self.start, self.length, self.first)
+        s, length = self.span(sel)
+        return self.equals_at(word, s, length)
+
+    def equals_at(self, word: str, s: np.ndarray, length: np.ndarray, first: np.ndarray | None = None) -> np.ndarray:
+        """equals() of the tokens starting at `s` with lengths `length` (first bytes `first`)."""
+        w = word.encode("ascii")
+        out = (length == len(w)) & ((self.buf[s] if first is None else first) == w[0])
+        if len(w) > 1:
+            cand = np.flatnonzero(out)
+            if len(cand):
+                c = s[cand]
+                ok = np.ones(len(cand), dtype=bool)
+                for k in range(0, len(w), 8):  # eight bytes at a time
+                    part = w[k : k + 8]
+                    key = np.uint64(int.from_bytes(part, "little"))
+                    ok &= (self.u64[c + k] & _MASK[len(part)]) == key
+                out[cand[~ok]] = False
         return out
+
+    def find(self, word: str, lo: int = 0) -> np.ndarray:
+        """Indices (from `lo` on) of the tokens equal to `word`: found while tokenizing when it was
+        one of the marks, else its first byte, then the rest."""
+        if word in self._found:
+            hits = self._found[word]
+            return hits[np.searchsorted(hits, lo) :]
+        cand = np.flatnonzero(self.first[lo:] == ord(word[0]))
+        cand += lo
+        return cand[self.equals(word, cand)]
 
     def codes(self, sel: np.ndarray, table: dict[str, int]) -> np.ndarray:
         """int8 codes of the tokens `sel` (-1 where not in table)."""
         if len(sel) > _BATCH:
             return _batched(lambda part: self.codes(part, table), sel, np.int8)
-        out = np.full(len(sel), -1, dtype=np.int8)
+        return self.codes_at(*self.span(sel), table)
+
+    def codes_at(self, s: np.ndarray, length: np.ndarray, table: dict[str, int]) -> np.ndarray:
+        """codes() of the tokens starting at `s` with lengths `length`."""
+        if len(s) > _BATCH:
+            return _batched_at(lambda a, b: self.codes_at(s[a:b], length[a:b], table), len(s), np.int8)
+        if all(len(name) == 1 for name in table):  # one-byte names (I O B): a byte lookup table
+            lut = np.full(256, -1, dtype=np.int8)
+            for name, code in table.items():
+                lut[ord(name)] = code
+            out = lut[self.buf[s]]
+            out[length != 1] = -1
+            return out
+        out = np.full(len(s), -1, dtype=np.int8)
         if max(map(len, table)) > 8:
             for name, code in table.items():
-                out[self.equals(name, sel)] = code
+                out[self.equals_at(name, s, length)] = code
             return out
-        keys = self.words(sel, 1)[:, 0]  # names of up to 8 bytes: one exact key per token
+        keys = self._words_at(s, length, 1)[:, 0]  # names of up to 8 bytes: one exact key per token
         for name, code in table.items():
             out[keys == np.uint64(int.from_bytes(name.encode("ascii"), "little"))] = code
-        out[self.length[sel] > 8] = -1
+        out[length > 8] = -1
         return out
 
     # ----- strings -----------------------------------------------------------------------------
     def strings(self, sel: np.ndarray) -> np.ndarray:
         """Object array of str of the tokens `sel` (one gather, one decode, one split)."""
-        sel = np.asarray(sel, dtype=np.int64)
-        if len(sel) == 0:
+        return self.strings_at(*self.span(np.asarray(sel, dtype=np.int64)))
+
+    def strings_at(self, s: np.ndarray, length: np.ndarray) -> np.ndarray:
+        """strings() of the tokens starting at `s` with lengths `length`."""
+        if len(s) == 0:
             return np.zeros(0, dtype=object)
-        s, length = self.start[sel], self.length[sel]
+        nw = int(length.max()) // 8 + 1  # room for at least one zero byte after every token
+        if nw <= _NAME_WORDS:
+            parts = self._strings_padded(s, length, nw)
+        else:
+            parts = self._strings_ragged(s, length)
+        return _object_array(parts, len(s))
+
+    def _strings_padded(self, s: np.ndarray, length: np.ndarray, nw: int) -> list[str]:
+        """The tokens as zero-padded words (at least one zero byte after each): one str per token."""
+        words = np.empty((len(s), nw), dtype=np.uint64)
+        for a in range(0, len(s), _BATCH):
+            words[a : a + _BATCH] = self._words_at(s[a : a + _BATCH], length[a : a + _BATCH], nw)
+        return _split_padded(words, length)
+
+    def _strings_ragged(self, s: np.ndarray, length: np.ndarray) -> list[str]:
+        """The tokens gathered byte by byte, one '\\n' after each, split."""
         total = int(length.sum())
-        first = np.cumsum(length) - length  # first byte of each token in the ragged byte array
+        first = np.cumsum(length, dtype=np.int64) - length  # first byte of each token in the ragged array
         r = np.arange(total, dtype=np.int64)
         out = np.full(total + len(s), 10, dtype=np.uint8)  # each token followed by one '\n'
         out[r + np.repeat(np.arange(len(s), dtype=np.int64), length)] = self.buf[r + np.repeat(s - first, length)]
-        parts = out[:-1].tobytes().decode("ascii").split("\n")
-        return np.fromiter(parts, dtype=object, count=len(sel))
+        return out[:-1].tobytes().decode("ascii").split("\n")
 
     def head(self, k: int) -> list[str]:
         """The first k tokens as a list of str."""
         k = min(k, len(self))
-        ends = (self.start[:k] + self.length[:k]).tolist()
+        ends = self.end[:k].tolist()
         return [self.text(s, ends[i]).decode("ascii") for i, s in enumerate(self.start[:k].tolist())]
 
     # ----- numbers -----------------------------------------------------------------------------
     def floats(self, sel: np.ndarray) -> np.ndarray:
-        """float64 of the tokens `sel`, identical to float(); Fallback on a non-number or non-finite.
-
-        Tokens of up to 8 bytes (nearly all) are their own exact uint64 key: the distinct keys
-        (few: coordinates and offsets repeat) are parsed once and broadcast back."""
-        import pandas as pd
-
+        """float64 of the tokens `sel`, identical to float(); Fallback on a non-number or non-finite."""
         sel = np.asarray(sel, dtype=np.int64)
         if len(sel) > _BATCH:
             return _batched(self.floats, sel, np.float64)
-        val = np.empty(len(sel))
-        if len(sel) == 0:
+        return self.floats_at(*self.span(sel))
+
+    def floats_at(self, s: np.ndarray, length: np.ndarray) -> np.ndarray:
+        """floats() of the tokens starting at `s` with lengths `length`.
+
+        Tokens of up to 8 bytes (nearly all) are their own exact uint64 key: the distinct keys
+        (few: coordinates and offsets repeat) are parsed once and broadcast back."""
+        if len(s) > _BATCH:
+            return _batched_at(lambda a, b: self.floats_at(s[a:b], length[a:b]), len(s), np.float64)
+        val = np.empty(len(s))
+        if len(s) == 0:
             return val
-        length = self.length[sel]
         short = length <= 8
         if short.all():
-            keys = self.words(sel, 1)[:, 0]
-            codes, uniq = pd.factorize(keys, sort=False)
-            val[:] = _parse_keys(np.asarray(uniq, dtype=np.uint64))[codes]
-        else:
-            si = np.flatnonzero(short)
-            if len(si):
-                codes, uniq = pd.factorize(self.words(sel[si], 1)[:, 0], sort=False)
-                val[si] = _parse_keys(np.asarray(uniq, dtype=np.uint64))[codes]
-            li = np.flatnonzero(~short)
-            val[li] = self._floats_ragged(sel[li])
+            return _short_floats(self._words_at(s, length, 1)[:, 0])
+        si = np.flatnonzero(short)
+        if len(si):
+            val[si] = _short_floats(self._words_at(s[si], length[si], 1)[:, 0])
+        li = np.flatnonzero(~short)
+        val[li] = self._floats_ragged(s[li], length[li])
         if not np.isfinite(val).all():
             raise Fallback
         return val
 
-    def _floats_ragged(self, sel: np.ndarray) -> np.ndarray:
+    def _floats_ragged(self, s: np.ndarray, length: np.ndarray) -> np.ndarray:
         """float64 of tokens of any length, from their digit bytes (float() where not exact)."""
-        s, length = self.start[sel], self.length[sel]
+        s, length = s.astype(np.int64), length.astype(np.int64)
         total = int(length.sum())
         tok_first = np.cumsum(length) - length  # first byte of each token in the ragged byte array
         pos = np.arange(total, dtype=np.int64) + np.repeat(s - tok_first, length)
@@ -203,27 +308,76 @@ class Tokens:
         val = mant.astype(np.float64) / _P10_FLOAT[frac]
         val = np.where(b[tok_first] == 45, -val, val)
         slow = np.flatnonzero(~fast)
-        for i, t in zip(slow.tolist(), self.strings(sel[slow]).tolist(), strict=True):
-            val[i] = _float(t)
+        if len(slow):
+            for i, t in zip(slow.tolist(), self._strings_ragged(s[slow], length[slow]), strict=True):
+                val[i] = _float(t)
         return val
 
     # ----- names -------------------------------------------------------------------------------
     def words(self, sel: np.ndarray, nw: int | None = None) -> np.ndarray:
         """(len(sel), nw) uint64: each token's bytes zero-padded to nw 8-byte words (longer
         tokens cut to their first nw * 8 bytes)."""
-        sel = np.asarray(sel, dtype=np.int64)
-        s, length = self.start[sel], self.length[sel]
+        s, length = self.span(np.asarray(sel, dtype=np.int64))
         if nw is None:
-            nw = max(1, (int(length.max()) + 7) // 8 if len(sel) else 1)
+            nw = max(1, (int(length.max()) + 7) // 8 if len(s) else 1)
+        return self._words_at(s, length, nw)
+
+    def _words_at(self, s: np.ndarray, length: np.ndarray, nw: int) -> np.ndarray:
+        """words() of the tokens starting at `s` with lengths `length`."""
         if nw * 8 + 8 > _PAD:
             raise Fallback
         if nw == 1:
             return (self.u64[s] & _MASK[np.minimum(length, 8)])[:, None]
-        out = np.empty((len(sel), nw), dtype=np.uint64)
+        out = np.empty((len(s), nw), dtype=np.uint64)
         for j in range(nw):
             rem = np.minimum(np.maximum(length - 8 * j, 0), 8)
             out[:, j] = self.u64[s + 8 * j] & _MASK[rem]
         return out
+
+
+def _tokenize(raw: bytearray, n: int, marks: tuple[str, ...] = ()):
+    """(edges, first, found): every token's start and end offset in the data (raw[1 : n + 1]),
+    interleaved, its first byte, and the indices of the tokens equal to each of `marks`; chunk by
+    chunk, each from one separator to a line break (whole tokens, in cache while they are looked
+    at). Fallback on a byte the fast path leaves alone."""
+    dtype = np.int32 if n + _PAD < 2**31 - 1 else np.int64
+    edges = np.empty(n + 2, dtype=dtype)  # an upper bound: only the pages used are ever touched
+    first = np.empty(n // 2 + 2, dtype=np.uint8)
+    found: dict[str, list[np.ndarray]] = {m: [] for m in marks}
+    rbuf = np.frombuffer(raw, dtype=np.uint8)
+    u64 = np.ndarray(shape=(len(raw) - 8,), dtype="<u8", buffer=raw, offset=1, strides=(1,))
+    k = a = 0
+    while a <= n:
+        b = raw.find(b"\n", min(a + _CHUNK, n + 1), n + 2)  # raw[n + 1] is one
+        cls = raw[a : b + 1].translate(_CLASS)
+        if b"\x02" in cls:
+            raise Fallback
+        c = np.frombuffer(cls, dtype=np.int8)
+        e = np.flatnonzero(c[1:] != c[:-1])  # a change between raw[a + j] and raw[a + j + 1]:
+        e += a  # a token starting or ending at data offset a + j
+        edges[k : k + len(e)] = e
+        fb = rbuf[e[0::2] + 1]
+        first[k // 2 : (k + len(e)) // 2] = fb
+        for m in marks:
+            found[m].append(_marked(u64, e, fb, m) + k // 2)
+        k += len(e)
+        a = b + (b == n + 1)
+    out = {m: np.concatenate(v) if v else np.zeros(0, dtype=np.int64) for m, v in found.items()}
+    return edges[:k], first[: k // 2], out
+
+
+def _marked(u64: np.ndarray, e: np.ndarray, fb: np.ndarray, word: str) -> np.ndarray:
+    """Indices of the tokens (edges `e`, first bytes `fb`) equal to `word`."""
+    w = word.encode("ascii")
+    cand = np.flatnonzero(fb == w[0])
+    if len(cand) == 0:
+        return cand
+    s = e[2 * cand]
+    ok = e[2 * cand + 1] - s == len(w)
+    for j in range(0, len(w), 8):  # eight bytes at a time
+        part = w[j : j + 8]
+        ok &= (u64[s + j] & _MASK[len(part)]) == np.uint64(int.from_bytes(part, "little"))
+    return cand[ok]
 
 
 def _batched(fn, sel: np.ndarray, dtype) -> np.ndarray:
@@ -235,11 +389,51 @@ def _batched(fn, sel: np.ndarray, dtype) -> np.ndarray:
     return out
 
 
+def _split_padded(words: np.ndarray, length: np.ndarray) -> list[str]:
+    """The names in zero-padded words (`length` bytes each, a zero byte after each; names hold no
+    whitespace): a '\\n' put in the first zero byte, the zeros dropped, one decode, one split."""
+    w = words.astype("<u8")  # a copy, little-endian
+    nw = w.shape[1]
+    if nw == 1:
+        w[:, 0] |= _NEWLINE_AT[length]
+    else:
+        w[np.arange(len(w)), length >> 3] |= _NEWLINE_AT[length & 7]
+    return w.tobytes().translate(None, b"\0").decode("ascii").split()
+
+
+def _object_array(parts: list[str], n: int) -> np.ndarray:
+    """An object array of the n str in `parts` (Fallback when there are not n)."""
+    if len(parts) != n:
+        raise Fallback
+    out = np.empty(n, dtype=object)
+    out[:] = parts
+    return out
+
+
+def _batched_at(fn, n: int, dtype) -> np.ndarray:
+    """fn(a, b) over the slices a:b of n items, _BATCH at a time, into one array."""
+    out = np.empty(n, dtype=dtype)
+    for a in range(0, n, _BATCH):
+        out[a : a + _BATCH] = fn(a, min(n, a + _BATCH))
+    return out
+
+
 def _float(t) -> float:
     try:
         return float(t)
     except ValueError:
         raise Fallback from None
+
+
+def _short_floats(keys: np.ndarray) -> np.ndarray:
+    """float64 of tokens of up to 8 bytes given as keys: each distinct key parsed once."""
+    import pandas as pd
+
+    codes, uniq = pd.factorize(keys, sort=False)
+    val = _parse_keys(np.asarray(uniq, dtype=np.uint64))
+    if not np.isfinite(val).all():
+        raise Fallback
+    return val[codes]
 
 
 def _parse_keys(keys: np.ndarray) -> np.ndarray:
@@ -272,24 +466,45 @@ def _parse_keys(keys: np.ndarray) -> np.ndarray:
     return val
 
 
+def _digit_value(keys: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """uint64 value of the decimal digits after the first byte of one-word names (SWAR: the digits
+    moved to the top of the word behind '0' bytes, then summed pairwise by three multiplications);
+    meaningless where they are not 1 to 7 digits."""
+    n15 = length & 15
+    x = ((keys >> np.uint64(8)) << _DIGIT_SHIFT[n15]) | _ZERO_FILL[n15]
+    x &= _LOW_NIBBLES
+    x = ((x * np.uint64(2561)) >> np.uint64(8)) & np.uint64(0x00FF00FF00FF00FF)
+    x = ((x * np.uint64(6553601)) >> np.uint64(16)) & np.uint64(0x0000FFFF0000FFFF)
+    return (x * np.uint64(42949672960001)) >> np.uint64(32)
+
+
 def _numbered(keys: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(ok, number) for one-word names: ok where a name is one non-digit byte and a canonical
     decimal (no leading zero); number its value (0 where not ok)."""
-    b = keys.astype("<u8", copy=False).view(np.uint8).reshape(-1, 8)
-    ok = ((b[:, 0] - np.uint8(48)) >= 10) & (length >= 2) & (length <= 8) & ((b[:, 1] != 48) | (length == 2))
-    num = np.zeros(len(keys), dtype=np.int64)
-    for k in range(1, int(min(8, length.max())) if len(keys) else 1):
-        active = length > k
-        d = b[:, k] - np.uint8(48)
-        ok &= ~active | (d < 10)
-        num = np.where(active, num * 10 + d, num)
+    if len(keys) > _BATCH:
+        ok = np.empty(len(keys), dtype=bool)
+        num = np.empty(len(keys), dtype=np.int64)
+        for a in range(0, len(keys), _BATCH):
+            ok[a : a + _BATCH], num[a : a + _BATCH] = _numbered(keys[a : a + _BATCH], length[a : a + _BATCH])
+        return ok, num
+    keys = keys.astype(np.uint64, copy=False)
+    byte0 = (keys & np.uint64(0xFF)).astype(np.uint8)
+    byte1 = ((keys >> np.uint64(8)) & np.uint64(0xFF)).astype(np.uint8)
+    ok = ((byte0 - np.uint8(48)) >= 10) & (length >= 2) & (length <= 8) & ((byte1 != 48) | (length == 2))
+    nd = np.clip(length - 1, 1, 7).astype(np.uint64) * np.uint64(8)
+    x = ((keys >> np.uint64(8)) << (np.uint64(64) - nd)) | (_ZEROS >> nd)  # the digits behind '0's
+    ok &= ((x + _SWAR_GE0) & _HIGH) == _HIGH  # every byte >= '0'
+    ok &= ((x + _SWAR_LE9) & _HIGH) == 0  # every byte <= '9'
+    num = _digit_value(keys, length).astype(np.int64)
     num[~ok] = 0
     return ok, num
 
 
 def _dense_table(keys: np.ndarray, length: np.ndarray):
-    """(base, size, number_to_index) when every name is a letter + a number and the numbers of
-    each letter are dense enough; None otherwise; Fallback on a duplicate name."""
+    """(base, size, slot_index, keys) when every name is a letter + a number and the numbers of
+    each letter are dense enough; None otherwise; Fallback on a duplicate name. The numbers of
+    letter c take slots base[c] to base[c] + size[c] - 1 and one more slot holding -1 (slot 0 holds
+    -1 for the letters no name starts with); `keys` ends with a 0 that no token equals."""
     ok, num = _numbered(keys, length)
     if not ok.all():
         return None
@@ -298,12 +513,14 @@ def _dense_table(keys: np.ndarray, length: np.ndarray):
     np.maximum.at(size, letter, num + 1)
     if int(size.sum()) > 4 * len(keys) + 64:
         return None
-    base = np.concatenate([[0], np.cumsum(size)[:-1]])
-    number_to_index = np.full(int(size.sum()), -1, dtype=np.int64)
-    number_to_index[base[letter] + num] = np.arange(len(keys), dtype=np.int64)
-    if np.count_nonzero(number_to_index >= 0) != len(keys):
+    used = size > 0
+    base = np.zeros(256, dtype=np.int64)
+    base[used] = 1 + np.cumsum(size[used] + 1) - (size[used] + 1)
+    slot_index = np.full(1 + int((size[used] + 1).sum()), -1, dtype=np.int64)
+    slot_index[base[letter] + num] = np.arange(len(keys), dtype=np.int64)
+    if np.count_nonzero(slot_index >= 0) != len(keys):
         raise Fallback  # a duplicate name: the reference reports it
-    return base, size, number_to_index
+    return base.astype(np.uint64), size.astype(np.uint64), slot_index, np.append(keys, np.uint64(0))
 
 
 def word_hash(words: np.ndarray) -> np.ndarray:
@@ -319,12 +536,25 @@ class NameTable:
     word-by-word check of every match."""
 
     def __init__(self, tok: Tokens, sel: np.ndarray):
+        self._build(tok, *tok.span(np.asarray(sel, dtype=np.int64)))
+
+    @classmethod
+    def from_spans(cls, tok: Tokens, s: np.ndarray, length: np.ndarray) -> NameTable:
+        """The table of the tokens of `tok` starting at `s` with lengths `length`."""
+        table = cls.__new__(cls)
+        table._build(tok, s, length)
+        return table
+
+    def _build(self, tok: Tokens, s: np.ndarray, length: np.ndarray) -> None:
         import pandas as pd
 
-        self.words = tok.words(sel)
+        nw = max(1, (int(length.max()) + 7) // 8 if len(s) else 1)
+        self.words = np.empty((len(s), nw), dtype=np.uint64)
+        for a in range(0, len(s), _BATCH):
+            self.words[a : a + _BATCH] = tok._words_at(s[a : a + _BATCH], length[a : a + _BATCH], nw)
         self.dense = None  # when every name is a letter + a number (o123, c7, p12): (base, size, map)
-        if self.words.shape[1] == 1 and len(sel):
-            self.dense = _dense_table(self.words[:, 0], tok.length[sel])
+        if nw == 1 and len(s):
+            self.dense = _dense_table(self.words[:, 0], length)
             if self.dense is not None:
                 return
         self.index = pd.Index(word_hash(self.words))
@@ -333,6 +563,13 @@ class NameTable:
 
     def __len__(self) -> int:
         return len(self.words)
+
+    def strings(self, tok: Tokens, s: np.ndarray, length: np.ndarray) -> np.ndarray:
+        """The names as an object array of str (`s`, `length`: the spans the table was made of):
+        from the table's own words when each name leaves a zero byte in them."""
+        if len(s) == 0 or int(length.max()) >= 8 * self.words.shape[1]:
+            return tok.strings_at(s, length)
+        return _object_array(_split_padded(self.words, length), len(s))
 
     @classmethod
     def from_names(cls, names: np.ndarray) -> NameTable:
@@ -352,30 +589,48 @@ class NameTable:
         """Indices of the tokens `sel` of `tok` (-1 where unknown)."""
         if len(sel) > _BATCH:
             return _batched(lambda part: self.lookup(tok, part), sel, np.int64)
+        return self.lookup_at(tok, *tok.span(np.asarray(sel, dtype=np.int64)))
+
+    def lookup_at(self, tok: Tokens, s: np.ndarray, length: np.ndarray) -> np.ndarray:
+        """lookup() of the tokens of `tok` starting at `s` with lengths `length`."""
+        if len(s) > _BATCH:
+            return _batched_at(lambda a, b: self.lookup_at(tok, s[a:b], length[a:b]), len(s), np.int64)
         nw = self.words.shape[1]
-        if len(sel) == 0 or len(self) == 0:
-            return np.full(len(sel), -1, dtype=np.int64)
-        w = tok.words(sel, nw)
-        if self.dense is not None:  # names like o123: (letter, number) is the key, no hashing
-            base, size, number_to_index = self.dense
-            ok, num = _numbered(w[:, 0], tok.length[sel])
-            letter = (w[:, 0] & np.uint64(0xFF)).astype(np.intp)
-            ok &= num < size[letter]
-            idx = np.full(len(sel), -1, dtype=np.int64)
-            idx[ok] = number_to_index[base[letter[ok]] + num[ok]]
-            return idx
+        if len(s) == 0 or len(self) == 0:
+            return np.full(len(s), -1, dtype=np.int64)
+        w = tok._words_at(s, length, nw)
+        if self.dense is not None:
+            return self._lookup_dense(w[:, 0], length)
         idx = np.asarray(self.index.get_indexer(word_hash(w)), dtype=np.int64)
-        idx[tok.length[sel] > nw * 8] = -1  # longer than every name
+        idx[length > nw * 8] = -1  # longer than every name
         if nw > 1:  # one word is its own exact key; several: check every word
             hit = np.flatnonzero(idx >= 0)
             idx[hit[~(self.words[idx[hit]] == w[hit]).all(axis=1)]] = -1
         return idx
 
+    def _lookup_dense(self, keys: np.ndarray, length: np.ndarray) -> np.ndarray:
+        """Names like o123: the slot of (first byte, number), then the name there compared whole
+        with the token (so a token that is no such name finds nothing)."""
+        base, size, slot_index, names = self.dense
+        letter = keys & np.uint64(0xFF)  # the first byte of each name
+        idx = slot_index[base[letter] + np.minimum(_digit_value(keys, length), size[letter])]
+        ok = names[idx] == keys
+        ok &= length <= 8
+        return np.where(ok, idx, -1)
+
     def same_order(self, tok: Tokens, sel: np.ndarray) -> bool:
         """Whether the tokens `sel` are exactly the table's names in table order."""
-        if len(sel) != len(self):
+        return self.same_order_at(tok, *tok.span(np.asarray(sel, dtype=np.int64)))
+
+    def same_order_at(self, tok: Tokens, s: np.ndarray, length: np.ndarray) -> bool:
+        """same_order() of the tokens of `tok` starting at `s` with lengths `length`."""
+        if len(s) != len(self):
             return False
         nw = self.words.shape[1]
-        if len(sel) and int(tok.length[sel].max()) > nw * 8:
+        if len(s) and int(length.max()) > nw * 8:
             return False
-        return bool((tok.words(sel, nw) == self.words).all())
+        for a in range(0, len(s), _BATCH):
+            b = a + _BATCH
+            if not (tok._words_at(s[a:b], length[a:b], nw) == self.words[a:b]).all():
+                return False
+        return True

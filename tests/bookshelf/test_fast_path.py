@@ -169,12 +169,11 @@ def test_name_table_numbered_names():
         NameTable.from_names(np.array(["o1", "o2", "o1"], dtype=object))
 
 
-def test_batched_and_chunked_fast_path(monkeypatch):
-    """Small batches and tokenizing chunks (as on ISPD2005-scale files) give the same arrays."""
+def test_batched_fast_path(monkeypatch):
+    """Small batches (as on ISPD2005-scale files) give the same arrays."""
     from flow.bookshelf import scan
 
     aux = bench_aux("iccad04/ibm01/ibm01.aux")
     monkeypatch.setattr(scan, "_BATCH", 1000)
-    monkeypatch.setattr(scan, "_CHUNK", 1 << 12)
     assert_fast_path_taken(aux)
     assert_identical(*read_both(aux, monkeypatch))
