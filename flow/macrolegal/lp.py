@@ -111,6 +111,9 @@ def bounds_of(p: Problem, obs_k: np.ndarray, obs_o: np.ndarray, obs_side: np.nda
     return lx, ux, ly, uy
 
 
+SPLIT_LP_MACROS = 2000  # from this many macros: the split-shift LP (4-10x faster per solve at 10,000)
+
+
 def solve(
     p: Problem,
     first: np.ndarray,
@@ -118,11 +121,53 @@ def solve(
     horiz: np.ndarray,
     bounds: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Minimise sum sx*|X - tx| + sy*|Y - ty| under the separation constraints; None if infeasible."""
-    m = p.m
+    """Minimise sum sx*|X - tx| + sy*|Y - ty| under the separation constraints; None if infeasible.
+    Two formulations of the same LP (same optimum; HiGHS may pick another vertex among tied optima): with
+    SPLIT_LP_MACROS macros or more the split-shift one, else the position + deviation one (which every
+    ICCAD04-scale result, and so the committed tables, was made with)."""
     lx, ux, ly, uy = bounds
     if (lx > ux).any() or (ly > uy).any():
         return None
+    if p.m >= SPLIT_LP_MACROS:
+        return _solve_split(p, first, second, horiz, bounds)
+    return _solve_deviation(p, first, second, horiz, bounds)
+
+
+def _solve_split(p: Problem, first, second, horiz, bounds) -> tuple[np.ndarray, np.ndarray] | None:
+    """Each coordinate as target + P - N (P, N >= 0, cost sx or sy each): only the separation rows."""
+    m = p.m
+    lx, ux, ly, uy = bounds
+    t = np.concatenate([p.tx, p.ty])
+    lo, hi = np.concatenate([lx, ly]) - t, np.concatenate([ux, uy]) - t  # bounds on the shift P - N
+    hz = horiz.astype(bool)
+    f = np.where(hz, first, first + m)
+    sc = np.where(hz, second, second + m)
+    size = np.where(hz, p.wi[first], p.hi[first])
+    k = len(f)
+    if k == 0:
+        z = np.clip(0, lo, hi) + t
+        return z[:m], z[m:]
+    r = np.arange(k)
+    rows = np.concatenate([r, r, r, r])
+    cols = np.concatenate([f, sc, f + 2 * m, sc + 2 * m])
+    vals = np.concatenate([np.ones(k), -np.ones(k), -np.ones(k), np.ones(k)])
+    A = sparse.csr_matrix((vals, (rows, cols)), shape=(k, 4 * m))
+    rhs = t[sc] - t[f] - size
+    c = np.tile(np.concatenate([np.full(m, p.grid.sx), np.full(m, p.grid.sy)]), 2)
+    plo, phi = np.maximum(lo, 0), np.maximum(hi, 0)
+    nlo, nhi = np.maximum(-hi, 0), np.maximum(-lo, 0)
+    bnd = np.stack([np.concatenate([plo, nlo]), np.concatenate([phi, nhi])], axis=1)
+    res = linprog(c, A_ub=A, b_ub=rhs, bounds=bnd, method="highs")
+    if res.status != 0:
+        return None
+    z = t + np.round(res.x[: 2 * m] - res.x[2 * m :])
+    return z[:m], z[m:]
+
+
+def _solve_deviation(p: Problem, first, second, horiz, bounds) -> tuple[np.ndarray, np.ndarray] | None:
+    """Positions X, Y and deviations U >= |X - tx|, V >= |Y - ty| (cost sx, sy)."""
+    m = p.m
+    lx, ux, ly, uy = bounds
     r = np.arange(m)
     X, Y, U, V = r, r + m, r + 2 * m, r + 3 * m
     rows, cols, vals, rhs = [], [], [], []

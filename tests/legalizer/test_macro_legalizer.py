@@ -233,3 +233,28 @@ def test_fuzz_with_obstacles():
         q = res.placement
         assert brute_overlaps(q.x, q.y, w, h) == 0
         np.testing.assert_array_equal(q.x[fixed], x[fixed])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_split_shift_lp_is_the_same_lp(monkeypatch, seed):
+    """The split-shift formulation (used from SPLIT_LP_MACROS macros) solves the same LP: on every set of
+    constraints the legalizer builds its optimum equals the deviation formulation's; its result is legal."""
+    from flow.macrolegal import lp
+
+    pairs = []
+    original = lp._solve_split
+
+    def both(p, first, second, horiz, bounds):
+        a, b = original(p, first, second, horiz, bounds), lp._solve_deviation(p, first, second, horiz, bounds)
+        assert (a is None) == (b is None)
+        if a is not None:
+            cost = [float((np.abs(x - p.tx) * p.grid.sx + np.abs(y - p.ty) * p.grid.sy).sum()) for x, y in (a, b)]
+            pairs.append(cost)
+        return a
+
+    monkeypatch.setattr(lp, "SPLIT_LP_MACROS", 1)
+    monkeypatch.setattr(lp, "_solve_split", both)
+    d = random_macros(300, seed, 0.4)
+    res = legalize_macros(d, d.placement)
+    assert_legal(d, res.placement)
+    assert pairs and all(a == pytest.approx(b, rel=1e-9, abs=1e-6) for a, b in pairs)
