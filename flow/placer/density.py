@@ -97,7 +97,8 @@ class ElectroDensity:
     """Bin grid over the core with fixed obstacles; density energy, gradient and overflow."""
 
     def __init__(self, core, nbx: int, nby: int, target: float, fixed_boxes: np.ndarray,
-                 device: torch.device, dtype: torch.dtype):
+                 device: torch.device, dtype: torch.dtype, kernel: str = "torch"):
+        self.kernel = kernel  # "numba": the stencils' scatter and gather by flow.placer.kernels (CPU)
         self.xl, self.yl, self.xh, self.yh = (float(v) for v in core)
         self.nbx, self.nby = nbx, nby
         self.bw = (self.xh - self.xl) / nbx
@@ -213,6 +214,20 @@ class ElectroDensity:
             g.ar0y, g.ar1y = b.to(dt).view(-1, 1), (b + 1).to(dt).view(-1, 1)
             self._g.append(g)
             self.groups.append((idx, g.kx, g.ky, bool(fill_np[sel[0]])))
+        if self.kernel == "numba":
+            self._nodes = self._node_arrays(swb, shb, w, h, kx, ky, fill_np)
+
+    def _node_arrays(self, swb, shb, w, h, kx, ky, fill_np) -> tuple:
+        """Per-node constants of the numba kernels (the groups' constants, node by node)."""
+        origin = np.array([self.xl / self.bw, self.yl / self.bh])
+        sbx, sby = swb.cpu().numpy(), shb.cpu().numpy()
+        dt = sbx.dtype
+        c0x = (origin[0] + 0.5 * sbx.astype(np.float64)).astype(dt)
+        c0y = (origin[1] + 0.5 * sby.astype(np.float64)).astype(dt)
+        sa = ((w * h).double().cpu().numpy() / (sbx.astype(np.float64) * sby.astype(np.float64))).astype(dt)
+        reg = fill_np.astype(np.int64) * self.region
+        return (c0x, c0y, sbx, sby, sa, reg, kx.cpu().numpy().astype(np.int64), ky.cpu().numpy().astype(np.int64),
+                1.0 / self.bw, 1.0 / self.bh, float(self.nbx), float(self.nby), self.pny)
 
     def _stencil(self, v: torch.Tensor, g: _Group):
         """Flat padded-bin ids (kx*ky x n) and charges (kx*ky x n) of group `g` at centres v (2 x N).
@@ -287,6 +302,8 @@ class ElectroDensity:
 
     def energy_grad_v(self, v: torch.Tensor, energy: bool = False):
         """(energy or None, dD/dc (2 x N), map of the non-filler nodes) at centres v (2 x N)."""
+        if self.kernel == "numba":
+            return self._energy_grad_numba(v, energy)
         buf = torch.zeros(2 * self.region, dtype=v.dtype, device=self.device)
         st = []
         for g in self._g:
@@ -309,6 +326,28 @@ class ElectroDensity:
             gx = (ov * fxb.index_select(0, fl).view_as(ov)).sum(0)
             gy = (ov * fyb.index_select(0, fl).view_as(ov)).sum(0)
             grad.index_copy_(1, g.idx, torch.stack([gx, gy]).neg_())
+        return e, grad, m_real
+
+    def _energy_grad_numba(self, v: torch.Tensor, energy: bool):
+        """`energy_grad_v` with the stencils' scatter and gather in numba (same maps, same solve)."""
+        from flow.placer.kernels import density_gather, density_scatter
+
+        vx, vy = v[0].contiguous().numpy(), v[1].contiguous().numpy()
+        buf = np.zeros(2 * self.region, dtype=vx.dtype)
+        density_scatter(vx, vy, *self._nodes, buf)
+        tb = torch.from_numpy(buf)
+        m_real = self._interior(tb, 0)
+        q = m_real + self._interior(tb, 1) + self.fixed_t
+        res = self._solve(q, self._k_q, self._kx_q, self._ky_q, energy)
+        e = 0.5 * float((q * res[2]).sum()) if energy else None
+        fxb = torch.zeros(2 * self.region, dtype=v.dtype)
+        fyb = torch.zeros(2 * self.region, dtype=v.dtype)
+        for r in (0, 1):
+            self._interior(fxb, r).copy_(res[0])
+            self._interior(fyb, r).copy_(res[1])
+        grad = torch.empty_like(v)
+        gn = grad.numpy()
+        density_gather(vx, vy, *self._nodes, fxb.numpy(), fyb.numpy(), gn[0], gn[1])
         return e, grad, m_real
 
     def energy_grad(self, cx: torch.Tensor, cy: torch.Tensor, energy: bool = False):

@@ -17,7 +17,7 @@ from flow.placer.density import ElectroDensity, auto_bins
 from flow.placer.nesterov import Nesterov
 from flow.placer.netlist import build_netlist
 from flow.placer.params import PlacerParams
-from flow.placer.wirelength import FlatNets, wirelength_grad
+from flow.placer.wirelength import FlatNets, check_kernel, wirelength_grad
 
 log = logging.getLogger("flow.placer")
 
@@ -70,7 +70,8 @@ class GlobalPlacer:
         nl = self.netlist = build_netlist(design, placement, movable, ignore_degree=p.ignore_net_degree,
                                           device=device, dtype=dtype)
         self.n_mov = n_mov = nl.n_mov
-        self.fnets = FlatNets(nl)
+        kernel = check_kernel(p.kernels, device, nl.n_mov)
+        self.fnets = FlatNets(nl, kernel)
         self.iterations, self.history, self.best, self.prev_hpwl = 0, [], None, None
         self.state = {"gamma": 0.0, "lam": 0.0, "hpwl": 0.0, "overflow": 1.0}
         if n_mov == 0:
@@ -79,7 +80,8 @@ class GlobalPlacer:
         nb = auto_bins(n_mov)
         nbx, nby = p.bins_x or nb, p.bins_y or nb
         dens = self.dens = ElectroDensity(design.core, nbx, nby, p.target_density,
-                                          fixed_boxes(design, placement, movable), device, dtype)
+                                          fixed_boxes(design, placement, movable), device, dtype,
+                                          kernel=kernel)
         w_np, h_np = nl.mov_w.cpu().numpy().astype(float), nl.mov_h.cpu().numpy().astype(float)
         self.w_np, self.h_np = w_np, h_np
         self.mov_area = mov_area = float((w_np * h_np).sum())

@@ -31,6 +31,10 @@ class PlacerParams(StrictConfig):
     init_noise: float = 0.001  # std of the centre init, fraction of the core size
     enable_fillers: bool = True
     max_backtracks: int = 10
+    # "numba": fused CPU kernels for wirelength and density (flow.placer.kernels); "auto":
+    # numba from 100,000 movable nodes (ISPD2005 scale: about 2x faster per iteration), torch below, which keeps
+    # the ICCAD04-scale results (and the committed tables made with the torch path) bit for bit
+    kernels: str = "auto"
     # legalization
     lg_row_search: int = 40  # rows tried on each side of a cell's row at most
     lg_dy_weight: float = 2.0  # Abacus row choice: cost = |dx| + lg_dy_weight * |dy|

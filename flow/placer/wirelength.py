@@ -69,9 +69,10 @@ def wa_wirelength_pins(p: torch.Tensor, seg: torch.Tensor, n: int, gamma: float,
 
 
 class FlatNets:
-    """Index tensors of a netlist for the flat x|y problem."""
+    """Index tensors of a netlist for the flat x|y problem; `kernel` "numba": the fused CPU kernel
+    (flow.placer.kernels) computes the wirelength, on the same arrays."""
 
-    def __init__(self, nl: PlaceNetlist):
+    def __init__(self, nl: PlaceNetlist, kernel: str = "torch"):
         n_slots = nl.n_mov + len(nl.fixed_cx)
         self.n_slots = n_slots
         self.seg = torch.cat([nl.pin_net, nl.pin_net + nl.num_nets])
@@ -84,12 +85,54 @@ class FlatNets:
         self.sorted = bool((self.seg[1:] >= self.seg[:-1]).all()) and bool((self.lengths > 0).all())
         self.n_mov = nl.n_mov
         self.fixed_cx, self.fixed_cy = nl.fixed_cx, nl.fixed_cy
+        self.kernel = check_kernel(kernel, nl.pin_slot.device)
+        if not self.sorted:  # the fused kernel walks nets as contiguous pin ranges
+            self.kernel = "torch"
+        if self.kernel == "numba":
+            self.np_slot, self.np_off = self.slot.numpy(), self.off.numpy()
+            self.np_start = torch.cat([torch.zeros(1, dtype=torch.int64), self.lengths.cumsum(0)]).numpy()
+            self.np_weight = self.weight.numpy()
+            from flow.placer.kernels import scratch
+
+            self.np_work = scratch(self.np_start)
+
+
+AUTO_NUMBA_NODES = 100_000
+
+
+def check_kernel(kernel: str, device: torch.device, n_mov: int = 0) -> str:
+    """The kernels to use for PlacerParams.kernels = `kernel` ("auto": numba on the CPU for problems of
+    AUTO_NUMBA_NODES movable nodes or more when numba is installed, else torch), or a FlowError saying why
+    they cannot run here."""
+    from flow.errors import FlowError
+
+    if kernel == "auto":
+        from flow.placer import kernels
+
+        big = n_mov >= AUTO_NUMBA_NODES and device.type == "cpu" and kernels.available()
+        return "numba" if big else "torch"
+    if kernel not in ("torch", "numba"):
+        raise FlowError(f"placer kernels {kernel!r}: expected 'auto', 'torch' or 'numba'")
+    if kernel == "numba":
+        from flow.placer import kernels
+
+        if not kernels.available():
+            raise FlowError("placer kernels 'numba' need numba (a dependency of the package: pip install numba)")
+        if device.type != "cpu":
+            raise FlowError(f"placer kernels 'numba' run on the CPU only (device {device})")
+    return kernel
 
 
 def wirelength_grad(fn: FlatNets, cx: torch.Tensor, cy: torch.Tensor,
                     gamma: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, float]:
     """(WA value, dWL/dcx, dWL/dcy, HPWL of the kept nets) over the movable slots."""
     allc = torch.cat([cx[: fn.n_mov], fn.fixed_cx, cy[: fn.n_mov], fn.fixed_cy])
+    if fn.kernel == "numba":
+        from flow.placer.kernels import wa_grad
+
+        val, grad, hp = wa_grad(allc.numpy(), fn.np_slot, fn.np_off, fn.np_start, fn.np_weight, gamma, fn.np_work)
+        g = torch.from_numpy(grad)
+        return torch.tensor(val, dtype=allc.dtype), g[: fn.n_mov], g[fn.n_slots : fn.n_slots + fn.n_mov], hp
     p = _g(allc, fn.slot) + fn.off
     val, gp, hp = wa_flat(p, fn.seg, fn.n, gamma, None if fn.unit else fn.weight,
                           fn.lengths if fn.sorted else None)

@@ -1,0 +1,76 @@
+"""The fused numba wirelength kernel (opt-in `kernels="numba"`) against the torch path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from flow.errors import FlowError
+from flow.metrics import hpwl
+from flow.metrics.legality import check_legality
+from flow.placer import PlacerParams, place
+from flow.placer.netlist import build_netlist
+from flow.placer.wirelength import FlatNets, wirelength_grad
+from tests.placer.tiny import tiny_design
+
+pytest.importorskip("numba")
+
+
+def _netlist(d, dtype):
+    mov = d.cell_mask & d.movable
+    return build_netlist(d, d.placement, mov, ignore_degree=100, device=torch.device("cpu"), dtype=dtype)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("gamma", [50.0, 2.0])
+def test_numba_wirelength_matches_the_torch_path(dtype, gamma):
+    d = tiny_design(cells=400, macros=2, pads=20, seed=5)
+    nl = _netlist(d, dtype)
+    nl.net_weight[::3] = 2.5  # weighted nets take the weighted path of both
+    a, b = FlatNets(nl), FlatNets(nl, "numba")
+    assert b.kernel == "numba"
+    rng = np.random.default_rng(0)
+    cx = torch.as_tensor(rng.uniform(0, 120, nl.n_mov), dtype=dtype)
+    cy = torch.as_tensor(rng.uniform(0, 160, nl.n_mov), dtype=dtype)
+    va, gxa, gya, ha = wirelength_grad(a, cx, cy, gamma)
+    vb, gxb, gyb, hb = wirelength_grad(b, cx, cy, gamma)
+    tol = 1e-4 if dtype == torch.float32 else 1e-10
+    assert float(vb) == pytest.approx(float(va), rel=tol) and hb == pytest.approx(ha, rel=tol)
+    scale = float(gxa.abs().max())
+    assert float((gxa - gxb).abs().max()) <= tol * scale and float((gya - gyb).abs().max()) <= tol * scale
+
+
+def test_place_with_the_numba_kernel_is_legal_and_as_good():
+    d = tiny_design(cells=800, macros=2, pads=24, rows=24, sites=160, seed=2)
+    ref = place(d, seed=0, params=PlacerParams(detailed=False))
+    res = place(d, seed=0, params=PlacerParams(detailed=False, kernels="numba"))
+    assert check_legality(d, res.placement).legal
+    assert hpwl(d, res.placement) == pytest.approx(hpwl(d, ref.placement), rel=0.03)
+
+
+def test_unknown_kernel_is_a_clear_error():
+    d = tiny_design(cells=50, macros=1, pads=6, seed=1)
+    with pytest.raises(FlowError, match="placer kernels 'fast'"):
+        FlatNets(_netlist(d, torch.float32), "fast")
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_numba_density_matches_the_torch_path(dtype):
+    """Same maps (movable and fillers), same gradient, for nodes of every stencil size, some past the core."""
+    from flow.placer.density import ElectroDensity
+
+    rng = np.random.default_rng(3)
+    n, n_real = 600, 450
+    w = torch.as_tensor(np.r_[rng.uniform(0.5, 3, 400), rng.uniform(5, 40, 50), np.full(150, 2.0)], dtype=dtype)
+    h = torch.as_tensor(np.r_[np.full(400, 1.0), rng.uniform(5, 30, 50), np.full(150, 1.0)], dtype=dtype)
+    core, boxes = (0.0, 0.0, 100.0, 80.0), np.array([[10.0, 10.0, 30.0, 25.0]])
+    maps = [ElectroDensity(core, 32, 32, 1.0, boxes, torch.device("cpu"), dtype, kernel=k) for k in ("torch", "numba")]
+    for m in maps:
+        m.set_nodes(w, h, n_real)
+    v = torch.as_tensor(np.stack([rng.uniform(-5, 105, n), rng.uniform(-5, 85, n)]), dtype=dtype)
+    (ea, ga, ma), (eb, gb, mb) = (m.energy_grad_v(v, energy=True) for m in maps)
+    tol = 1e-4 if dtype == torch.float32 else 1e-10
+    assert eb == pytest.approx(ea, rel=tol)
+    assert torch.allclose(mb, ma, rtol=tol, atol=tol * float(ma.abs().max()))
+    assert float((ga - gb).abs().max()) <= tol * float(ga.abs().max())
