@@ -664,7 +664,7 @@ def _fast_nets(path: Path, table: NameTable):
     seg_start = nd + 3
     seg_end = np.append(nd[1:], nb)
     if num_nets and ((seg_end - nd) == 4 + 5 * degree).all():
-        pins = _regular_pins(tok, _regular_pin_tokens(nd_abs, degree), table)
+        pins = _regular_pins(tok, _PinTokens(nd_abs, degree), table)
         if pins is not None:
             return _fast_finish(counts, degree, tok.strings_at(name_s, name_len), *pins)
     colon = tok.equals(":")[start:]
@@ -721,25 +721,34 @@ def _net_heads(tok: Tokens, nd: np.ndarray, named: bool):
     return degree, name_s, name_len
 
 
-def _regular_pin_tokens(nd: np.ndarray, degree: np.ndarray) -> np.ndarray:
-    """Token index of every pin's name when each net is `NetDegree : d name` and d pin lines of
-    five tokens (`nd`: the NetDegree token of each net)."""
-    first = np.cumsum(degree) - degree  # first pin of each net
-    pos = np.arange(int(degree.sum()), dtype=np.int64)
-    pos *= 5
-    pos += np.repeat(nd + 4 - 5 * first, degree)
-    return pos
+class _PinTokens:
+    """Token index of each pin's name when every net is `NetDegree : d name` and d pin lines of
+    five tokens (`nd`: the NetDegree token of each net), made for one range of pins at a time."""
+
+    def __init__(self, nd: np.ndarray, degree: np.ndarray):
+        self.nd, self.degree = nd, degree
+        self.first = np.cumsum(degree) - degree  # first pin of each net
+        self.total = int(degree.sum())
+
+    def __getitem__(self, part: slice) -> np.ndarray:
+        a, b = part.start, min(part.stop, self.total)
+        k0 = int(np.searchsorted(self.first, a, side="right")) - 1  # the nets holding pins a..b-1
+        k1 = int(np.searchsorted(self.first, b - 1, side="right"))
+        base = self.nd[k0:k1] + 4 - 5 * self.first[k0:k1]  # name token of pin i: base of its net + 5 i
+        pos = np.repeat(base, self.degree[k0:k1])[a - self.first[k0] : b - self.first[k0]]
+        pos += 5 * np.arange(a, b, dtype=np.int64)
+        return pos
 
 
-def _regular_pins(tok: Tokens, pos: np.ndarray, table: NameTable):
-    """(pin_node, pin_dir, pin_dx, pin_dy) of pins `name dir : dx dy` whose name tokens are `pos`,
+def _regular_pins(tok: Tokens, pins: _PinTokens, table: NameTable):
+    """(pin_node, pin_dir, pin_dx, pin_dy) of pins `name dir : dx dy` whose name tokens are `pins`,
     one cache-sized batch at a time; None when some pin has no ':' there (not this layout)."""
-    n = len(pos)
+    n = pins.total
     node = np.empty(n, dtype=np.int64)
     pdir = np.empty(n, dtype=np.int8)
     dx, dy = np.empty(n), np.empty(n)
     for a in range(0, n, scan._BATCH):
-        s, length = tok.spans(pos[a : a + scan._BATCH], 5)
+        s, length = tok.spans(pins[a : a + scan._BATCH], 5)
         if not tok.equals_at(":", s[:, 2], length[:, 2]).all():
             return None
         b = a + len(s)

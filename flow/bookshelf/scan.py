@@ -113,12 +113,13 @@ class Tokens:
         self.raw = raw
         self.buf = np.frombuffer(raw, dtype=np.uint8)[1:]  # buf[i] is data[i]
         self.size = n
-        self.edges, self.first, self._found = _tokenize(raw, n, marks)
+        self.edges, self._found = _tokenize(raw, n, marks)
         self.start = self.edges[0::2]
         self.end = self.edges[1::2]
         # the 8 bytes from every offset, as one little-endian uint64 (an unaligned, overlapping view)
         self.u64 = np.ndarray(shape=(len(self.buf) - 7,), dtype="<u8", buffer=self.buf, strides=(1,))
         self._length: np.ndarray | None = None
+        self._first: np.ndarray | None = None
 
     @property
     def length(self) -> np.ndarray:
@@ -126,6 +127,13 @@ class Tokens:
         if self._length is None:
             self._length = self.end - self.start
         return self._length
+
+    @property
+    def first(self) -> np.ndarray:
+        """First byte of every token."""
+        if self._first is None:
+            self._first = self.buf[self.start]
+        return self._first
 
     def span(self, sel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(start, length) of the tokens `sel`."""
@@ -335,14 +343,13 @@ class Tokens:
         return out
 
 
-def _tokenize(raw: bytearray, n: int, marks: tuple[str, ...] = ()):
-    """(edges, first, found): every token's start and end offset in the data (raw[1 : n + 1]),
-    interleaved, its first byte, and the indices of the tokens equal to each of `marks`; chunk by
-    chunk, each from one separator to a line break (whole tokens, in cache while they are looked
-    at). Fallback on a byte the fast path leaves alone."""
+def _tokenize(raw: bytearray, n: int, marks: tuple[str, ...] = ()) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(edges, found): every token's start and end offset in the data (raw[1 : n + 1]),
+    interleaved, and the indices of the tokens equal to each of `marks`; chunk by chunk, each
+    from one separator to a line break (whole tokens, in cache while they are looked at).
+    Fallback on a byte the fast path leaves alone."""
     dtype = np.int32 if n + _PAD < 2**31 - 1 else np.int64
     edges = np.empty(n + 2, dtype=dtype)  # an upper bound: only the pages used are ever touched
-    first = np.empty(n // 2 + 2, dtype=np.uint8)
     found: dict[str, list[np.ndarray]] = {m: [] for m in marks}
     rbuf = np.frombuffer(raw, dtype=np.uint8)
     u64 = np.ndarray(shape=(len(raw) - 8,), dtype="<u8", buffer=raw, offset=1, strides=(1,))
@@ -356,28 +363,41 @@ def _tokenize(raw: bytearray, n: int, marks: tuple[str, ...] = ()):
         e = np.flatnonzero(c[1:] != c[:-1])  # a change between raw[a + j] and raw[a + j + 1]:
         e += a  # a token starting or ending at data offset a + j
         edges[k : k + len(e)] = e
-        fb = rbuf[e[0::2] + 1]
-        first[k // 2 : (k + len(e)) // 2] = fb
-        for m in marks:
-            found[m].append(_marked(u64, e, fb, m) + k // 2)
+        if marks:
+            _mark_chunk(found, rbuf[a + 1 : b + 1], c, e, u64, a, k // 2)
         k += len(e)
         a = b + (b == n + 1)
     out = {m: np.concatenate(v) if v else np.zeros(0, dtype=np.int64) for m, v in found.items()}
-    return edges[:k], first[: k // 2], out
+    return edges[:k], out
 
 
-def _marked(u64: np.ndarray, e: np.ndarray, fb: np.ndarray, word: str) -> np.ndarray:
-    """Indices of the tokens (edges `e`, first bytes `fb`) equal to `word`."""
+def _mark_chunk(found: dict[str, list[np.ndarray]], chunk: np.ndarray, c: np.ndarray, e: np.ndarray,
+                u64: np.ndarray, a: int, t0: int) -> None:
+    """Append to found[word] the indices of the chunk's tokens equal to each word: the tokens
+    starting with its first byte (chunk: the data bytes from offset a, c their classes from one
+    byte before, e the chunk's edges, t0 the index of its first token), then the whole word."""
+    starts = None
+    for lead in sorted({m[0] for m in found}):
+        pos = np.flatnonzero((chunk == ord(lead)) & (c[:-1] == 0))  # a token starts at data offset a + pos
+        if len(pos) == 0:
+            continue
+        pos += a
+        if starts is None:
+            starts = np.ascontiguousarray(e[0::2])
+        idx = np.searchsorted(starts, pos)
+        length = e[2 * idx + 1] - pos
+        for word in (m for m in found if m[0] == lead):
+            found[word].append(idx[_is_word(u64, pos, length, word)] + t0)
+
+
+def _is_word(u64: np.ndarray, s: np.ndarray, length: np.ndarray, word: str) -> np.ndarray:
+    """Bool mask: the tokens at data offsets `s` with lengths `length` equal `word`."""
     w = word.encode("ascii")
-    cand = np.flatnonzero(fb == w[0])
-    if len(cand) == 0:
-        return cand
-    s = e[2 * cand]
-    ok = e[2 * cand + 1] - s == len(w)
+    ok = length == len(w)
     for j in range(0, len(w), 8):  # eight bytes at a time
         part = w[j : j + 8]
         ok &= (u64[s + j] & _MASK[len(part)]) == np.uint64(int.from_bytes(part, "little"))
-    return cand[ok]
+    return ok
 
 
 def _batched(fn, sel: np.ndarray, dtype) -> np.ndarray:
@@ -391,14 +411,15 @@ def _batched(fn, sel: np.ndarray, dtype) -> np.ndarray:
 
 def _split_padded(words: np.ndarray, length: np.ndarray) -> list[str]:
     """The names in zero-padded words (`length` bytes each, a zero byte after each; names hold no
-    whitespace): a '\\n' put in the first zero byte, the zeros dropped, one decode, one split."""
-    w = words.astype("<u8")  # a copy, little-endian
-    nw = w.shape[1]
-    if nw == 1:
-        w[:, 0] |= _NEWLINE_AT[length]
-    else:
-        w[np.arange(len(w)), length >> 3] |= _NEWLINE_AT[length & 7]
-    return w.tobytes().translate(None, b"\0").decode("ascii").split()
+    whitespace): a '\\n' put in the first zero byte, the zeros dropped (a batch at a time), one
+    decode, one split."""
+    rows = np.arange(min(len(words), _BATCH))
+    parts = []
+    for a in range(0, len(words), _BATCH):
+        w, n = words[a : a + _BATCH].astype("<u8"), length[a : a + _BATCH]  # a copy, little-endian
+        w[rows[: len(w)], n >> 3] |= _NEWLINE_AT[n & 7]
+        parts.append(w.tobytes().translate(None, b"\0"))
+    return b"".join(parts).decode("ascii").split()
 
 
 def _object_array(parts: list[str], n: int) -> np.ndarray:
@@ -466,45 +487,43 @@ def _parse_keys(keys: np.ndarray) -> np.ndarray:
     return val
 
 
-def _digit_value(keys: np.ndarray, length: np.ndarray) -> np.ndarray:
-    """uint64 value of the decimal digits after the first byte of one-word names (SWAR: the digits
-    moved to the top of the word behind '0' bytes, then summed pairwise by three multiplications);
-    meaningless where they are not 1 to 7 digits."""
+def _digits(keys: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ok, value) for one-word names: ok where a name is one non-digit byte and a canonical
+    decimal of 1 to 7 digits (no leading zero), value its number as uint64 (meaningless where not
+    ok). SWAR: the digits moved to the top of the word behind '0' bytes, checked eight at a time,
+    then summed pairwise by three multiplications."""
     n15 = length & 15
     x = ((keys >> np.uint64(8)) << _DIGIT_SHIFT[n15]) | _ZERO_FILL[n15]
+    ok = ((x + _SWAR_GE0) & _HIGH) == _HIGH  # every byte >= '0'
+    ok &= ((x + _SWAR_LE9) & _HIGH) == 0  # every byte <= '9'
+    ok &= (length - 2).astype(np.uint32) < 7  # 2 to 8 bytes
+    ok &= ((keys & np.uint64(0xFF)) - np.uint64(48)) >= 10  # a first byte that is no digit
+    ok &= (((keys >> np.uint64(8)) & np.uint64(0xFF)) != 48) | (length == 2)  # no leading zero
     x &= _LOW_NIBBLES
     x = ((x * np.uint64(2561)) >> np.uint64(8)) & np.uint64(0x00FF00FF00FF00FF)
     x = ((x * np.uint64(6553601)) >> np.uint64(16)) & np.uint64(0x0000FFFF0000FFFF)
-    return (x * np.uint64(42949672960001)) >> np.uint64(32)
+    return ok, (x * np.uint64(42949672960001)) >> np.uint64(32)
 
 
 def _numbered(keys: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(ok, number) for one-word names: ok where a name is one non-digit byte and a canonical
-    decimal (no leading zero); number its value (0 where not ok)."""
+    """(ok, number) for one-word names (see _digits); number is int64, 0 where not ok."""
     if len(keys) > _BATCH:
         ok = np.empty(len(keys), dtype=bool)
         num = np.empty(len(keys), dtype=np.int64)
         for a in range(0, len(keys), _BATCH):
             ok[a : a + _BATCH], num[a : a + _BATCH] = _numbered(keys[a : a + _BATCH], length[a : a + _BATCH])
         return ok, num
-    keys = keys.astype(np.uint64, copy=False)
-    byte0 = (keys & np.uint64(0xFF)).astype(np.uint8)
-    byte1 = ((keys >> np.uint64(8)) & np.uint64(0xFF)).astype(np.uint8)
-    ok = ((byte0 - np.uint8(48)) >= 10) & (length >= 2) & (length <= 8) & ((byte1 != 48) | (length == 2))
-    nd = np.clip(length - 1, 1, 7).astype(np.uint64) * np.uint64(8)
-    x = ((keys >> np.uint64(8)) << (np.uint64(64) - nd)) | (_ZEROS >> nd)  # the digits behind '0's
-    ok &= ((x + _SWAR_GE0) & _HIGH) == _HIGH  # every byte >= '0'
-    ok &= ((x + _SWAR_LE9) & _HIGH) == 0  # every byte <= '9'
-    num = _digit_value(keys, length).astype(np.int64)
+    ok, value = _digits(keys.astype(np.uint64, copy=False), length)
+    num = value.astype(np.int64)
     num[~ok] = 0
     return ok, num
 
 
 def _dense_table(keys: np.ndarray, length: np.ndarray):
-    """(base, size, slot_index, keys) when every name is a letter + a number and the numbers of
-    each letter are dense enough; None otherwise; Fallback on a duplicate name. The numbers of
-    letter c take slots base[c] to base[c] + size[c] - 1 and one more slot holding -1 (slot 0 holds
-    -1 for the letters no name starts with); `keys` ends with a 0 that no token equals."""
+    """(base, size, slot_index) when every name is a letter + a number and the numbers of each
+    letter are dense enough; None otherwise; Fallback on a duplicate name. The numbers of letter c
+    take slots base[c] to base[c] + size[c] - 1 and one more slot holding -1 (slot 0 holds -1 for
+    the letters no name starts with)."""
     ok, num = _numbered(keys, length)
     if not ok.all():
         return None
@@ -516,11 +535,11 @@ def _dense_table(keys: np.ndarray, length: np.ndarray):
     used = size > 0
     base = np.zeros(256, dtype=np.int64)
     base[used] = 1 + np.cumsum(size[used] + 1) - (size[used] + 1)
-    slot_index = np.full(1 + int((size[used] + 1).sum()), -1, dtype=np.int64)
+    slot_index = np.full(1 + int((size[used] + 1).sum()), -1, dtype=np.int32 if len(keys) < 2**31 else np.int64)
     slot_index[base[letter] + num] = np.arange(len(keys), dtype=np.int64)
     if np.count_nonzero(slot_index >= 0) != len(keys):
         raise Fallback  # a duplicate name: the reference reports it
-    return base.astype(np.uint64), size.astype(np.uint64), slot_index, np.append(keys, np.uint64(0))
+    return base.astype(np.uint64), size.astype(np.uint64), slot_index
 
 
 def word_hash(words: np.ndarray) -> np.ndarray:
@@ -609,14 +628,12 @@ class NameTable:
         return idx
 
     def _lookup_dense(self, keys: np.ndarray, length: np.ndarray) -> np.ndarray:
-        """Names like o123: the slot of (first byte, number), then the name there compared whole
-        with the token (so a token that is no such name finds nothing)."""
-        base, size, slot_index, names = self.dense
-        letter = keys & np.uint64(0xFF)  # the first byte of each name
-        idx = slot_index[base[letter] + np.minimum(_digit_value(keys, length), size[letter])]
-        ok = names[idx] == keys
-        ok &= length <= 8
-        return np.where(ok, idx, -1)
+        """Names like o123: the slot of (first byte, number) where the token is such a name."""
+        base, size, slot_index = self.dense
+        ok, num = _digits(keys, length)
+        letter = keys & np.uint64(0xFF)
+        idx = slot_index[base[letter] + np.minimum(num, size[letter])]
+        return np.where(ok, idx, -1).astype(np.int64, copy=False)
 
     def same_order(self, tok: Tokens, sel: np.ndarray) -> bool:
         """Whether the tokens `sel` are exactly the table's names in table order."""

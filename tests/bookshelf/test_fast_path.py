@@ -105,6 +105,15 @@ def test_tiny_and_variants_fast_equals_reference(tmp_path, monkeypatch):
             nets=NETS.replace(" m1 ", " macro_with_a_very_long_hierarchical_name/m1 "),
             pl=PL.replace("m1 ", "macro_with_a_very_long_hierarchical_name/m1 "),
         ),
+        "regular nets, N names": dict(  # every net named, every pin with offsets; names starting with N
+            nodes=NODES.replace(" a ", " N1 ").replace(" b ", " NetDegreeX "),
+            nets=NETS.replace(" a I", " N1 I").replace(" b O", " NetDegreeX O")
+            .replace("NetDegree : 2\n", "NetDegree : 2 n1\n").replace("m1 O\n", "m1 O : 0 0\n")
+            .replace("p1 I\n", "p1 I : 1 1\n").replace("p2 I\n", "p2 I : 0 -0\n"),
+            pl=PL.replace("a ", "N1 ").replace("b ", "NetDegreeX "),
+        ),
+        "flag inside a pl line": dict(pl=PL.replace("24  : N /FIXED", "24 /FIXED : N")),
+        "pl without orientations": dict(pl=PL.replace("  : N\n", "\n")),
     }
     for name, override in variants.items():
         aux = write_tiny(tmp_path / name.replace(" ", "_"), **override)
@@ -169,11 +178,12 @@ def test_name_table_numbered_names():
         NameTable.from_names(np.array(["o1", "o2", "o1"], dtype=object))
 
 
-def test_batched_fast_path(monkeypatch):
-    """Small batches (as on ISPD2005-scale files) give the same arrays."""
+def test_batched_and_chunked_fast_path(monkeypatch):
+    """Small batches and tokenizing chunks (as on ISPD2005-scale files) give the same arrays."""
     from flow.bookshelf import scan
 
     aux = bench_aux("iccad04/ibm01/ibm01.aux")
     monkeypatch.setattr(scan, "_BATCH", 1000)
+    monkeypatch.setattr(scan, "_CHUNK", 1 << 12)
     assert_fast_path_taken(aux)
     assert_identical(*read_both(aux, monkeypatch))
