@@ -1,0 +1,144 @@
+"""The placers' cost curve: synthetic designs from 10k to 2M cells, the built-in placer and DREAMPlace side
+by side on each (fixed mode: the generator's reference macros kept), time and peak memory per size.
+
+    FLOW_BENCHMARKS=../shared/benchmarks python benchmarks/bench_placer_curve.py \
+        [--sizes 10000,30000,100000,300000,1000000,2000000] [--aux OTHER.aux ...] [--macros 20] \
+        [--placers builtin,dreamplace] [--work runs/curve] [--json benchmarks/results/placer_cost_curve.json]
+
+Each size's design is generated once under --work (`flow generate --cells N --macros M --seed 0 --name gN`);
+`--aux` adds designs given as files (e.g. the bigblue4-scale one of `flow bench --suite io --large`), whose
+generator reference macros (`<name>.ref.pl`) are kept fixed likewise. Resumable: every finished (design,
+placer) run is written to the JSON at once and skipped when the command runs again, so after a crash (or
+with another --placers) the same command goes on where it stopped. The exponent of CPU time (and memory) in
+the cell count is the least-squares slope of log(cost) on log(cells) over the finished runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+from flow.bookshelf.text import atomic_write_text
+from flow.placer.bench import run_one
+
+SIZES = "10000,30000,100000,300000,1000000,2000000"
+
+
+def label(cells: int) -> str:
+    return f"g{cells // 1000}k" if cells < 1_000_000 else f"g{cells / 1e6:g}m"
+
+
+def ensure_design(work: Path, cells: int, macros: int) -> Path:
+    """The generated design of `cells` cells under `work` (made once, in a child process)."""
+    name = label(cells)
+    aux = work / name / f"{name}.aux"
+    if not (aux.exists() and aux.with_name(f"{name}.ref.pl").exists()):
+        cmd = [sys.executable, "-m", "flow.cli", "generate", "--out", str(aux.parent), "--cells", str(cells),
+               "--macros", str(macros), "--seed", "0", "--name", name]
+        subprocess.run(cmd, check=True)
+    return aux
+
+
+def counts(aux: Path) -> dict:
+    """Cells, macros and pins of a design (read once, in a child process, so its memory is not ours)."""
+    code = ("import json, sys; from flow.bookshelf import read_design; d = read_design(sys.argv[1]); "
+            "print(json.dumps({'cells': int(d.cell_mask.sum()), 'macros': int(d.macro_mask.sum()), "
+            "'pins': int(d.num_pins), 'nets': int(d.num_nets)}))")
+    out = subprocess.run([sys.executable, "-c", code, str(aux)], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def slope(points: list[tuple[float, float]]) -> float | None:
+    """Least-squares slope of log(y) on log(x)."""
+    pts = [(math.log(x), math.log(y)) for x, y in points if x > 0 and y and y > 0]
+    if len(pts) < 2:
+        return None
+    mx = sum(p[0] for p in pts) / len(pts)
+    my = sum(p[1] for p in pts) / len(pts)
+    den = sum((p[0] - mx) ** 2 for p in pts)
+    return sum((p[0] - mx) * (p[1] - my) for p in pts) / den if den else None
+
+
+def exponents(runs: list[dict]) -> dict:
+    """Cost exponents in the cell count over the finished runs, per placer and measure."""
+    out = {}
+    for who in ("builtin", "dreamplace"):
+        for key in ("cpu_s", "peak_mb"):
+            pts = [(r["cells"], r.get(key)) for r in runs if r.get("ok") and r["placer"] == who]
+            out[f"{who}_{key}"] = slope(pts)
+    return out
+
+
+def side_by_side(runs: list[dict]) -> list[dict]:
+    """One row per design with both placers finished: the ratios built-in / DREAMPlace."""
+    by = {(r["design"], r["placer"]): r for r in runs}
+    rows = []
+    for (name, who), b in sorted(by.items(), key=lambda kv: kv[1]["cells"]):
+        dp = by.get((name, "dreamplace"))
+        if who == "builtin" and dp is not None and b.get("ok") and dp.get("ok"):
+            rows.append({"design": name, "cells": b["cells"], "pins": b.get("pins"),
+                         "hpwl_ratio": round(b["hpwl"] / dp["hpwl"], 4),
+                         "cpu_ratio": round(b["cpu_s"] / max(dp["cpu_s"], 1e-9), 2),
+                         "memory_ratio": round(b["peak_mb"] / dp["peak_mb"], 2) if b.get("peak_mb") and
+                         dp.get("peak_mb") else None})
+    return rows
+
+
+def kernels_used(cells: int) -> str:
+    """The built-in placer's kernels for a design of `cells` movable cells (PlacerParams.kernels 'auto')."""
+    from flow.placer import kernels
+    from flow.placer.wirelength import AUTO_NUMBA_NODES
+
+    return "numba" if cells >= AUTO_NUMBA_NODES and kernels.available() else "torch"
+
+
+def record(out: Path, row: dict) -> dict:
+    """Add `row` to the JSON at `out` (re-read first, so runs written meanwhile are kept); the summary
+    figures are recomputed. Returns the new content."""
+    done = json.loads(out.read_text()) if out.exists() else {"runs": []}
+    key = (row["design"], row["placer"])
+    runs = [r for r in done["runs"] if (r["design"], r["placer"]) != key] + [row]
+    done["runs"] = sorted(runs, key=lambda r: (r["cells"], r["placer"]))
+    done["exponents"] = exponents(done["runs"])
+    done["side_by_side"] = side_by_side(done["runs"])
+    atomic_write_text(out, json.dumps(done, indent=2) + "\n")
+    return done
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default=SIZES, help="comma-separated cell counts ('' for none)")
+    ap.add_argument("--aux", action="append", default=[], help="a design file to add (repeatable)")
+    ap.add_argument("--macros", type=int, default=20)
+    ap.add_argument("--placers", default="builtin,dreamplace", help="which placers, in this order")
+    ap.add_argument("--work", default="runs/curve")
+    ap.add_argument("--json", default="benchmarks/results/placer_cost_curve.json")
+    a = ap.parse_args(argv)
+    work, out = Path(a.work), Path(a.json)
+    done = json.loads(out.read_text()) if out.exists() else {"runs": []}
+    have = {(r["design"], r["placer"]) for r in done["runs"]}
+    designs = [ensure_design(work / "designs", int(v), a.macros) for v in a.sizes.split(",") if v.strip()]
+    designs += [Path(p) for p in a.aux]
+    for aux in designs:
+        todo = [who for who in a.placers.split(",") if (aux.stem, who) not in have]
+        if not todo:
+            print(f"{aux.stem}: already in {out}", flush=True)
+            continue
+        size = counts(aux)
+        for who in todo:
+            row = run_one(str(aux), "fixed", placer=who, work=work / "placer" / aux.stem, refs={})
+            row.update(size, design=aux.stem)
+            if who == "builtin":
+                row["kernels"] = kernels_used(size["cells"])
+            done = record(out, row)
+            print(json.dumps(row), flush=True)
+    print(json.dumps(done.get("exponents", {})), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
