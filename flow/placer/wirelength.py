@@ -107,10 +107,11 @@ def check_kernel(kernel: str, device: torch.device, n_mov: int = 0) -> str:
     from flow.errors import FlowError
 
     if kernel == "auto":
+        if n_mov < AUTO_NUMBA_NODES or device.type != "cpu":  # numba not even imported
+            return "torch"
         from flow.placer import kernels
 
-        big = n_mov >= AUTO_NUMBA_NODES and device.type == "cpu" and kernels.available()
-        return "numba" if big else "torch"
+        return "numba" if kernels.available() else "torch"
     if kernel not in ("torch", "numba"):
         raise FlowError(f"placer kernels {kernel!r}: expected 'auto', 'torch' or 'numba'")
     if kernel == "numba":
