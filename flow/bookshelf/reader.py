@@ -660,13 +660,13 @@ def _fast_nets(path: Path, table: NameTable):
     num_nets = len(nd)
     if num_nets and (nd[-1] + 2 >= nb):
         raise Fallback
-    degree, name_s, name_len = _net_heads(tok, nd_abs, num_nets > 0 and nd[-1] + 3 < nb)
+    degree, name_texts = _net_heads(tok, nd_abs, num_nets > 0 and nd[-1] + 3 < nb)
     seg_start = nd + 3
     seg_end = np.append(nd[1:], nb)
     if num_nets and ((seg_end - nd) == 4 + 5 * degree).all():
         pins = _regular_pins(tok, _PinTokens(nd_abs, degree), table)
         if pins is not None:
-            return _fast_finish(counts, degree, tok.strings_at(name_s, name_len), *pins)
+            return _fast_finish(counts, degree, scan.names_from_text(name_texts, num_nets), *pins)
     colon = tok.equals(":")[start:]
     colon[nd + 1] = False
     ccum = np.concatenate([[0], np.cumsum(colon, dtype=np.int32)])
@@ -703,22 +703,21 @@ def _fast_nets(path: Path, table: NameTable):
 
 
 def _net_heads(tok: Tokens, nd: np.ndarray, named: bool):
-    """(degree, name start, name length) of the nets whose `NetDegree` tokens are `nd`: each must
-    be followed by ':' and a degree (Fallback otherwise); the token after them when `named`."""
+    """(degree, name texts) of the nets whose `NetDegree` tokens are `nd`: each must be followed
+    by ':' and a degree (Fallback otherwise); the texts (see scan.names_from_text) hold the token
+    after them when `named`."""
     n = len(nd)
     degree = np.empty(n, dtype=np.int64)
-    name_s = np.empty(n, dtype=tok.edges.dtype)
-    name_len = np.empty(n, dtype=tok.edges.dtype)
+    texts = []
     k = 4 if named else 3
     for a in range(0, n, scan._BATCH):
         s, length = tok.spans(nd[a : a + scan._BATCH], k)
         if not tok.equals_at(":", s[:, 1], length[:, 1]).all():
             raise Fallback
-        b = a + len(s)
-        degree[a:b] = _fast_int_at(tok, s[:, 2], length[:, 2])
+        degree[a : a + len(s)] = _fast_int_at(tok, s[:, 2], length[:, 2])
         if named:
-            name_s[a:b], name_len[a:b] = s[:, 3], length[:, 3]
-    return degree, name_s, name_len
+            texts.append(tok.name_text(s[:, 3], length[:, 3]))
+    return degree, texts
 
 
 class _PinTokens:

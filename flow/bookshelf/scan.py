@@ -228,30 +228,27 @@ class Tokens:
 
     def strings_at(self, s: np.ndarray, length: np.ndarray) -> np.ndarray:
         """strings() of the tokens starting at `s` with lengths `length`."""
+        parts = [self.name_text(s[a : a + _BATCH], length[a : a + _BATCH]) for a in range(0, len(s), _BATCH)]
+        return names_from_text(parts, len(s))
+
+    def name_text(self, s: np.ndarray, length: np.ndarray) -> bytes:
+        """The tokens starting at `s` with lengths `length`, each followed by one '\\n' (see
+        names_from_text): through zero-padded words, or byte by byte when one is long."""
         if len(s) == 0:
-            return np.zeros(0, dtype=object)
+            return b""
         nw = int(length.max()) // 8 + 1  # room for at least one zero byte after every token
         if nw <= _NAME_WORDS:
-            parts = self._strings_padded(s, length, nw)
-        else:
-            parts = self._strings_ragged(s, length)
-        return _object_array(parts, len(s))
-
-    def _strings_padded(self, s: np.ndarray, length: np.ndarray, nw: int) -> list[str]:
-        """The tokens as zero-padded words (at least one zero byte after each): one str per token."""
-        words = np.empty((len(s), nw), dtype=np.uint64)
-        for a in range(0, len(s), _BATCH):
-            words[a : a + _BATCH] = self._words_at(s[a : a + _BATCH], length[a : a + _BATCH], nw)
-        return _split_padded(words, length)
-
-    def _strings_ragged(self, s: np.ndarray, length: np.ndarray) -> list[str]:
-        """The tokens gathered byte by byte, one '\\n' after each, split."""
+            return _compact(self._words_at(s, length, nw), length)
         total = int(length.sum())
         first = np.cumsum(length, dtype=np.int64) - length  # first byte of each token in the ragged array
         r = np.arange(total, dtype=np.int64)
         out = np.full(total + len(s), 10, dtype=np.uint8)  # each token followed by one '\n'
         out[r + np.repeat(np.arange(len(s), dtype=np.int64), length)] = self.buf[r + np.repeat(s - first, length)]
-        return out[:-1].tobytes().decode("ascii").split("\n")
+        return out.tobytes()
+
+    def _strings_ragged(self, s: np.ndarray, length: np.ndarray) -> list[str]:
+        """The tokens gathered byte by byte, one '\\n' after each, split."""
+        return self.name_text(s, length).decode("ascii").split("\n")[:-1] if len(s) else []
 
     def head(self, k: int) -> list[str]:
         """The first k tokens as a list of str."""
@@ -360,12 +357,12 @@ def _tokenize(raw: bytearray, n: int, marks: tuple[str, ...] = ()) -> tuple[np.n
         if b"\x02" in cls:
             raise Fallback
         c = np.frombuffer(cls, dtype=np.int8)
-        e = np.flatnonzero(c[1:] != c[:-1])  # a change between raw[a + j] and raw[a + j + 1]:
-        e += a  # a token starting or ending at data offset a + j
-        edges[k : k + len(e)] = e
+        j = np.flatnonzero(c[1:] != c[:-1])  # a change between raw[a + j] and raw[a + j + 1]:
+        e = edges[k : k + len(j)]  # a token starting or ending at data offset a + j
+        np.add(j, a, out=e, casting="unsafe")
         if marks:
             _mark_chunk(found, rbuf[a + 1 : b + 1], c, e, u64, a, k // 2)
-        k += len(e)
+        k += len(j)
         a = b + (b == n + 1)
     out = {m: np.concatenate(v) if v else np.zeros(0, dtype=np.int64) for m, v in found.items()}
     return edges[:k], out
@@ -409,17 +406,24 @@ def _batched(fn, sel: np.ndarray, dtype) -> np.ndarray:
     return out
 
 
+def _compact(words: np.ndarray, length: np.ndarray) -> bytes:
+    """The names in zero-padded words (`length` bytes each, a zero byte after each), each followed
+    by one '\\n': a '\\n' put in the first zero byte, the zeros dropped."""
+    w = words.astype("<u8")  # a copy, little-endian
+    w[np.arange(len(w)), length >> 3] |= _NEWLINE_AT[length & 7]
+    return w.tobytes().translate(None, b"\0")
+
+
 def _split_padded(words: np.ndarray, length: np.ndarray) -> list[str]:
-    """The names in zero-padded words (`length` bytes each, a zero byte after each; names hold no
-    whitespace): a '\\n' put in the first zero byte, the zeros dropped (a batch at a time), one
-    decode, one split."""
-    rows = np.arange(min(len(words), _BATCH))
-    parts = []
-    for a in range(0, len(words), _BATCH):
-        w, n = words[a : a + _BATCH].astype("<u8"), length[a : a + _BATCH]  # a copy, little-endian
-        w[rows[: len(w)], n >> 3] |= _NEWLINE_AT[n & 7]
-        parts.append(w.tobytes().translate(None, b"\0"))
+    """The names in zero-padded words (see _compact), a batch at a time, one decode, one split."""
+    parts = [_compact(words[a : a + _BATCH], length[a : a + _BATCH]) for a in range(0, len(words), _BATCH)]
     return b"".join(parts).decode("ascii").split()
+
+
+def names_from_text(parts: list[bytes], n: int) -> np.ndarray:
+    """An object array of the n names in the texts `parts` (each name followed by one '\\n',
+    names hold no whitespace: ASCII token bytes only)."""
+    return _object_array(b"".join(parts).decode("ascii").split(), n)
 
 
 def _object_array(parts: list[str], n: int) -> np.ndarray:
