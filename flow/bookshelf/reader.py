@@ -462,6 +462,24 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
     for ext in ("nodes", "scl", "nets", "pl"):
         if files.get(ext) is None and not (allow_missing and ext in ("nets", "pl")):
             raise BookshelfError(aux, f"the .{ext} file it names is missing: {files.get(ext + ':name')}", 1)
+    with scan.page_size_for(_total_size(files)):
+        return _read_files(aux, files)
+
+
+def _total_size(files: dict) -> int:
+    """Bytes of the files an .aux names (those there)."""
+    total = 0
+    for key, path in files.items():
+        if ":" not in key and path is not None:
+            try:
+                total += path.stat().st_size
+            except OSError:
+                pass  # reading it reports the error
+    return total
+
+
+def _read_files(aux: Path, files: dict) -> Design:
+    """read_design once the files are known to be there."""
     table = None
     if FAST:
         try:

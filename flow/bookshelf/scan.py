@@ -12,6 +12,7 @@ kind) raises :class:`Fallback`: the reference reader then reads the file and loc
 
 from __future__ import annotations
 
+import contextlib
 import gzip
 import os
 import re
@@ -30,6 +31,7 @@ _CLASS = bytes(0 if b in (9, 10, 13, 32) else 2 if (b < 32 or b >= 127) else 1 f
 _COMMENT = re.compile(rb"#[^\n]*")
 _CHUNK = 1 << 18  # bytes per tokenizing chunk (ends at a line break): temporaries that stay in cache
 _BATCH = 1 << 15  # tokens per batch of number parsing / name lookup: temporaries that stay in cache
+_SMALL_PAGES_FROM = 100 << 20  # bytes of Bookshelf files from which arrays go on ordinary pages
 _PAD = 264  # zero bytes after the data, so that fixed-width gathers never run off the end
 _NAME_WORDS = 4  # tokens of up to 31 bytes become str through zero-padded words
 _NEWLINE_AT = np.array([10 << (8 * k) for k in range(8)], dtype=np.uint64)  # '\n' as byte k of a word
@@ -74,6 +76,28 @@ def _read_raw(path: Path) -> tuple[bytearray, int] | None:
         return None
     raw[0] = raw[size + 1] = 10
     return raw, size
+
+
+@contextlib.contextmanager
+def page_size_for(nbytes: int):
+    """Within: numpy's large arrays on ordinary pages when reading files of `nbytes` or more.
+    numpy asks for transparent huge pages on every array of 4 MB or more; on a heap just
+    fragmented by millions of small objects (a str.split of the same files), each such fault can
+    stall on compaction: on the bigblue4-scale design (299 MB) that is 1-1.5 s of system time of
+    a 5-7 s read; on the adaptec1-like one (29 MB) huge pages are a few percent faster."""
+    try:
+        from numpy._core import multiarray
+    except ImportError:  # numpy 1.x
+        from numpy.core import multiarray  # type: ignore[no-redef]
+    setter = getattr(multiarray, "_set_madvise_hugepage", None)
+    if setter is None or nbytes < _SMALL_PAGES_FROM:
+        yield
+        return
+    before = setter(False)
+    try:
+        yield
+    finally:
+        setter(before)
 
 
 def _layout(data: bytes) -> tuple[bytearray, int]:

@@ -22,6 +22,7 @@ import click
 
 from flow.commands.common import split_list
 
+IO_LIMIT_RATIO = 1.0  # issue 11: `flow info` in at most the time of a bare str.split() of the same files
 ADAPTEC1 = {"nets": 221_142, "pins": 944_053}
 BIGBLUE4 = {  # ISPD2005 bigblue4: 2,177,353 nodes, 8,170 terminals, 2,229,886 nets, 8,900,078 pins
     "cells": 2_169_183,
@@ -100,15 +101,17 @@ def measure(aux: Path, repeat: int = 3) -> dict:
     from flow.metrics.summary import summary
 
     # split and read alternate, so that both see the same load on a shared machine; best of each
-    split_s = info_s = float("inf")
+    # (wall, and CPU seconds of this process: the steadier figure where other jobs share the cores)
+    split_s = info_s = split_cpu = info_cpu = float("inf")
     design = None
     for _ in range(repeat):
-        split_s = min(split_s, _timed(split_all))
+        wall, cpu = _timed(split_all)
+        split_s, split_cpu = min(split_s, wall), min(split_cpu, cpu)
         design = None
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         design = read_design(aux)
         s = summary(design)
-        info_s = min(info_s, time.perf_counter() - t)
+        info_s, info_cpu = min(info_s, time.perf_counter() - t), min(info_cpu, time.process_time() - c)
     read_peak = _peak_mb()
     hpwl_s = float("inf")
     value = 0.0
@@ -126,6 +129,9 @@ def measure(aux: Path, repeat: int = 3) -> dict:
         "split_seconds": split_s,
         "info_seconds": info_s,
         "ratio": info_s / split_s if split_s > 0 else float("nan"),
+        "split_cpu_seconds": split_cpu,
+        "info_cpu_seconds": info_cpu,
+        "cpu_ratio": info_cpu / split_cpu if split_cpu > 0 else float("nan"),
         "hpwl_seconds": hpwl_s,
         "hpwl": value,
         "baseline_mb": base_mb,
@@ -135,10 +141,11 @@ def measure(aux: Path, repeat: int = 3) -> dict:
     }
 
 
-def _timed(fn) -> float:
-    t = time.perf_counter()
+def _timed(fn) -> tuple[float, float]:
+    """(wall, CPU) seconds of fn()."""
+    t, c = time.perf_counter(), time.process_time()
     fn()
-    return time.perf_counter() - t
+    return time.perf_counter() - t, time.process_time() - c
 
 
 def measure_child(aux: Path, repeat: int, timeout: float = 3600) -> dict:
@@ -188,14 +195,14 @@ def run_io(work: Path, like: Path | None, large: bool, repeat: int, seed: int) -
     return {
         "suite": "io",
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
-        "limit_ratio": 3.0,
+        "limit_ratio": IO_LIMIT_RATIO,
         "results": results,
     }
 
 
 def table(result: dict) -> str:
-    head = ("design", "nodes", "pins", "MB", "gen s", "split s", "info s", "ratio", "cli s", "hpwl s", "peak MB",
-            "gen MB")
+    head = ("design", "nodes", "pins", "MB", "gen s", "split s", "info s", "ratio", "cpu ratio", "cli s", "hpwl s",
+            "peak MB", "gen MB")
     lines = ["  ".join(f"{h:>10s}" if i else f"{h:<16s}" for i, h in enumerate(head))]
     for r in result["results"]:
 
@@ -211,6 +218,7 @@ def table(result: dict) -> str:
             f"{r['split_seconds']:>10.3f}",
             f"{r['info_seconds']:>10.3f}",
             f"{r['ratio']:>10.2f}",
+            f"{f(r.get('cpu_ratio'), '.2f'):>10s}",
             f"{f(r.get('cli_info_seconds'), '.3f'):>10s}",
             f"{r['hpwl_seconds']:>10.3f}",
             f"{r['peak_mb']:>10.0f}",

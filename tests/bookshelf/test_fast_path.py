@@ -187,3 +187,19 @@ def test_batched_and_chunked_fast_path(monkeypatch):
     monkeypatch.setattr(scan, "_CHUNK", 1 << 12)
     assert_fast_path_taken(aux)
     assert_identical(*read_both(aux, monkeypatch))
+
+
+def test_page_size_for_restores_numpy_setting():
+    from numpy._core import multiarray
+
+    from flow.bookshelf import scan
+
+    before = multiarray._set_madvise_hugepage(True)
+    try:
+        with scan.page_size_for(scan._SMALL_PAGES_FROM):
+            assert multiarray._set_madvise_hugepage(False) is False  # off inside (and kept off)
+        assert multiarray._set_madvise_hugepage(True) is True  # restored
+        with scan.page_size_for(1000):
+            assert multiarray._set_madvise_hugepage(True) is True  # small reads leave it alone
+    finally:
+        multiarray._set_madvise_hugepage(before)
