@@ -1,10 +1,14 @@
 """Byte-level vectorised tokenizer for Bookshelf files: no Python object per token.
 
-A file's bytes become one numpy uint8 array; tokens are (start, end) offsets found from the
-whitespace mask. Numbers are parsed from the digit bytes (exact where Clinger's fast path is
-exact, ``float()`` for the few other tokens); names are compared as zero-padded 8-byte words
-(a hash to search, then an exact word-by-word check). Only the names a design keeps (node and
-net names) ever become Python strings.
+A file's bytes are read into one buffer; tokens are (start, end) offsets found from the
+whitespace mask, a cache-sized chunk at a time (the few marker words a layout needs, such as
+NetDegree, are found in the same pass). A line of a known layout is one fixed-size record of
+token offsets (one gather); all work on tokens goes a cache-sized batch at a time. Numbers are
+parsed from the digit bytes (exact where Clinger's fast path is exact, ``float()`` for the few
+other tokens); names are compared as zero-padded 8-byte words (a letter + a decimal number read
+by SWAR arithmetic into a dense table, or a hash to search, then an exact word-by-word check).
+Only the names a design keeps (node and net names) ever become Python strings, through one
+compact text and one split.
 
 Anything outside what this path handles (non-ASCII bytes, control characters, an error of any
 kind) raises :class:`Fallback`: the reference reader then reads the file and locates the error.
@@ -38,7 +42,6 @@ _NEWLINE_AT = np.array([10 << (8 * k) for k in range(8)], dtype=np.uint64)  # '\
 _P10_INT = 10 ** np.arange(19, dtype=np.int64)
 _P10_FLOAT = np.array([10.0**k for k in range(23)])  # exact: 10**22 is the largest exact power
 _MIX = np.uint64(0x9E3779B97F4A7C15)
-_ZEROS = np.uint64(0x3030303030303030)  # eight '0' bytes
 _HIGH = np.uint64(0x8080808080808080)
 _SWAR_GE0 = np.uint64(0x5050505050505050)  # byte + 0x50 has its high bit set iff byte >= '0'
 _SWAR_LE9 = np.uint64(0x4646464646464646)  # byte + 0x46 has its high bit clear iff byte <= '9'
