@@ -865,6 +865,8 @@ def _fast_placement(path: Path, design: Design, table: NameTable, require_all: b
     if len(table) != n:
         raise Fallback
     if table.same_order_at(tok, name_s, name_len):
+        if _fresh_arrays_fit(design.placement, n, (x, y, orient, fixed)):
+            return Placement(x, y, orient, fixed)  # every node, in order: what the scatter below gives
         idx = np.arange(len(name_s), dtype=np.int64)
     else:
         idx = table.lookup_at(tok, name_s, name_len)
@@ -881,3 +883,10 @@ def _fast_placement(path: Path, design: Design, table: NameTable, require_all: b
     pf = p.fixed_flag.copy() if len(p.fixed_flag) == n else np.zeros(n, bool)
     px[idx], py[idx], po[idx], pf[idx] = x, y, orient, fixed
     return Placement(px, py, po, pf)
+
+
+def _fresh_arrays_fit(p: Placement, n: int, arrays: tuple[np.ndarray, ...]) -> bool:
+    """Whether the placement's arrays have n items each and the dtypes of `arrays` (x, y, orient,
+    fixed): then writing all n into copies of them gives `arrays` themselves."""
+    have = (p.x, p.y, p.orient, p.fixed_flag)
+    return all(len(h) == n and h.dtype == a.dtype and len(a) == n for h, a in zip(have, arrays, strict=True))
