@@ -61,7 +61,8 @@ class DPStats:
 class _Netlist:
     """Pins with lower-left-relative anchors, nets (degree >= 2), cell-net pairs."""
 
-    def __init__(self, design: Design, placement: Placement, cells: np.ndarray):
+    def __init__(self, design: Design, placement: Placement, cells: np.ndarray, kernels: str = "torch"):
+        self.kernels = kernels  # "numba": `independent` by flow.placer.kernels.luby
         d = design
         w, h = d.oriented_size(placement.orient)
         ox, oy = oriented_offsets(d.pin_dx, d.pin_dy, placement.orient[d.pin_node])
@@ -135,6 +136,11 @@ class _Netlist:
         first = np.flatnonzero(np.r_[True, net_on[1:] != net_on[:-1]])  # nets with a grouped pin
         cnet = np.cumsum(np.r_[False, net_on[1:] != net_on[:-1]])  # compact net id of each pin
         prio_on = prio[g_on]
+        if self.kernels == "numba":
+            from flow.placer.kernels import luby
+
+            luby(g_on, first, prio, alive, chosen, rounds)
+            return chosen
         for _ in range(max(1, rounds)):
             pp = np.where(alive[g_on], prio_on, -1)
             net_max = np.maximum.reduceat(pp, first)
@@ -173,7 +179,9 @@ def _span(lo, hi, vmin, vmax):
 class DetailedPlacer:
     """Holds the positions and the row structure of a legal placement of `cells`."""
 
-    def __init__(self, design: Design, placement: Placement, cells: np.ndarray, seed: int = 0):
+    def __init__(self, design: Design, placement: Placement, cells: np.ndarray, seed: int = 0,
+                 kernels: str = "torch"):
+        self.kernels = kernels  # "numba": the ISM costs and independent sets by flow.placer.kernels
         self.d = design
         self.p = placement
         self.cells = np.asarray(cells, np.int64)
@@ -181,7 +189,7 @@ class DetailedPlacer:
         self.y = placement.y.astype(float).copy()
         self.w = design.width[self.cells].astype(float)
         self.h = design.height[self.cells].astype(float)
-        self.nl = _Netlist(design, placement, self.cells)
+        self.nl = _Netlist(design, placement, self.cells, kernels)
         self.rng = np.random.default_rng(seed)
         is_cell = np.zeros(design.num_nodes, bool)
         is_cell[self.cells] = True
@@ -577,15 +585,22 @@ class DetailedPlacer:
         clen = np.diff(np.r_[cstart, len(sel)])
         first_of = cstart[chunk]  # first member index of each member's chunk
         jpos = np.arange(size)
-        cand = first_of[m][:, None] + jpos[None, :]  # candidate member slots for each pair
-        valid = jpos[None, :] < clen[chunk[m]][:, None]
-        cand = np.where(valid, cand, first_of[m][:, None])
-        cx, cy = xs[o][cand], ys[o][cand]
-        span = (_span(lox[pn][:, None], hix[pn][:, None], cx + nl.pair_xmin[pk][:, None],
-                      cx + nl.pair_xmax[pk][:, None])
-                + _span(loy[pn][:, None], hiy[pn][:, None], cy + nl.pair_ymin[pk][:, None],
-                        cy + nl.pair_ymax[pk][:, None])) * pw[:, None]
-        cost = _sum_rows(m, span, len(sel))
+        if self.kernels == "numba":
+            from flow.placer.kernels import ism_cost
+
+            cost = np.zeros((len(sel), size))
+            ism_cost(m, pn, pw, lox, hix, loy, hiy, nl.pair_xmin[pk], nl.pair_xmax[pk], nl.pair_ymin[pk],
+                     nl.pair_ymax[pk], first_of[m], clen[chunk[m]], xs[o], ys[o], cost)
+        else:
+            cand = first_of[m][:, None] + jpos[None, :]  # candidate member slots for each pair
+            valid = jpos[None, :] < clen[chunk[m]][:, None]
+            cand = np.where(valid, cand, first_of[m][:, None])
+            cx, cy = xs[o][cand], ys[o][cand]
+            span = (_span(lox[pn][:, None], hix[pn][:, None], cx + nl.pair_xmin[pk][:, None],
+                          cx + nl.pair_xmax[pk][:, None])
+                    + _span(loy[pn][:, None], hiy[pn][:, None], cy + nl.pair_ymin[pk][:, None],
+                            cy + nl.pair_ymax[pk][:, None])) * pw[:, None]
+            cost = _sum_rows(m, span, len(sel))
         newx, newy = xs[o].copy(), ys[o].copy()
         moved = 0
         for c0, ln in zip(cstart.tolist(), clen.tolist(), strict=True):
@@ -611,10 +626,14 @@ class DetailedPlacer:
 
 def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, rounds: int = 3, seed: int = 0,
                    ism_size: int = 64, ism_passes: int = 4, reorder_passes: int = 2, shift_passes: int = 2,
-                   swap_passes: int = 3, logf=None, progress: bool = False) -> tuple[Placement, DPStats]:
-    """Improve the HPWL of a legal placement of `cells` without breaking legality."""
+                   swap_passes: int = 3, logf=None, progress: bool = False,
+                   kernels: str = "torch") -> tuple[Placement, DPStats]:
+    """Improve the HPWL of a legal placement of `cells` without breaking legality; `kernels` as
+    PlacerParams.kernels (auto: numba from 100,000 cells)."""
+    from flow.placer.wirelength import check_kernel
+
     t0 = time.perf_counter()
-    dp = DetailedPlacer(design, placement, cells, seed)
+    dp = DetailedPlacer(design, placement, cells, seed, check_kernel(kernels, "cpu", len(cells)))
     h0 = dp.nl.hpwl(dp.x, dp.y)
     cur = h0
     bar = None

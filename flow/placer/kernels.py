@@ -148,3 +148,65 @@ if numba is not None:
     density_gather = numba.njit(cache=True, nogil=True)(_density_gather)
 else:
     density_scatter = density_gather = None
+
+
+def _ism_cost(m, pn, pw, lox, hix, loy, hiy, pxmin, pxmax, pymin, pymax, first, length, xo, yo, cost):
+    """Detailed placement's independent-set matching costs: cost[i, j] = the weighted HPWL of member i's
+    nets with i at member slot j of its chunk (slots past the chunk: its first slot), summed over the pin
+    pairs k of member m[k] (net pn[k], weight pw[k], pins' extent pxmin..pymax from the cell's corner)
+    against the other pins' bbox lox..hiy (`flow.placer.detailed.DetailedPlacer.ism`)."""
+    size = cost.shape[1]
+    for k in range(len(m)):
+        i, f, n, net, w = m[k], first[k], length[k], pn[k], pw[k]
+        for j in range(size):
+            c = f + j if j < n else f
+            sx = max(hix[net], xo[c] + pxmax[k]) - min(lox[net], xo[c] + pxmin[k])
+            sy = max(hiy[net], yo[c] + pymax[k]) - min(loy[net], yo[c] + pymin[k])
+            cost[i, j] += (sx + sy) * w
+
+
+ism_cost = numba.njit(cache=True, nogil=True)(_ism_cost) if numba is not None else None
+
+
+def _luby(g_on, first, prio, alive, chosen, rounds):
+    """`flow.placer.detailed._Netlist.independent`'s rounds: pins g_on (group of each grouped pin, in net
+    order; nets start at `first`), groups' priorities; updates `alive` and `chosen` in place."""
+    n_net = len(first)
+    n_pin = len(g_on)
+    n_grp = len(prio)
+    for _ in range(max(1, rounds)):
+        beaten = np.zeros(n_grp, np.bool_)
+        for c in range(n_net):
+            a = first[c]
+            b = first[c + 1] if c + 1 < n_net else n_pin
+            mx = -1
+            for t in range(a, b):
+                if alive[g_on[t]] and prio[g_on[t]] > mx:
+                    mx = prio[g_on[t]]
+            for t in range(a, b):
+                if mx > prio[g_on[t]]:
+                    beaten[g_on[t]] = True
+        any_alive = False
+        for q in range(n_grp):
+            if alive[q] and not beaten[q]:
+                chosen[q] = True
+        touch = np.zeros(n_grp, np.bool_)
+        for c in range(n_net):
+            a = first[c]
+            b = first[c + 1] if c + 1 < n_net else n_pin
+            blocked = False
+            for t in range(a, b):
+                if chosen[g_on[t]]:
+                    blocked = True
+                    break
+            if blocked:
+                for t in range(a, b):
+                    touch[g_on[t]] = True
+        for q in range(n_grp):
+            alive[q] = alive[q] and not touch[q] and not chosen[q]
+            any_alive = any_alive or alive[q]
+        if not any_alive:
+            break
+
+
+luby = numba.njit(cache=True, nogil=True)(_luby) if numba is not None else None

@@ -100,14 +100,15 @@ class FlatNets:
 AUTO_NUMBA_NODES = 100_000
 
 
-def check_kernel(kernel: str, device: torch.device, n_mov: int = 0) -> str:
+def check_kernel(kernel: str, device: torch.device | str, n_mov: int = 0) -> str:
     """The kernels to use for PlacerParams.kernels = `kernel` ("auto": numba on the CPU for problems of
     AUTO_NUMBA_NODES movable nodes or more when numba is installed, else torch), or a FlowError saying why
     they cannot run here."""
     from flow.errors import FlowError
 
+    cpu = getattr(device, "type", str(device)) == "cpu"
     if kernel == "auto":
-        if n_mov < AUTO_NUMBA_NODES or device.type != "cpu":  # numba not even imported
+        if n_mov < AUTO_NUMBA_NODES or not cpu:  # numba not even imported
             return "torch"
         from flow.placer import kernels
 
@@ -119,7 +120,7 @@ def check_kernel(kernel: str, device: torch.device, n_mov: int = 0) -> str:
 
         if not kernels.available():
             raise FlowError("placer kernels 'numba' need numba (a dependency of the package: pip install numba)")
-        if device.type != "cpu":
+        if not cpu:
             raise FlowError(f"placer kernels 'numba' run on the CPU only (device {device})")
     return kernel
 

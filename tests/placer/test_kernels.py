@@ -74,3 +74,30 @@ def test_numba_density_matches_the_torch_path(dtype):
     assert eb == pytest.approx(ea, rel=tol)
     assert torch.allclose(mb, ma, rtol=tol, atol=tol * float(ma.abs().max()))
     assert float((ga - gb).abs().max()) <= tol * float(ga.abs().max())
+
+
+def test_numba_ism_costs_make_the_same_moves():
+    """Detailed placement's independent-set matching with the numba costs moves the same cells the same
+    way as the numpy path (same costs up to rounding, same assignments)."""
+    from flow.placer.detailed import DetailedPlacer
+
+    d = tiny_design(cells=900, macros=2, pads=24, rows=24, sites=160, seed=6)
+    legal = place(d, seed=0, params=PlacerParams(detailed=False)).placement
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    dps = [DetailedPlacer(d, legal, cells, seed=1, kernels=k) for k in ("torch", "numba")]
+    moved = [dp.ism(16) for dp in dps]
+    assert moved[0] > 0 and moved[0] == moved[1]
+    assert np.array_equal(dps[0].x, dps[1].x) and np.array_equal(dps[0].y, dps[1].y)
+
+
+def test_numba_independent_sets_are_the_same():
+    from flow.placer.detailed import _Netlist
+
+    d = tiny_design(cells=900, macros=2, pads=24, rows=24, sites=160, seed=7)
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    rng = np.random.default_rng(0)
+    group = np.full(d.num_nodes, -1)
+    group[cells] = rng.integers(0, 300, len(cells))
+    out = [_Netlist(d, d.placement, cells, k).independent(group, 300, np.random.default_rng(5), rounds=r)
+           for r in (1, 3) for k in ("torch", "numba")]
+    assert out[0].any() and np.array_equal(out[0], out[1]) and np.array_equal(out[2], out[3])
