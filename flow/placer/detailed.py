@@ -111,6 +111,12 @@ class _Netlist:
 
     def others_bbox(self, x: np.ndarray, y: np.ndarray, moving_node: np.ndarray):
         """Per net bbox of the pins NOT on moving nodes (+inf/-inf when none)."""
+        if self.kernels == "numba":
+            from flow.placer.kernels import others_bbox
+
+            box = tuple(np.empty(self.n_nets) for _ in range(4))
+            others_bbox(x, y, self.node, self.ax, self.ay, self.start, moving_node, *box)
+            return box
         px, py = self.pins_xy(x, y)
         mv = moving_node[self.node]
         s = self.start
@@ -126,6 +132,8 @@ class _Netlist:
         a net with; `rounds` more passes add groups none of whose nets holds a selected group.
         Returns a bool mask over groups. Works on the pins of grouped nodes only (in net order)."""
         prio = rng.permutation(n_groups).astype(np.int64)
+        if self.kernels == "numba":
+            return self._independent_numba(group_of_node, n_groups, prio, rounds)
         g = group_of_node[self.node]
         on = np.flatnonzero(g >= 0)
         chosen = np.zeros(n_groups, bool)
@@ -136,11 +144,6 @@ class _Netlist:
         first = np.flatnonzero(np.r_[True, net_on[1:] != net_on[:-1]])  # nets with a grouped pin
         cnet = np.cumsum(np.r_[False, net_on[1:] != net_on[:-1]])  # compact net id of each pin
         prio_on = prio[g_on]
-        if self.kernels == "numba":
-            from flow.placer.kernels import luby
-
-            luby(g_on, first, prio, alive, chosen, rounds)
-            return chosen
         for _ in range(max(1, rounds)):
             pp = np.where(alive[g_on], prio_on, -1)
             net_max = np.maximum.reduceat(pp, first)
@@ -155,6 +158,19 @@ class _Netlist:
             alive &= ~touch & ~chosen
             if not alive.any():
                 break
+        return chosen
+
+    def _independent_numba(self, group_of_node: np.ndarray, n_groups: int, prio: np.ndarray,
+                           rounds: int) -> np.ndarray:
+        """`independent` by flow.placer.kernels (grouped pins compacted, then Luby's rounds)."""
+        from flow.placer.kernels import grouped_pins, luby
+
+        chosen = np.zeros(n_groups, bool)
+        g_on = np.empty(len(self.node), np.int64)
+        first = np.empty(self.n_nets, np.int64)
+        n_on, n_first = grouped_pins(np.asarray(group_of_node, np.int64), self.node, self.net, g_on, first)
+        if n_on:
+            luby(g_on[:n_on], first[:n_first], prio, np.ones(n_groups, bool), chosen, rounds)
         return chosen
 
 
@@ -205,6 +221,13 @@ class DetailedPlacer:
         key = seg.y * 1e9 + seg.xl
         so = np.argsort(key)
         ck = cy * 1e9 + cx
+        if self.kernels == "numba":
+            from flow.placer.kernels import rows
+
+            n = len(cx)
+            out = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n), np.empty(n), np.empty(n, np.int64)
+            rows(cx, ck, self.w, key[so], so.astype(np.int64), seg.xl.astype(float), seg.xh.astype(float), *out)
+            return out
         pos = np.searchsorted(key[so], ck, side="right") - 1
         sid = so[np.clip(pos, 0, len(so) - 1)]
         order = np.lexsort((cx, sid))
@@ -261,6 +284,13 @@ class DetailedPlacer:
         """Weighted median of the HPWL breakpoints of each selected cell (the optimal lower-left
         coordinate with the other pins fixed). Returns (has breakpoints mask, target)."""
         nl = self.nl
+        if self.kernels == "numba":
+            from flow.placer.kernels import median
+
+            ok, target = np.empty(len(sel), bool), np.empty(len(sel))
+            median(np.asarray(sel, np.int64), lo_n, hi_n, omin_p, omax_p, nl.pair_start, nl.pair_net, nl.pair_w,
+                   ok, target)
+            return ok, target
         pm = np.zeros(len(self.cells), bool)
         pm[sel] = True
         pk = pm[nl.pair_cell]
@@ -462,6 +492,13 @@ class DetailedPlacer:
     def _pair_gain_x(self, cells_sel, old_x, new_x, lox, hix) -> np.ndarray:
         """HPWL gain in x of moving each selected cell from old_x to new_x (others fixed)."""
         nl = self.nl
+        if self.kernels == "numba":
+            from flow.placer.kernels import gain_x
+
+            gain = np.empty(len(cells_sel))
+            gain_x(np.asarray(cells_sel, np.int64), np.asarray(old_x, float), np.asarray(new_x, float), lox, hix,
+                   nl.pair_xmin, nl.pair_xmax, nl.pair_start, nl.pair_net, nl.pair_w, gain)
+            return gain
         pos = np.full(len(self.cells), -1, np.int64)
         pos[cells_sel] = np.arange(len(cells_sel))
         pk = pos[nl.pair_cell] >= 0
@@ -479,6 +516,8 @@ class DetailedPlacer:
 
         nl = self.nl
         perms = np.array(list(itertools.permutations(range(window))))
+        if self.kernels == "numba":
+            return self._reorder_numba(window, perms)
         total = 0
         for phase in range(window):
             order, sid, left, right, rank = self._rows()
@@ -547,6 +586,34 @@ class DetailedPlacer:
                 nx = newx[tw, bestp[tw], :]
                 self.x[self.cells[mem[tw]]] = nx
                 total += int(take.sum())
+        self.moves["reorder"] += total
+        return total
+
+    def _reorder_numba(self, window: int, perms: np.ndarray) -> int:
+        """`reorder` by flow.placer.kernels: windows, their independent sets and the permutations' costs
+        and moves in kernels (no (pairs x permutations) temporaries)."""
+        from flow.placer.kernels import reorder, windows
+
+        nl = self.nl
+        total = 0
+        for phase in range(window):
+            order, sid, _, _, rank = self._rows()
+            wslot = np.empty(len(order), np.int64)
+            nwin = windows(sid, rank, phase, window, wslot)
+            if nwin == 0:
+                continue
+            g = np.full(nl.n_nodes, -1, np.int64)
+            g[self.cells[order]] = wslot
+            selw = nl.independent(g, nwin, self.rng)
+            mem = order[(wslot >= 0) & selw[np.maximum(wslot, 0)]]
+            if len(mem) == 0:
+                continue
+            mem = mem.reshape(-1, window)
+            moving = np.zeros(nl.n_nodes, bool)
+            moving[self.cells[mem.ravel()]] = True
+            lox, hix, _, _ = nl.others_bbox(self.x, self.y, moving)
+            total += reorder(mem, perms, self.x, self.cells, self.w, nl.pair_start, nl.pair_net, nl.pair_xmin,
+                             nl.pair_xmax, nl.pair_w, lox, hix, 1e-9)
         self.moves["reorder"] += total
         return total
 

@@ -210,3 +210,244 @@ def _luby(g_on, first, prio, alive, chosen, rounds):
 
 
 luby = numba.njit(cache=True, nogil=True)(_luby) if numba is not None else None
+
+
+# ----- detailed placement (flow.placer.detailed with kernels="numba"): the numpy path's moves, same float
+# operations in the same order, so the same x and y
+
+
+def _others_bbox(x, y, node, ax, ay, start, moving, lox, hix, loy, hiy):
+    """Per net (pins start[k]:start[k+1] at node + anchor) the bbox of the pins not on moving nodes
+    (+inf/-inf when none): `flow.placer.detailed._Netlist.others_bbox` in one pass over the pins."""
+    n_net = len(start)
+    n_pin = len(node)
+    for k in range(n_net):
+        b = start[k + 1] if k + 1 < n_net else n_pin
+        lx, hx, ly, hy = math.inf, -math.inf, math.inf, -math.inf
+        for t in range(start[k], b):
+            v = node[t]
+            if moving[v]:
+                continue
+            px = x[v] + ax[t]
+            py = y[v] + ay[t]
+            lx = min(lx, px)
+            hx = max(hx, px)
+            ly = min(ly, py)
+            hy = max(hy, py)
+        lox[k], hix[k], loy[k], hiy[k] = lx, hx, ly, hy
+
+
+def _grouped_pins(group_of_node, node, net, g_on, first):
+    """The grouped pins' groups (in net order) into g_on and the first of each net holding one into
+    `first`; returns their counts (`flow.placer.detailed._Netlist.independent`'s compaction)."""
+    n_on = 0
+    n_first = 0
+    last = -1
+    for t in range(len(node)):
+        q = group_of_node[node[t]]
+        if q < 0:
+            continue
+        if net[t] != last:
+            first[n_first] = n_on
+            n_first += 1
+        last = net[t]
+        g_on[n_on] = q
+        n_on += 1
+    return n_on, n_first
+
+
+def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, order, s_sorted, left, right, rank):
+    """Cells by (segment, x), stably (np.lexsort): each cell's segment is the last whose sorted key
+    (y * 1e9 + xl) is <= ck; fills order, s_sorted, left/right bounds and rank in the segment
+    (`flow.placer.detailed.DetailedPlacer._rows`)."""
+    n = len(cx)
+    n_seg = len(so)
+    sid = np.empty(n, np.int64)
+    count = np.zeros(n_seg + 1, np.int64)
+    for i in range(n):
+        pos = np.searchsorted(key_sorted, ck[i], side="right") - 1
+        s = so[min(max(pos, 0), n_seg - 1)]
+        sid[i] = s
+        count[s + 1] += 1
+    for s in range(n_seg):
+        count[s + 1] += count[s]
+    fill = count[:n_seg].copy()
+    for i in range(n):
+        order[fill[sid[i]]] = i
+        fill[sid[i]] += 1
+    for s in range(n_seg):
+        a, b = count[s], count[s + 1]
+        if b - a > 1:
+            part = order[a:b].copy()
+            o = np.argsort(cx[part], kind="mergesort")
+            for t in range(b - a):
+                order[a + t] = part[o[t]]
+        for t in range(a, b):
+            i = order[t]
+            s_sorted[t] = s
+            rank[t] = t - a
+            left[t] = seg_xl[s] if t == a else cx[order[t - 1]] + w[order[t - 1]]
+            right[t] = seg_xh[s] if t == b - 1 else cx[order[t + 1]]
+
+
+def _windows(s_sorted, rank, phase, window, wslot):
+    """Reordering windows: `window` consecutive cells of a segment from rank `phase` on, numbered in
+    row order (-1: in no full window); returns their count."""
+    n = len(s_sorted)
+    nwin = 0
+    for i in range(n):
+        wslot[i] = -1
+    for i in range(n):
+        r = rank[i] - phase
+        if r >= 0 and r % window == 0 and i + window - 1 < n and s_sorted[i + window - 1] == s_sorted[i]:
+            for t in range(window):
+                wslot[i + t] = nwin
+            nwin += 1
+    return nwin
+
+
+def _reorder(mem, perms, x, cells, w, pair_start, pair_net, pair_xmin, pair_xmax, pair_w, lox, hix, tol):
+    """Each window's (row of `mem`, x-sorted cell slots) best permutation of its cells with the gaps kept
+    (perms[0]: the identity), taken when its HPWL gain in x is over `tol`: moves x in place, returns the
+    count. Costs summed net by net in net order (`flow.placer.detailed.DetailedPlacer.reorder`)."""
+    nwin, window = mem.shape
+    nperm = len(perms)
+    most = 0
+    for c in range(len(pair_start) - 1):
+        most = max(most, pair_start[c + 1] - pair_start[c])
+    size = most * window
+    en = np.empty(size, np.int64)
+    ek = np.empty(size, np.int64)
+    eq = np.empty(size, np.int64)
+    xs = np.empty(window)
+    ws = np.empty(window)
+    cg = np.empty(window)
+    newx = np.empty((nperm, window))
+    cost = np.empty(nperm)
+    total = 0
+    for wi in range(nwin):
+        ne = 0
+        for k in range(window):
+            c = mem[wi, k]
+            xs[k] = x[cells[c]]
+            ws[k] = w[c]
+            for q in range(pair_start[c], pair_start[c + 1]):
+                t = ne  # insertion by net, stable
+                while t > 0 and en[t - 1] > pair_net[q]:
+                    en[t], ek[t], eq[t] = en[t - 1], ek[t - 1], eq[t - 1]
+                    t -= 1
+                en[t], ek[t], eq[t] = pair_net[q], k, q
+                ne += 1
+        cg[0] = 0.0
+        for k in range(1, window):
+            gap = xs[k] - (xs[k - 1] + ws[k - 1])
+            cg[k] = gap if k == 1 else cg[k - 1] + gap
+        for p in range(nperm):
+            cum = 0.0
+            for j in range(window):
+                if j == 1:
+                    cum = ws[perms[p, 0]]
+                elif j > 1:
+                    cum = cum + ws[perms[p, j - 1]]
+                newx[p, perms[p, j]] = xs[0] + cum + cg[j]
+            cost[p] = 0.0
+        a = 0
+        while a < ne:
+            net = en[a]
+            b = a + 1
+            while b < ne and en[b] == net:
+                b += 1
+            for p in range(nperm):
+                gmin = math.inf
+                gmax = -math.inf
+                for t in range(a, b):
+                    v = newx[p, ek[t]]
+                    gmin = min(gmin, v + pair_xmin[eq[t]])
+                    gmax = max(gmax, v + pair_xmax[eq[t]])
+                cost[p] += (max(hix[net], gmax) - min(lox[net], gmin)) * pair_w[eq[a]]
+            a = b
+        best = 0
+        for p in range(1, nperm):
+            if cost[p] < cost[best]:
+                best = p
+        if best != 0 and cost[0] - cost[best] > tol:
+            for k in range(window):
+                x[cells[mem[wi, k]]] = newx[best, k]
+            total += 1
+    return total
+
+
+def _median(sel, lo_n, hi_n, omin_p, omax_p, pair_start, pair_net, pair_w, ok, target):
+    """Weighted median of each selected cell's HPWL breakpoints (lo - pin min, hi - pin max of its nets
+    with other pins), as `flow.placer.detailed.DetailedPlacer._median`: breakpoints by (cell, value),
+    stably, one running weight sum over all of them; fills ok and target."""
+    n_bp = 0
+    for i in range(len(sel)):
+        for q in range(pair_start[sel[i]], pair_start[sel[i] + 1]):
+            if math.isfinite(lo_n[pair_net[q]]):
+                n_bp += 2
+    bv = np.empty(n_bp)
+    bw = np.empty(n_bp)
+    cw = np.empty(n_bp)
+    first = np.empty(len(sel), np.int64)
+    last = np.empty(len(sel), np.int64)
+    by_cell = np.argsort(sel, kind="mergesort")
+    pos = 0
+    for i in by_cell:
+        c = sel[i]
+        f = pos
+        for half in range(2):
+            for q in range(pair_start[c], pair_start[c + 1]):
+                net = pair_net[q]
+                if math.isfinite(lo_n[net]):
+                    bv[pos] = lo_n[net] - omin_p[q] if half == 0 else hi_n[net] - omax_p[q]
+                    bw[pos] = pair_w[q]
+                    pos += 1
+        if pos - f > 1:
+            o = np.argsort(bv[f:pos], kind="mergesort")
+            v = bv[f:pos].copy()
+            u = bw[f:pos].copy()
+            for t in range(pos - f):
+                bv[f + t] = v[o[t]]
+                bw[f + t] = u[o[t]]
+        for t in range(f, pos):
+            cw[t] = bw[t] if t == 0 else cw[t - 1] + bw[t]
+        first[i] = f
+        last[i] = pos
+    for i in range(len(sel)):
+        f, lst = first[i], last[i]
+        ok[i] = lst > f
+        target[i] = 0.0
+        if lst > f:
+            base = cw[f - 1] if f > 0 else 0.0
+            half = base + 0.5 * (cw[lst - 1] - base)
+            k = min(max(np.searchsorted(cw, half, side="left"), f), lst - 1)
+            k2 = min(max(np.searchsorted(cw, half, side="right"), f), lst - 1)
+            target[i] = 0.5 * (bv[k] + bv[k2])
+
+
+def _gain_x(sel, old_x, new_x, lox, hix, omin_p, omax_p, pair_start, pair_net, pair_w, gain):
+    """HPWL gain in x of moving each selected cell from old_x to new_x, its pairs summed in pair order
+    (`flow.placer.detailed.DetailedPlacer._pair_gain_x`)."""
+    for i in range(len(sel)):
+        g = 0.0
+        for q in range(pair_start[sel[i]], pair_start[sel[i] + 1]):
+            net = pair_net[q]
+            lo, hi, w = lox[net], hix[net], pair_w[q]
+            before = (max(hi, old_x[i] + omax_p[q]) - min(lo, old_x[i] + omin_p[q])) * w
+            after = (max(hi, new_x[i] + omax_p[q]) - min(lo, new_x[i] + omin_p[q])) * w
+            g += before - after
+        gain[i] = g
+
+
+if numba is not None:
+    _jit = numba.njit(cache=True, nogil=True)
+    others_bbox = _jit(_others_bbox)
+    grouped_pins = _jit(_grouped_pins)
+    rows = _jit(_rows)
+    windows = _jit(_windows)
+    reorder = _jit(_reorder)
+    median = _jit(_median)
+    gain_x = _jit(_gain_x)
+else:
+    others_bbox = grouped_pins = rows = windows = reorder = median = gain_x = None

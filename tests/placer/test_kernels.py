@@ -101,3 +101,57 @@ def test_numba_independent_sets_are_the_same():
     out = [_Netlist(d, d.placement, cells, k).independent(group, 300, np.random.default_rng(5), rounds=r)
            for r in (1, 3) for k in ("torch", "numba")]
     assert out[0].any() and np.array_equal(out[0], out[1]) and np.array_equal(out[2], out[3])
+
+
+def _placers(seed: int):
+    from flow.placer.detailed import DetailedPlacer
+
+    d = tiny_design(cells=900, macros=2, pads=24, rows=24, sites=160, seed=seed)
+    legal = place(d, seed=0, params=PlacerParams(detailed=False)).placement
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    return d, legal, cells, [DetailedPlacer(d, legal, cells, seed=1, kernels=k) for k in ("torch", "numba")]
+
+
+def _same_xy(dps) -> bool:
+    return np.array_equal(dps[0].x, dps[1].x) and np.array_equal(dps[0].y, dps[1].y)
+
+
+def test_numba_others_bbox_is_the_same():
+    d, _, cells, dps = _placers(6)
+    moving = np.zeros(d.num_nodes, bool)
+    moving[cells[::3]] = True
+    moving[np.flatnonzero(d.net_degree == 2)[:5]] = True  # some nets with no other pin: +inf/-inf
+    a, b = (dp.nl.others_bbox(dp.x, dp.y, moving) for dp in dps)
+    assert all(np.array_equal(u, v) for u, v in zip(a, b, strict=True))
+
+
+def test_numba_rows_are_the_same():
+    _, _, _, dps = _placers(6)
+    dps[0].x[dps[0].cells[:40]] = dps[1].x[dps[1].cells[:40]] = 3.0  # ties in x: the stable order
+    a, b = (dp._rows() for dp in dps)
+    assert all(np.array_equal(u, v) for u, v in zip(a, b, strict=True))
+
+
+@pytest.mark.parametrize("seed", [6, 8])
+def test_numba_reorder_makes_the_same_moves(seed):
+    _, _, _, dps = _placers(seed)
+    moved = [dp.reorder(3) for dp in dps]
+    assert moved[0] > 0 and moved[0] == moved[1] and _same_xy(dps)
+
+
+@pytest.mark.parametrize("seed", [6, 8])
+def test_numba_shift_and_medians_make_the_same_moves(seed):
+    _, _, _, dps = _placers(seed)
+    moved = [dp.shift() for dp in dps]
+    assert moved[0] > 0 and moved[0] == moved[1] and _same_xy(dps)
+    moved = [(dp.global_move(), dp.global_swap()) for dp in dps]  # the medians in x and y
+    assert moved[0][0] > 0 and moved[0] == moved[1] and _same_xy(dps)
+
+
+def test_numba_detailed_place_makes_the_same_moves():
+    from flow.placer.detailed import detailed_place
+
+    d, legal, cells, _ = _placers(7)
+    (pa, sa), (pb, sb) = (detailed_place(d, legal, cells, rounds=2, kernels=k) for k in ("torch", "numba"))
+    assert sa.moves == sb.moves and sa.hpwl_after == sb.hpwl_after
+    assert np.array_equal(pa.x, pb.x) and np.array_equal(pa.y, pb.y)
