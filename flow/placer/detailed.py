@@ -212,6 +212,7 @@ class DetailedPlacer:
         wa, ha = design.oriented_size(placement.orient)
         self.seg = row_segments(design, placement, ~is_cell & ~design.terminal_ni & (wa * ha > 0))
         self.moves = {"ism": 0, "reorder": 0, "shift": 0}
+        self._order = np.zeros(0, np.int64)  # the last `_rows` order (numba: the next one's seed)
 
     # ----- row structure ----------------------------------------------------------------------
     def _rows(self):
@@ -226,7 +227,9 @@ class DetailedPlacer:
 
             n = len(cx)
             out = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n), np.empty(n), np.empty(n, np.int64)
-            rows(cx, ck, self.w, key[so], so.astype(np.int64), seg.xl.astype(float), seg.xh.astype(float), *out)
+            rows(cx, ck, self.w, key[so], so.astype(np.int64), seg.xl.astype(float), seg.xh.astype(float),
+                 self._order, *out)
+            self._order = out[0]
             return out
         pos = np.searchsorted(key[so], ck, side="right") - 1
         sid = so[np.clip(pos, 0, len(so) - 1)]
@@ -320,6 +323,8 @@ class DetailedPlacer:
     def _pair_cost(self, cells_sel, X, Y, lox, hix, loy, hiy) -> np.ndarray:
         """HPWL of the nets of each selected cell with its lower-left at X, Y (n x k candidates)."""
         nl = self.nl
+        if self.kernels == "numba":
+            return self._pair_cost_numba(cells_sel, X, Y, lox, hix, loy, hiy)
         pos = np.full(len(self.cells), -1, np.int64)
         pos[cells_sel] = np.arange(len(cells_sel))
         pk = pos[nl.pair_cell] >= 0
@@ -331,9 +336,22 @@ class DetailedPlacer:
                      yj + nl.pair_ymax[pk][:, None])) * nl.pair_w[pk][:, None]
         return _sum_rows(j, c, len(cells_sel))
 
+    def _pair_cost_numba(self, c, X, Y, lox, hix, loy, hiy) -> np.ndarray:
+        """`_pair_cost` and `_cost_at` by flow.placer.kernels.pair_cost (X, Y: n x k)."""
+        from flow.placer.kernels import pair_cost
+
+        nl = self.nl
+        X, Y = np.broadcast_arrays(np.asarray(X, float), np.asarray(Y, float))
+        cost = np.empty(X.shape)
+        pair_cost(np.asarray(c, np.int64), np.ascontiguousarray(X), np.ascontiguousarray(Y), lox, hix, loy, hiy,
+                  nl.pair_start, nl.pair_net, nl.pair_xmin, nl.pair_xmax, nl.pair_ymin, nl.pair_ymax, nl.pair_w, cost)
+        return cost
+
     def _cost_at(self, c: np.ndarray, X: np.ndarray, Y: np.ndarray, lox, hix, loy, hiy) -> np.ndarray:
         """HPWL of the nets of cell slots `c` (may repeat) with lower-left at X, Y (1-D)."""
         nl = self.nl
+        if self.kernels == "numba":
+            return self._pair_cost_numba(c, X[:, None], Y[:, None], lox, hix, loy, hiy)[:, 0]
         ps = nl.pair_start
         cnt = ps[c + 1] - ps[c]
         rep = np.repeat(np.arange(len(c)), cnt)

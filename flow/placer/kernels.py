@@ -170,28 +170,43 @@ ism_cost = numba.njit(cache=True, nogil=True)(_ism_cost) if numba is not None el
 
 def _luby(g_on, first, prio, alive, chosen, rounds):
     """`flow.placer.detailed._Netlist.independent`'s rounds: pins g_on (group of each grouped pin, in net
-    order; nets start at `first`), groups' priorities; updates `alive` and `chosen` in place."""
+    order; nets start at `first`), groups' priorities; updates `alive` and `chosen` in place. A net with
+    no alive group neither beats nor blocks one (alive groups only die), so each round visits only the
+    nets that still held one."""
     n_net = len(first)
     n_pin = len(g_on)
     n_grp = len(prio)
+    act = np.arange(n_net)
+    n_act = n_net
+    p_on = np.empty(n_pin, np.int64)
+    for t in range(n_pin):
+        p_on[t] = prio[g_on[t]]
     for _ in range(max(1, rounds)):
         beaten = np.zeros(n_grp, np.bool_)
-        for c in range(n_net):
+        keep = 0
+        for i in range(n_act):
+            c = act[i]
             a = first[c]
             b = first[c + 1] if c + 1 < n_net else n_pin
             mx = -1
             for t in range(a, b):
-                if alive[g_on[t]] and prio[g_on[t]] > mx:
-                    mx = prio[g_on[t]]
+                if p_on[t] > mx and alive[g_on[t]]:
+                    mx = p_on[t]
+            if mx < 0:
+                continue
+            act[keep] = c
+            keep += 1
             for t in range(a, b):
-                if mx > prio[g_on[t]]:
+                if mx > p_on[t]:
                     beaten[g_on[t]] = True
+        n_act = keep
         any_alive = False
         for q in range(n_grp):
             if alive[q] and not beaten[q]:
                 chosen[q] = True
         touch = np.zeros(n_grp, np.bool_)
-        for c in range(n_net):
+        for i in range(n_act):
+            c = act[i]
             a = first[c]
             b = first[c + 1] if c + 1 < n_net else n_pin
             blocked = False
@@ -256,10 +271,12 @@ def _grouped_pins(group_of_node, node, net, g_on, first):
     return n_on, n_first
 
 
-def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, order, s_sorted, left, right, rank):
+def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, prev, order, s_sorted, left, right, rank):
     """Cells by (segment, x), stably (np.lexsort): each cell's segment is the last whose sorted key
     (y * 1e9 + xl) is <= ck; fills order, s_sorted, left/right bounds and rank in the segment
-    (`flow.placer.detailed.DetailedPlacer._rows`)."""
+    (`flow.placer.detailed.DetailedPlacer._rows`). `prev`: the last call's order (empty: none), the
+    segments' cells taken in that order and insertion-sorted by (x, index), a stable sort's order (few
+    cells moved: about linear)."""
     n = len(cx)
     n_seg = len(so)
     sid = np.empty(n, np.int64)
@@ -272,18 +289,27 @@ def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, order, s_sorted, left, righ
     for s in range(n_seg):
         count[s + 1] += count[s]
     fill = count[:n_seg].copy()
-    for i in range(n):
+    seeded = len(prev) == n
+    for t in range(n):
+        i = prev[t] if seeded else t
         order[fill[sid[i]]] = i
         fill[sid[i]] += 1
     for s in range(n_seg):
         a, b = count[s], count[s + 1]
-        if b - a > 1:
+        if seeded:
+            for t in range(a + 1, b):
+                i = order[t]
+                u = t
+                while u > a and (cx[order[u - 1]] > cx[i] or (cx[order[u - 1]] == cx[i] and order[u - 1] > i)):
+                    order[u] = order[u - 1]
+                    u -= 1
+                order[u] = i
+        elif b - a > 1:
             part = order[a:b].copy()
             o = np.argsort(cx[part], kind="mergesort")
             for t in range(b - a):
                 order[a + t] = part[o[t]]
         for t in range(a, b):
-            i = order[t]
             s_sorted[t] = s
             rank[t] = t - a
             left[t] = seg_xl[s] if t == a else cx[order[t - 1]] + w[order[t - 1]]
@@ -440,6 +466,23 @@ def _gain_x(sel, old_x, new_x, lox, hix, omin_p, omax_p, pair_start, pair_net, p
         gain[i] = g
 
 
+def _pair_cost(c, X, Y, lox, hix, loy, hiy, pair_start, pair_net, pair_xmin, pair_xmax, pair_ymin, pair_ymax,
+               pair_w, cost):
+    """cost[i, j]: the weighted HPWL of the nets of cell slot c[i] with its lower-left at X[i, j], Y[i, j]
+    (others' bbox lox..hiy), its pairs summed in pair order (`flow.placer.detailed.DetailedPlacer._pair_cost`,
+    `_cost_at`)."""
+    for i in range(len(c)):
+        for j in range(X.shape[1]):
+            x, y = X[i, j], Y[i, j]
+            v = 0.0
+            for q in range(pair_start[c[i]], pair_start[c[i] + 1]):
+                net = pair_net[q]
+                sx = max(hix[net], x + pair_xmax[q]) - min(lox[net], x + pair_xmin[q])
+                sy = max(hiy[net], y + pair_ymax[q]) - min(loy[net], y + pair_ymin[q])
+                v += (sx + sy) * pair_w[q]
+            cost[i, j] = v
+
+
 if numba is not None:
     _jit = numba.njit(cache=True, nogil=True)
     others_bbox = _jit(_others_bbox)
@@ -449,5 +492,6 @@ if numba is not None:
     reorder = _jit(_reorder)
     median = _jit(_median)
     gain_x = _jit(_gain_x)
+    pair_cost = _jit(_pair_cost)
 else:
-    others_bbox = grouped_pins = rows = windows = reorder = median = gain_x = None
+    others_bbox = grouped_pins = rows = windows = reorder = median = gain_x = pair_cost = None

@@ -140,11 +140,11 @@ def test_numba_reorder_makes_the_same_moves(seed):
 
 
 @pytest.mark.parametrize("seed", [6, 8])
-def test_numba_shift_and_medians_make_the_same_moves(seed):
+def test_numba_shift_medians_and_global_moves_make_the_same_moves(seed):
     _, _, _, dps = _placers(seed)
     moved = [dp.shift() for dp in dps]
     assert moved[0] > 0 and moved[0] == moved[1] and _same_xy(dps)
-    moved = [(dp.global_move(), dp.global_swap()) for dp in dps]  # the medians in x and y
+    moved = [(dp.global_move(), dp.global_swap()) for dp in dps]  # medians in x and y, pair costs
     assert moved[0][0] > 0 and moved[0] == moved[1] and _same_xy(dps)
 
 
