@@ -658,6 +658,12 @@ def _records(tok: Tokens, first: np.ndarray, per: int, numeric: tuple[int, ...])
     name_len = np.empty(n, dtype=tok.edges.dtype)
     num = np.empty((n, len(numeric)))
     cols = list(numeric)
+    if tok.jit is not None:
+        got = tok.jit.records(tok.buf, tok.edges, first, per, np.array(cols, dtype=np.int64), name_s, name_len, num)
+        if got == tok.jit.FALLBACK:
+            raise Fallback
+        if got == tok.jit.OK:
+            return name_s, name_len, num
     for a in range(0, n, scan._BATCH):
         s, length = tok.spans(first[a : a + scan._BATCH], per)
         b = a + len(s)
@@ -726,6 +732,13 @@ def _net_heads(tok: Tokens, nd: np.ndarray, named: bool):
     after them when `named`."""
     n = len(nd)
     degree = np.empty(n, dtype=np.int64)
+    if tok.jit is not None:
+        out = np.empty(tok.size + n + 1 if named else 1, dtype=np.uint8)  # only the pages written are touched
+        got, m = tok.jit.net_heads(tok.buf, tok.edges, nd, int(named), degree, out)
+        if got == tok.jit.FALLBACK:
+            raise Fallback
+        if got == tok.jit.OK:
+            return degree, [out[:m]] if named else []
     texts = []
     k = 4 if named else 3
     for a in range(0, n, scan._BATCH):
@@ -760,6 +773,10 @@ class _PinTokens:
 def _regular_pins(tok: Tokens, pins: _PinTokens, table: NameTable):
     """(pin_node, pin_dir, pin_dx, pin_dy) of pins `name dir : dx dy` whose name tokens are `pins`,
     one cache-sized batch at a time; None when some pin has no ':' there (not this layout)."""
+    if tok.jit is not None:
+        got = _regular_pins_jit(tok, pins, table)
+        if got is not _DECLINE_JIT:
+            return got
     n = pins.total
     node = np.empty(n, dtype=np.int64)
     pdir = np.empty(n, dtype=np.int8)
@@ -775,6 +792,46 @@ def _regular_pins(tok: Tokens, pins: _PinTokens, table: NameTable):
         node[a:b] = table.lookup_at(tok, s[:, 0], length[:, 0])
     if (pdir < 0).any():
         raise Fallback
+    return node, pdir, dx, dy
+
+
+_DECLINE_JIT = object()  # a kernel declined: the numpy path does the step
+_DIR_LUT = np.full(256, -1, dtype=np.int8)
+for _name, _code in DIR_CODE.items():
+    _DIR_LUT[ord(_name)] = _code
+_ORIENT_KEYS = np.array([int.from_bytes(k.encode("ascii"), "little") for k in ORIENT_CODE], dtype=np.uint64)
+_ORIENT_CODES = np.array(list(ORIENT_CODE.values()), dtype=np.int8)
+
+
+def _regular_pins_jit(tok: Tokens, pins: _PinTokens, table: NameTable):
+    """_regular_pins in one compiled pass over the pins (the node lookup in it when the table is
+    dense); _DECLINE_JIT on an offset float() alone parses."""
+    n = pins.total
+    node = np.empty(n, dtype=np.int64)
+    pdir = np.empty(n, dtype=np.int8)
+    dx, dy = np.empty(n), np.empty(n)
+    dense = table.dense is not None
+    if dense:
+        base, size = table.dense_i64
+        name_s = name_len = np.empty(0, dtype=tok.edges.dtype)
+    else:
+        base = size = np.zeros(1, dtype=np.int64)
+        name_s, name_len = np.empty(n, dtype=tok.edges.dtype), np.empty(n, dtype=tok.edges.dtype)
+    j = tok.jit
+    got = j.regular_pins(tok.buf, tok.edges, pins.nd, pins.degree, _DIR_LUT, dense, base, size,
+                         node, pdir, dx, dy, name_s, name_len)
+    if got == j.FALLBACK:
+        raise Fallback
+    if got == j.LAYOUT:
+        return None
+    if got == j.DECLINE:
+        return _DECLINE_JIT
+    if (pdir < 0).any():
+        raise Fallback
+    if dense:
+        j.gather(table.dense[2], node)  # the slots -> the nodes
+    else:
+        node = table.lookup_at(tok, name_s, name_len)
     return node, pdir, dx, dy
 
 
@@ -844,6 +901,14 @@ def _regular_pl(tok: Tokens, start: int):
     name_len = np.empty(n, dtype=tok.edges.dtype)
     xy = np.empty((n, 2))
     orient = np.empty(n, dtype=np.int8)
+    if tok.jit is not None:  # one compiled pass; the numpy loop below where it declines
+        got = tok.jit.regular_pl(tok.buf, tok.edges, first, _ORIENT_KEYS, _ORIENT_CODES, name_s, name_len, xy, orient)
+        if got == tok.jit.FALLBACK:
+            raise Fallback
+        if got == tok.jit.LAYOUT:
+            return None
+        if got == tok.jit.OK:
+            return _pl_result(name_s, name_len, xy, orient, owner)
     for a in range(0, n, scan._BATCH):
         s, length = tok.spans(first[a : a + scan._BATCH], 5)
         if not tok.equals_at(":", s[:, 3], length[:, 3]).all() or tok.equals_at(":", s[:, 0], length[:, 0]).any():
@@ -852,9 +917,14 @@ def _regular_pl(tok: Tokens, start: int):
         name_s[a:b], name_len[a:b] = s[:, 0], length[:, 0]
         xy[a:b] = tok.floats_at(s[:, 1:3].ravel(), length[:, 1:3].ravel()).reshape(-1, 2)
         orient[a:b] = tok.codes_at(s[:, 4], length[:, 4], ORIENT_CODE)
+    return _pl_result(name_s, name_len, xy, orient, owner)
+
+
+def _pl_result(name_s, name_len, xy, orient, owner):
+    """_regular_pl's result from its records (Fallback on an unknown orientation)."""
     if (orient < 0).any():
         raise Fallback
-    fixed = np.zeros(n, dtype=bool)
+    fixed = np.zeros(len(name_s), dtype=bool)
     fixed[owner] = True
     return name_s, name_len, xy[:, 0].copy(), xy[:, 1].copy(), orient, fixed
 

@@ -50,6 +50,17 @@ _DIGIT_SHIFT = np.array([64] + [72 - 8 * n for n in range(1, 9)] + [64] * 7, dty
 _ZERO_FILL = np.array([0] + [0x3030303030303030 >> (8 * n - 8) for n in range(1, 9)] + [0] * 7, dtype=np.uint64)
 _LOW_NIBBLES = np.uint64(0x0F0F0F0F0F0F0F0F)
 _MASK = np.array([(1 << (8 * k)) - 1 for k in range(8)] + [2**64 - 1], dtype=np.uint64)  # low k bytes
+KERNELS_FROM = 1 << 20  # bytes of a file from which its passes are the compiled ones (flow.bookshelf.kernels)
+
+
+def kernels_for(n: int):
+    """The compiled kernels module for a file of n bytes; None below KERNELS_FROM (importing numba
+    and loading the cache cost more than they save there) or where numba is missing."""
+    if n < KERNELS_FROM:
+        return None
+    from flow.bookshelf import kernels
+
+    return kernels if kernels.available() else None
 
 
 def read_bytes(path: Path) -> bytes:
@@ -140,7 +151,11 @@ class Tokens:
         self.raw = raw
         self.buf = np.frombuffer(raw, dtype=np.uint8)[1:]  # buf[i] is data[i]
         self.size = n
-        self.edges, self._found = _tokenize(raw, n, marks)
+        self.jit = kernels_for(n)
+        if self.jit is not None:
+            self.edges, self._found = _tokenize_jit(self.jit, raw, n, marks)
+        else:
+            self.edges, self._found = _tokenize(raw, n, marks)
         self.start = self.edges[0::2]
         self.end = self.edges[1::2]
         # the 8 bytes from every offset, as one little-endian uint64 (an unaligned, overlapping view)
@@ -301,6 +316,8 @@ class Tokens:
         val = np.empty(len(s))
         if len(s) == 0:
             return val
+        if self.jit is not None:
+            return self._floats_jit(s, length, val)
         short = length <= 8
         if short.all():
             return _short_floats(self._words_at(s, length, 1)[:, 0])
@@ -311,6 +328,16 @@ class Tokens:
         val[li] = self._floats_ragged(s[li], length[li])
         if not np.isfinite(val).all():
             raise Fallback
+        return val
+
+    def _floats_jit(self, s: np.ndarray, length: np.ndarray, val: np.ndarray) -> np.ndarray:
+        """floats_at() in one compiled pass; float() for the tokens it leaves (NaN in it)."""
+        s, length = np.ascontiguousarray(s), np.ascontiguousarray(length)
+        if self.jit.floats(self.buf, s, length, val):
+            for i in np.flatnonzero(np.isnan(val)).tolist():
+                val[i] = _float(self.text(int(s[i]), int(s[i] + length[i])))
+            if not np.isfinite(val).all():
+                raise Fallback
         return val
 
     def _floats_ragged(self, s: np.ndarray, length: np.ndarray) -> np.ndarray:
@@ -393,6 +420,25 @@ def _tokenize(raw: bytearray, n: int, marks: tuple[str, ...] = ()) -> tuple[np.n
         a = b + (b == n + 1)
     out = {m: np.concatenate(v) if v else np.zeros(0, dtype=np.int64) for m, v in found.items()}
     return edges[:k], out
+
+
+def _tokenize_jit(jit, raw: bytearray, n: int, marks: tuple[str, ...]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """_tokenize in one compiled pass (the marks' hits written as the tokens end)."""
+    edges = np.empty(n + 2, dtype=np.int32 if n + _PAD < 2**31 - 1 else np.int64)
+    words = [m.encode("ascii") for m in marks]
+    mark = np.zeros((len(words), max(map(len, words), default=1)), dtype=np.uint8)
+    for i, w in enumerate(words):
+        mark[i, : len(w)] = np.frombuffer(w, dtype=np.uint8)
+    mark_len = np.array([len(w) for w in words], dtype=np.int64)
+    cap = (n + 1) // (int(mark_len.min()) + 1) + 1 if len(words) else 1  # a hit: a token, a separator
+    hits = np.empty((len(words), cap), dtype=np.int64)
+    nhits = np.zeros(len(words), dtype=np.int64)
+    lead = np.zeros(256, dtype=np.bool_)
+    lead[[w[0] for w in words]] = True
+    k = jit.tokenize(np.frombuffer(raw, dtype=np.uint8), n, lead, edges, mark, mark_len, hits, nhits)
+    if k < 0:
+        raise Fallback
+    return edges[:k], {m: hits[i, : nhits[i]].copy() for i, m in enumerate(marks)}
 
 
 def _mark_chunk(found: dict[str, list[np.ndarray]], chunk: np.ndarray, c: np.ndarray, e: np.ndarray,
@@ -573,6 +619,21 @@ def _dense_table(keys: np.ndarray, length: np.ndarray):
     return base.astype(np.uint64), size.astype(np.uint64), slot_index
 
 
+def _dense_table_jit(jit, buf: np.ndarray, s: np.ndarray, length: np.ndarray):
+    """_dense_table of the names at `s` (lengths `length`, each of up to 8 bytes), compiled."""
+    num = np.empty(len(s), dtype=np.int64)
+    size = np.zeros(256, dtype=np.int64)
+    if not jit.dense_sizes(buf, s, length, num, size) or int(size.sum()) > 4 * len(s) + 64:
+        return None
+    used = size > 0
+    base = np.zeros(256, dtype=np.int64)
+    base[used] = 1 + np.cumsum(size[used] + 1) - (size[used] + 1)
+    slot_index = np.full(1 + int((size[used] + 1).sum()), -1, dtype=np.int32 if len(s) < 2**31 else np.int64)
+    if not jit.dense_fill(buf, s, num, base, slot_index):
+        raise Fallback  # a duplicate name: the reference reports it
+    return base.astype(np.uint64), size.astype(np.uint64), slot_index
+
+
 def word_hash(words: np.ndarray) -> np.ndarray:
     """A 64-bit hash of each row of `words` (exact when one word)."""
     h = words[:, 0].copy()
@@ -600,12 +661,20 @@ class NameTable:
 
         nw = max(1, (int(length.max()) + 7) // 8 if len(s) else 1)
         self.words = np.empty((len(s), nw), dtype=np.uint64)
-        for a in range(0, len(s), _BATCH):
-            self.words[a : a + _BATCH] = tok._words_at(s[a : a + _BATCH], length[a : a + _BATCH], nw)
+        if tok.jit is not None and nw * 8 + 8 <= _PAD:
+            tok.jit.words(tok.buf, s, length, self.words)
+        else:
+            for a in range(0, len(s), _BATCH):
+                self.words[a : a + _BATCH] = tok._words_at(s[a : a + _BATCH], length[a : a + _BATCH], nw)
         self.dense = None  # when every name is a letter + a number (o123, c7, p12): (base, size, map)
         if nw == 1 and len(s):
-            self.dense = _dense_table(self.words[:, 0], length)
+            if tok.jit is not None:
+                self.dense = _dense_table_jit(tok.jit, tok.buf, s, length)
+            else:
+                self.dense = _dense_table(self.words[:, 0], length)
             if self.dense is not None:
+                base, size, _ = self.dense
+                self.dense_i64 = (base.astype(np.int64), size.astype(np.int64))  # for the kernels
                 return
         self.index = pd.Index(word_hash(self.words))
         if not self.index.is_unique:
@@ -648,6 +717,10 @@ class NameTable:
         nw = self.words.shape[1]
         if len(s) == 0 or len(self) == 0:
             return np.full(len(s), -1, dtype=np.int64)
+        if self.dense is not None and tok.jit is not None:
+            out = np.empty(len(s), dtype=np.int64)
+            tok.jit.dense_lookups(tok.buf, s, length, *self.dense_i64, self.dense[2], out)
+            return out
         w = tok._words_at(s, length, nw)
         if self.dense is not None:
             return self._lookup_dense(w[:, 0], length)
@@ -677,6 +750,8 @@ class NameTable:
         nw = self.words.shape[1]
         if len(s) and int(length.max()) > nw * 8:
             return False
+        if tok.jit is not None:
+            return bool(tok.jit.same_words(tok.buf, s, length, self.words))
         for a in range(0, len(s), _BATCH):
             b = a + _BATCH
             if not (tok._words_at(s[a:b], length[a:b], nw) == self.words[a:b]).all():

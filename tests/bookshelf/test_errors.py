@@ -46,8 +46,16 @@ CASES = {
 }
 
 
+@pytest.mark.parametrize("kernels", [False, True], ids=["numpy", "kernels"])
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_bad_input_names_file_and_line(case, tmp_path):
+def test_bad_input_names_file_and_line(case, kernels, tmp_path, monkeypatch):
+    """The same errors whether the fast path's passes are numpy or the compiled kernels."""
+    from flow.bookshelf import kernels as compiled
+    from flow.bookshelf import scan
+
+    if kernels and not compiled.available():
+        pytest.skip("numba is not installed")
+    monkeypatch.setattr(scan, "KERNELS_FROM", 0 if kernels else 1 << 62)
     override, where, what = CASES[case]
     aux = write_tiny(tmp_path, **override)
     with pytest.raises(BookshelfError) as err:

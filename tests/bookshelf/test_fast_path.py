@@ -91,7 +91,14 @@ def test_ispd2005_partial_fast_equals_reference(monkeypatch):
 
 
 def test_tiny_and_variants_fast_equals_reference(tmp_path, monkeypatch):
-    variants = {
+    for name, override in tiny_variants().items():
+        aux = write_tiny(tmp_path / name.replace(" ", "_"), **override)
+        assert_identical(*read_both(aux, monkeypatch))
+
+
+def tiny_variants() -> dict[str, dict[str, str]]:
+    """Tiny designs that take each branch of the fast path (or its Fallback)."""
+    return {
         "plain": {},
         "crlf": {k: v.replace("\n", "\r\n") for k, v in dict(nodes=NODES, nets=NETS, pl=PL).items()},
         "non-ascii name": dict(
@@ -114,10 +121,8 @@ def test_tiny_and_variants_fast_equals_reference(tmp_path, monkeypatch):
         ),
         "flag inside a pl line": dict(pl=PL.replace("24  : N /FIXED", "24 /FIXED : N")),
         "pl without orientations": dict(pl=PL.replace("  : N\n", "\n")),
+        "exponent offsets": dict(nets=NETS.replace("-3 4", "-3e0 4E-1")),
     }
-    for name, override in variants.items():
-        aux = write_tiny(tmp_path / name.replace(" ", "_"), **override)
-        assert_identical(*read_both(aux, monkeypatch))
 
 
 def test_mms_stray_last_line_fast(caplog):
@@ -127,12 +132,16 @@ def test_mms_stray_last_line_fast(caplog):
     reader._fast_nodes(bench_aux("mms-partial/adaptec1/adaptec1.nodes"))  # handled without a Fallback
 
 
+FLOAT_WORDS = [
+    "0", "-0", "+0", "1", "-671", "+5", "5.", ".5", "-.5", "0.1", "3.14159265358979", "-11.5",
+    "1.77636e-15", "1E5", "123456789012345678", "9007199254740993", "0.30000000000000004",
+    "12345678", "1234567.8", "99999999.5", "-0.000001", "4503599627370497.5", "1e-320", "2.5e+3",
+    "0000000000000000001.5", "1_0", "-12345678901234567", "0.0000000000000000000001", "1." + "0" * 22,
+]  # fmt: skip
+
+
 def test_floats_identical_to_float():
-    words = [
-        "0", "-0", "+0", "1", "-671", "+5", "5.", ".5", "-.5", "0.1", "3.14159265358979", "-11.5",
-        "1.77636e-15", "1E5", "123456789012345678", "9007199254740993", "0.30000000000000004",
-        "12345678", "1234567.8", "99999999.5", "-0.000001", "4503599627370497.5", "1e-320", "2.5e+3",
-    ]  # fmt: skip
+    words = FLOAT_WORDS
     tok = Tokens(" ".join(words).encode())
     got = tok.floats(np.arange(len(words)))
     want = np.array([float(w) for w in words])
@@ -203,3 +212,53 @@ def test_page_size_for_restores_numpy_setting():
             assert multiarray._set_madvise_hugepage(True) is True  # small reads leave it alone
     finally:
         multiarray._set_madvise_hugepage(before)
+
+
+@pytest.fixture
+def kernels_on(monkeypatch):
+    """Every file's passes through the compiled kernels (flow.bookshelf.kernels), however small."""
+    from flow.bookshelf import kernels, scan
+
+    if not kernels.available():
+        pytest.skip("numba is not installed")
+    monkeypatch.setattr(scan, "KERNELS_FROM", 0)
+
+
+def test_kernels_fast_equals_reference(kernels_on, generated, tmp_path, monkeypatch):
+    for rel in ("iccad04/ibm01/ibm01.aux", "ispd02/ibm01/ibm01.aux"):
+        assert_fast_path_taken(bench_aux(rel))
+        assert_identical(*read_both(bench_aux(rel), monkeypatch))
+    assert_fast_path_taken(generated)
+    assert_identical(*read_both(generated, monkeypatch))
+    aux = bench_aux("ispd2005-partial/adaptec1/adaptec1.aux")
+    assert_identical(*read_both(aux, monkeypatch, allow_missing=True))
+    for name, override in tiny_variants().items():
+        aux = write_tiny(tmp_path / name.replace(" ", "_"), **override)
+        assert_identical(*read_both(aux, monkeypatch))
+
+
+def test_kernels_taken_on_large_files(kernels_on):
+    tok = Tokens.read(bench_aux("iccad04/ibm01/ibm01.nets"), ("NetDegree",))
+    assert tok.jit is not None and len(tok.find("NetDegree")) == 14111
+
+
+def test_kernel_floats_identical_to_float(kernels_on):
+    from flow.bookshelf import kernels
+
+    words = FLOAT_WORDS + ["abc", "-", ".", "1x6", "--1", "+.", "1.2.3"]
+    tok = Tokens(" ".join(words).encode())
+    out = np.empty(len(words))
+    kernels.floats(tok.buf, tok.start.copy(), tok.length.copy(), out)
+    for w, v in zip(words, out.tolist(), strict=True):  # exact where parsed, NaN (declined) elsewhere
+        assert np.isnan(v) or np.float64(v).view(np.int64) == np.float64(float(w)).view(np.int64), w
+    assert np.isnan(out[len(FLOAT_WORDS) :]).all()
+    got = Tokens(" ".join(FLOAT_WORDS).encode()).floats(np.arange(len(FLOAT_WORDS)))
+    assert got.view(np.int64).tolist() == np.array([float(w) for w in FLOAT_WORDS]).view(np.int64).tolist()
+    for bad in ("abc", "nan", "1x6", "-", "."):
+        with pytest.raises(Fallback):
+            Tokens(f"1 {bad} 2".encode()).floats(np.arange(3))
+
+
+def test_kernel_name_tables(kernels_on):
+    test_name_table_lookup_exact()
+    test_name_table_numbered_names()
