@@ -212,7 +212,8 @@ class DetailedPlacer:
         wa, ha = design.oriented_size(placement.orient)
         self.seg = row_segments(design, placement, ~is_cell & ~design.terminal_ni & (wa * ha > 0))
         self.moves = {"ism": 0, "reorder": 0, "shift": 0}
-        self._order = np.zeros(0, np.int64)  # the last `_rows` order (numba: the next one's seed)
+        self._order = np.zeros(0, np.int64)  # the last `_rows` order and segments (numba: the next one's seed)
+        self._sid = np.zeros(len(self.cells), np.int64)
 
     # ----- row structure ----------------------------------------------------------------------
     def _rows(self):
@@ -228,7 +229,7 @@ class DetailedPlacer:
             n = len(cx)
             out = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n), np.empty(n), np.empty(n, np.int64)
             rows(cx, ck, self.w, key[so], so.astype(np.int64), seg.xl.astype(float), seg.xh.astype(float),
-                 self._order, *out)
+                 self._order, self._sid, *out)
             self._order = out[0]
             return out
         pos = np.searchsorted(key[so], ck, side="right") - 1

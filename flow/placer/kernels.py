@@ -271,25 +271,29 @@ def _grouped_pins(group_of_node, node, net, g_on, first):
     return n_on, n_first
 
 
-def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, prev, order, s_sorted, left, right, rank):
+def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, prev, sid, order, s_sorted, left, right, rank):
     """Cells by (segment, x), stably (np.lexsort): each cell's segment is the last whose sorted key
     (y * 1e9 + xl) is <= ck; fills order, s_sorted, left/right bounds and rank in the segment
     (`flow.placer.detailed.DetailedPlacer._rows`). `prev`: the last call's order (empty: none), the
     segments' cells taken in that order and insertion-sorted by (x, index), a stable sort's order (few
-    cells moved: about linear)."""
+    cells moved: about linear), and `sid` (each cell's segment, in and out) kept where its key still
+    brackets ck."""
     n = len(cx)
     n_seg = len(so)
-    sid = np.empty(n, np.int64)
+    seeded = len(prev) == n
+    at = np.empty(n_seg, np.int64)
+    for p in range(n_seg):
+        at[so[p]] = p
     count = np.zeros(n_seg + 1, np.int64)
     for i in range(n):
-        pos = np.searchsorted(key_sorted, ck[i], side="right") - 1
-        s = so[min(max(pos, 0), n_seg - 1)]
-        sid[i] = s
-        count[s + 1] += 1
+        p = at[sid[i]] if seeded else -1
+        if p < 0 or key_sorted[p] > ck[i] or (p + 1 < n_seg and key_sorted[p + 1] <= ck[i]):
+            pos = np.searchsorted(key_sorted, ck[i], side="right") - 1
+            sid[i] = so[min(max(pos, 0), n_seg - 1)]
+        count[sid[i] + 1] += 1
     for s in range(n_seg):
         count[s + 1] += count[s]
     fill = count[:n_seg].copy()
-    seeded = len(prev) == n
     for t in range(n):
         i = prev[t] if seeded else t
         order[fill[sid[i]]] = i
@@ -429,13 +433,13 @@ def _median(sel, lo_n, hi_n, omin_p, omax_p, pair_start, pair_net, pair_w, ok, t
                     bv[pos] = lo_n[net] - omin_p[q] if half == 0 else hi_n[net] - omax_p[q]
                     bw[pos] = pair_w[q]
                     pos += 1
-        if pos - f > 1:
-            o = np.argsort(bv[f:pos], kind="mergesort")
-            v = bv[f:pos].copy()
-            u = bw[f:pos].copy()
-            for t in range(pos - f):
-                bv[f + t] = v[o[t]]
-                bw[f + t] = u[o[t]]
+        for t in range(f + 1, pos):  # stable insertion sort by value
+            v, u = bv[t], bw[t]
+            r = t
+            while r > f and bv[r - 1] > v:
+                bv[r], bw[r] = bv[r - 1], bw[r - 1]
+                r -= 1
+            bv[r], bw[r] = v, u
         for t in range(f, pos):
             cw[t] = bw[t] if t == 0 else cw[t - 1] + bw[t]
         first[i] = f

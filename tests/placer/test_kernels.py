@@ -126,10 +126,17 @@ def test_numba_others_bbox_is_the_same():
 
 
 def test_numba_rows_are_the_same():
+    """The first call sorts from scratch, later ones start from the last order and segments."""
     _, _, _, dps = _placers(6)
-    dps[0].x[dps[0].cells[:40]] = dps[1].x[dps[1].cells[:40]] = 3.0  # ties in x: the stable order
-    a, b = (dp._rows() for dp in dps)
-    assert all(np.array_equal(u, v) for u, v in zip(a, b, strict=True))
+    rng = np.random.default_rng(2)
+    for step in range(3):
+        a, b = (dp._rows() for dp in dps)
+        assert all(np.array_equal(u, v) for u, v in zip(a, b, strict=True))
+        some = rng.choice(len(dps[0].cells), 60, replace=False)
+        x = 3.0 if step == 0 else rng.uniform(0, 150, 60)  # ties in x: the stable order
+        y = rng.choice(np.unique(dps[0].y[dps[0].cells]), 60)  # other rows
+        for dp in dps:
+            dp.x[dp.cells[some]], dp.y[dp.cells[some]] = x, y
 
 
 @pytest.mark.parametrize("seed", [6, 8])
