@@ -462,7 +462,8 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
     for ext in ("nodes", "scl", "nets", "pl"):
         if files.get(ext) is None and not (allow_missing and ext in ("nets", "pl")):
             raise BookshelfError(aux, f"the .{ext} file it names is missing: {files.get(ext + ':name')}", 1)
-    with scan.page_size_for(_total_size(files)):
+    size = _total_size(files)
+    with scan.page_size_for(size), scan.design_bytes(size):
         return _read_files(aux, files)
 
 

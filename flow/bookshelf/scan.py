@@ -50,13 +50,29 @@ _DIGIT_SHIFT = np.array([64] + [72 - 8 * n for n in range(1, 9)] + [64] * 7, dty
 _ZERO_FILL = np.array([0] + [0x3030303030303030 >> (8 * n - 8) for n in range(1, 9)] + [0] * 7, dtype=np.uint64)
 _LOW_NIBBLES = np.uint64(0x0F0F0F0F0F0F0F0F)
 _MASK = np.array([(1 << (8 * k)) - 1 for k in range(8)] + [2**64 - 1], dtype=np.uint64)  # low k bytes
-KERNELS_FROM = 1 << 20  # bytes of a file from which its passes are the compiled ones (flow.bookshelf.kernels)
+# bytes of a design (or of a file read alone) from which its passes are the compiled ones
+# (flow.bookshelf.kernels): numba's import and first cache load cost about 0.5-0.8 s of a fresh
+# process (it imports scipy), about what they save on a design of 50-100 MB; below 8 MB, where
+# they would cost a `flow info` several times its read, the numpy passes stay
+KERNELS_FROM = 8 << 20
+_design_size = 0  # bytes of the design being read (see design_bytes)
+
+
+@contextlib.contextmanager
+def design_bytes(nbytes: int):
+    """Within: every file read counts as one of a design of `nbytes` (see kernels_for)."""
+    global _design_size
+    before, _design_size = _design_size, nbytes
+    try:
+        yield
+    finally:
+        _design_size = before
 
 
 def kernels_for(n: int):
-    """The compiled kernels module for a file of n bytes; None below KERNELS_FROM (importing numba
-    and loading the cache cost more than they save there) or where numba is missing."""
-    if n < KERNELS_FROM:
+    """The compiled kernels module for a file of n bytes (in the design being read, see
+    design_bytes); None below KERNELS_FROM or where numba is missing."""
+    if max(n, _design_size) < KERNELS_FROM:
         return None
     from flow.bookshelf import kernels
 

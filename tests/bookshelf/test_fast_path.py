@@ -237,9 +237,19 @@ def test_kernels_fast_equals_reference(kernels_on, generated, tmp_path, monkeypa
         assert_identical(*read_both(aux, monkeypatch))
 
 
-def test_kernels_taken_on_large_files(kernels_on):
+def test_kernels_tokenize_marks(kernels_on):
     tok = Tokens.read(bench_aux("iccad04/ibm01/ibm01.nets"), ("NetDegree",))
     assert tok.jit is not None and len(tok.find("NetDegree")) == 14111
+
+
+def test_kernels_from_the_design_size():
+    from flow.bookshelf import kernels, scan
+
+    path = bench_aux("iccad04/ibm01/ibm01.nodes")
+    assert Tokens.read(path).jit is None  # a small file, read alone: the numpy passes
+    with scan.design_bytes(scan.KERNELS_FROM):
+        assert (Tokens.read(path).jit is not None) == kernels.available()  # in a large design
+    assert Tokens.read(path).jit is None
 
 
 def test_kernel_floats_identical_to_float(kernels_on):
