@@ -103,6 +103,9 @@ class _Netlist:
         return x[self.node] + self.ax, y[self.node] + self.ay
 
     def hpwl(self, x: np.ndarray, y: np.ndarray) -> float:
+        if self.kernels == "numba":  # the nets' bboxes in one pass, the same sum
+            lox, hix, loy, hiy = self.others_bbox(x, y, np.zeros(self.n_nodes, bool))
+            return float(((hix - lox + hiy - loy) * self.weight).sum())
         px, py = self.pins_xy(x, y)
         s = self.start
         span = (np.maximum.reduceat(px, s) - np.minimum.reduceat(px, s)

@@ -170,14 +170,17 @@ ism_cost = numba.njit(cache=True, nogil=True)(_ism_cost) if numba is not None el
 
 def _luby(g_on, first, prio, alive, chosen, rounds):
     """`flow.placer.detailed._Netlist.independent`'s rounds: pins g_on (group of each grouped pin, in net
-    order; nets start at `first`), groups' priorities; updates `alive` and `chosen` in place. A net with
-    no alive group neither beats nor blocks one (alive groups only die), so each round visits only the
-    nets that still held one."""
+    order; nets start at `first`), groups' priorities (distinct); updates `alive` and `chosen` (all False
+    on entry) in place. A net with no alive group neither beats nor blocks one (alive groups only die), so
+    each round visits only the nets that still held one; such a net is blocked when its top alive group
+    is chosen (the others on it are beaten, earlier choices left it no alive group)."""
     n_net = len(first)
     n_pin = len(g_on)
     n_grp = len(prio)
     act = np.arange(n_net)
     n_act = n_net
+    top_of = np.empty(n_net, np.int64)  # the group of each active net's top priority
+    top = -1
     p_on = np.empty(n_pin, np.int64)
     for t in range(n_pin):
         p_on[t] = prio[g_on[t]]
@@ -192,9 +195,11 @@ def _luby(g_on, first, prio, alive, chosen, rounds):
             for t in range(a, b):
                 if p_on[t] > mx and alive[g_on[t]]:
                     mx = p_on[t]
+                    top = g_on[t]
             if mx < 0:
                 continue
             act[keep] = c
+            top_of[keep] = top
             keep += 1
             for t in range(a, b):
                 if mx > p_on[t]:
@@ -206,16 +211,10 @@ def _luby(g_on, first, prio, alive, chosen, rounds):
                 chosen[q] = True
         touch = np.zeros(n_grp, np.bool_)
         for i in range(n_act):
-            c = act[i]
-            a = first[c]
-            b = first[c + 1] if c + 1 < n_net else n_pin
-            blocked = False
-            for t in range(a, b):
-                if chosen[g_on[t]]:
-                    blocked = True
-                    break
-            if blocked:
-                for t in range(a, b):
+            if chosen[top_of[i]]:  # the net's only group that can be chosen this round
+                c = act[i]
+                b = first[c + 1] if c + 1 < n_net else n_pin
+                for t in range(first[c], b):
                     touch[g_on[t]] = True
         for q in range(n_grp):
             alive[q] = alive[q] and not touch[q] and not chosen[q]

@@ -123,6 +123,7 @@ def test_numba_others_bbox_is_the_same():
     moving[np.flatnonzero(d.net_degree == 2)[:5]] = True  # some nets with no other pin: +inf/-inf
     a, b = (dp.nl.others_bbox(dp.x, dp.y, moving) for dp in dps)
     assert all(np.array_equal(u, v) for u, v in zip(a, b, strict=True))
+    assert dps[0].nl.hpwl(dps[0].x, dps[0].y) == dps[1].nl.hpwl(dps[1].x, dps[1].y)
 
 
 def test_numba_rows_are_the_same():
