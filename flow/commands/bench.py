@@ -5,7 +5,8 @@ DREAMPlace's reference runs (see flow.placer.bench).
 For each design (adaptec1-like from the real adaptec1 nodes/rows/fixed objects; with `--large` a
 synthetic bigblue4-scale design of ~2.2M nodes and 8.9M pins), generated once and cached under
 `--work`: the time of `flow info` (read_design + summary) against a plain `str.split()` of the
-same files, the time of `flow.metrics.hpwl`, and peak memory. Each measurement runs in a fresh
+same files (best of N; the first read's time too: numba's import and cache load are in it), the
+time of `flow.metrics.hpwl`, and peak memory. Each measurement runs in a fresh
 Python process so that its peak RSS is its own.
 """
 
@@ -104,6 +105,7 @@ def measure(aux: Path, repeat: int = 3) -> dict:
     # (wall, and CPU seconds of this process: the steadier figure where other jobs share the cores)
     split_s = info_s = split_cpu = info_cpu = float("inf")
     design = None
+    first = None  # the first read: numba's import and cache load (flow.bookshelf.kernels) in it
     for _ in range(repeat):
         wall, cpu = _timed(split_all)
         split_s, split_cpu = min(split_s, wall), min(split_cpu, cpu)
@@ -112,6 +114,7 @@ def measure(aux: Path, repeat: int = 3) -> dict:
         design = read_design(aux)
         s = summary(design)
         info_s, info_cpu = min(info_s, time.perf_counter() - t), min(info_cpu, time.process_time() - c)
+        first = first or (time.perf_counter() - t, time.process_time() - c)
     read_peak = _peak_mb()
     hpwl_s = float("inf")
     value = 0.0
@@ -132,6 +135,9 @@ def measure(aux: Path, repeat: int = 3) -> dict:
         "split_cpu_seconds": split_cpu,
         "info_cpu_seconds": info_cpu,
         "cpu_ratio": info_cpu / split_cpu if split_cpu > 0 else float("nan"),
+        "first_info_seconds": first[0],
+        "first_info_cpu_seconds": first[1],
+        "kernels": _kernels_used(size),
         "hpwl_seconds": hpwl_s,
         "hpwl": value,
         "baseline_mb": base_mb,
@@ -139,6 +145,14 @@ def measure(aux: Path, repeat: int = 3) -> dict:
         "peak_mb": max(read_peak, _peak_mb()),
         "repeat": repeat,
     }
+
+
+def _kernels_used(nbytes: int) -> bool:
+    """Whether a design of `nbytes` is read with the compiled kernels (flow.bookshelf.kernels)."""
+    from flow.bookshelf import scan
+
+    with scan.design_bytes(nbytes):
+        return scan.kernels_for(0) is not None
 
 
 def _timed(fn) -> tuple[float, float]:
@@ -201,8 +215,8 @@ def run_io(work: Path, like: Path | None, large: bool, repeat: int, seed: int) -
 
 
 def table(result: dict) -> str:
-    head = ("design", "nodes", "pins", "MB", "gen s", "split s", "info s", "ratio", "cpu ratio", "cli s", "hpwl s",
-            "peak MB", "gen MB")
+    head = ("design", "nodes", "pins", "MB", "gen s", "split s", "info s", "ratio", "cpu ratio", "1st info s",
+            "cli s", "hpwl s", "peak MB", "gen MB")
     lines = ["  ".join(f"{h:>10s}" if i else f"{h:<16s}" for i, h in enumerate(head))]
     for r in result["results"]:
 
@@ -219,6 +233,7 @@ def table(result: dict) -> str:
             f"{r['info_seconds']:>10.3f}",
             f"{r['ratio']:>10.2f}",
             f"{f(r.get('cpu_ratio'), '.2f'):>10s}",
+            f"{f(r.get('first_info_seconds'), '.3f'):>10s}",
             f"{f(r.get('cli_info_seconds'), '.3f'):>10s}",
             f"{r['hpwl_seconds']:>10.3f}",
             f"{r['peak_mb']:>10.0f}",
