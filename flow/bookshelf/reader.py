@@ -2,10 +2,11 @@
 
 Two paths give identical arrays. The fast path (``_fast_*``, on :mod:`flow.bookshelf.scan`) never
 makes a Python string per token: tokens are byte offsets, numbers are parsed from digit bytes,
-names are matched as 8-byte words. The reference path splits each file into str tokens once
-(``str.split``); the structure is then recovered with numpy masks and cumulative sums, not a
-Python loop per line. The fast path declines (``Fallback``) on anything unusual, errors included;
-the reference path then reads the file and locates the error, so a bad file still names its line.
+names are matched as 8-byte words (in large designs by compiled loops, flow.bookshelf.kernels).
+The reference path splits each file into str tokens once (``str.split``); the structure is then
+recovered with numpy masks and cumulative sums, not a Python loop per line. The fast path declines
+(``Fallback``) on anything unusual, errors included; the reference path then reads the file and
+locates the error, so a bad file still names its line.
 """
 
 from __future__ import annotations

@@ -12,6 +12,11 @@ compact text and one split.
 
 Anything outside what this path handles (non-ASCII bytes, control characters, an error of any
 kind) raises :class:`Fallback`: the reference reader then reads the file and locates the error.
+
+In a design of KERNELS_FROM bytes or more the hot passes (tokenizing, the records of a regular
+layout, the dense name table) are compiled loops instead (:mod:`flow.bookshelf.kernels`, numba;
+``Tokens.jit``), with the same results; the numpy passes stay for small designs and where numba is
+missing, and take over any step a kernel declines.
 """
 
 from __future__ import annotations
