@@ -300,6 +300,20 @@ class ElectroDensity:
             return ex, ey, fx.cos_synth(fy.cos_synth(a * k).T).T
         return ex, ey
 
+    def _fields(self, buf: torch.Tensor, energy: bool):
+        """From the scattered charges `buf` (both maps, padded): (energy or None, the non-filler map, and
+        the fields x and y in padded buffers laid out like `buf`, for the gather)."""
+        m_real = self._interior(buf, 0)
+        q = m_real + self._interior(buf, 1) + self.fixed_t
+        res = self._solve(q, self._k_q, self._kx_q, self._ky_q, energy)
+        e = 0.5 * float((q * res[2]).sum()) if energy else None
+        fxb = torch.zeros(2 * self.region, dtype=buf.dtype, device=self.device)
+        fyb = torch.zeros(2 * self.region, dtype=buf.dtype, device=self.device)
+        for r in (0, 1):
+            self._interior(fxb, r).copy_(res[0])
+            self._interior(fyb, r).copy_(res[1])
+        return e, m_real, fxb, fyb
+
     def energy_grad_v(self, v: torch.Tensor, energy: bool = False):
         """(energy or None, dD/dc (2 x N), map of the non-filler nodes) at centres v (2 x N)."""
         if self.kernel == "numba":
@@ -311,16 +325,7 @@ class ElectroDensity:
             fl = flat.view(-1)
             buf.index_add_(0, fl, ov.view(-1))
             st.append((g, fl, ov))
-        m_real = self._interior(buf, 0)
-        q = m_real + self._interior(buf, 1) + self.fixed_t
-        res = self._solve(q, self._k_q, self._kx_q, self._ky_q, energy)
-        ex, ey = res[0], res[1]
-        e = 0.5 * float((q * res[2]).sum()) if energy else None
-        fxb = torch.zeros(2 * self.region, dtype=v.dtype, device=self.device)
-        fyb = torch.zeros(2 * self.region, dtype=v.dtype, device=self.device)
-        for r in (0, 1):
-            self._interior(fxb, r).copy_(ex)
-            self._interior(fyb, r).copy_(ey)
+        e, m_real, fxb, fyb = self._fields(buf, energy)
         grad = torch.empty_like(v)
         for g, fl, ov in st:
             gx = (ov * fxb.index_select(0, fl).view_as(ov)).sum(0)
@@ -335,16 +340,7 @@ class ElectroDensity:
         vx, vy = v[0].contiguous().numpy(), v[1].contiguous().numpy()
         buf = np.zeros(2 * self.region, dtype=vx.dtype)
         density_scatter(vx, vy, *self._nodes, buf)
-        tb = torch.from_numpy(buf)
-        m_real = self._interior(tb, 0)
-        q = m_real + self._interior(tb, 1) + self.fixed_t
-        res = self._solve(q, self._k_q, self._kx_q, self._ky_q, energy)
-        e = 0.5 * float((q * res[2]).sum()) if energy else None
-        fxb = torch.zeros(2 * self.region, dtype=v.dtype)
-        fyb = torch.zeros(2 * self.region, dtype=v.dtype)
-        for r in (0, 1):
-            self._interior(fxb, r).copy_(res[0])
-            self._interior(fyb, r).copy_(res[1])
+        e, m_real, fxb, fyb = self._fields(torch.from_numpy(buf), energy)
         grad = torch.empty_like(v)
         gn = grad.numpy()
         density_gather(vx, vy, *self._nodes, fxb.numpy(), fyb.numpy(), gn[0], gn[1])

@@ -28,6 +28,13 @@ def available() -> bool:
     return numba is not None
 
 
+def _compile(fn, inline: bool = False):
+    """`fn` compiled by numba (cached on disk), or None without numba (the callers check `available`)."""
+    if numba is None:
+        return None
+    return numba.njit(cache=True, nogil=True, inline="always" if inline else "never")(fn)
+
+
 def _wa_flat_grad(allc, slot, off, start, weight, inv, grad, pv, pa, pb):
     """WA of the flat x|y problem: for net k, pins start[k]:start[k+1] at allc[slot] + off; adds
     dWA/dc into `grad` (per slot) and returns (sum of weighted WA, sum of weighted HPWL). pv, pa, pb:
@@ -73,7 +80,7 @@ def _wa_flat_grad(allc, slot, off, start, weight, inv, grad, pv, pa, pb):
     return val, span
 
 
-wa_flat_grad = numba.njit(cache=True, nogil=True)(_wa_flat_grad) if numba is not None else None
+wa_flat_grad = _compile(_wa_flat_grad)
 
 
 def scratch(start: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -94,17 +101,25 @@ def wa_grad(allc: np.ndarray, slot: np.ndarray, off: np.ndarray, start: np.ndarr
     return float(val), grad, float(span)
 
 
+def _stencil_origin(j, vx, vy, c0x, c0y, sbx, sby, reg, ibx, iby, nbx, nby, pny):
+    """Node j's stencil: the fractions (fx, fy) of its stretched box's lower-left within its first bin,
+    its far ends (ex, ey) in bins from that bin, and the flat index of that bin in the padded grid."""
+    tx = vx[j] * ibx - c0x[j]
+    ty = vy[j] * iby - c0y[j]
+    ix = min(max(math.floor(tx), -1.0), nbx)
+    iy = min(max(math.floor(ty), -1.0), nby)
+    fx, fy = tx - ix, ty - iy
+    return fx, fy, fx + sbx[j], fy + sby[j], reg[j] + (int(ix) + 1) * pny + int(iy) + 1
+
+
+stencil_origin = _compile(_stencil_origin, inline=True)
+
+
 def _density_scatter(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx, nby, pny, buf):
     """Add each node's stretched-box overlap with the bins of its kx x ky stencil into `buf` (the padded
     flat grids of `flow.placer.density.ElectroDensity`; `reg`: its map's offset)."""
     for j in range(len(vx)):
-        tx = vx[j] * ibx - c0x[j]
-        ty = vy[j] * iby - c0y[j]
-        ix = min(max(math.floor(tx), -1.0), nbx)
-        iy = min(max(math.floor(ty), -1.0), nby)
-        fx, fy = tx - ix, ty - iy
-        ex, ey = fx + sbx[j], fy + sby[j]
-        base = reg[j] + (int(ix) + 1) * pny + int(iy) + 1
+        fx, fy, ex, ey, base = stencil_origin(j, vx, vy, c0x, c0y, sbx, sby, reg, ibx, iby, nbx, nby, pny)
         for a in range(kx[j]):
             ox = min(a + 1.0, ex) - max(a * 1.0, fx)
             if ox <= 0:
@@ -119,13 +134,7 @@ def _density_scatter(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx,
 def _density_gather(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx, nby, pny, fxb, fyb, gx, gy):
     """Minus the overlap-weighted field over each node's stencil (the density gradient)."""
     for j in range(len(vx)):
-        tx = vx[j] * ibx - c0x[j]
-        ty = vy[j] * iby - c0y[j]
-        ix = min(max(math.floor(tx), -1.0), nbx)
-        iy = min(max(math.floor(ty), -1.0), nby)
-        fx, fy = tx - ix, ty - iy
-        ex, ey = fx + sbx[j], fy + sby[j]
-        base = reg[j] + (int(ix) + 1) * pny + int(iy) + 1
+        fx, fy, ex, ey, base = stencil_origin(j, vx, vy, c0x, c0y, sbx, sby, reg, ibx, iby, nbx, nby, pny)
         sx = 0.0
         sy = 0.0
         for a in range(kx[j]):
@@ -143,11 +152,8 @@ def _density_gather(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx, 
         gy[j] = -sy
 
 
-if numba is not None:
-    density_scatter = numba.njit(cache=True, nogil=True)(_density_scatter)
-    density_gather = numba.njit(cache=True, nogil=True)(_density_gather)
-else:
-    density_scatter = density_gather = None
+density_scatter = _compile(_density_scatter)
+density_gather = _compile(_density_gather)
 
 
 def _ism_cost(m, pn, pw, lox, hix, loy, hiy, pxmin, pxmax, pymin, pymax, first, length, xo, yo, cost):
@@ -165,7 +171,7 @@ def _ism_cost(m, pn, pw, lox, hix, loy, hiy, pxmin, pxmax, pymin, pymax, first, 
             cost[i, j] += (sx + sy) * w
 
 
-ism_cost = numba.njit(cache=True, nogil=True)(_ism_cost) if numba is not None else None
+ism_cost = _compile(_ism_cost)
 
 
 def _luby(g_on, first, prio, alive, chosen, rounds):
@@ -223,7 +229,7 @@ def _luby(g_on, first, prio, alive, chosen, rounds):
             break
 
 
-luby = numba.njit(cache=True, nogil=True)(_luby) if numba is not None else None
+luby = _compile(_luby)
 
 
 # ----- detailed placement (flow.placer.detailed with kernels="numba"): the numpy path's moves, same float
@@ -486,15 +492,11 @@ def _pair_cost(c, X, Y, lox, hix, loy, hiy, pair_start, pair_net, pair_xmin, pai
             cost[i, j] = v
 
 
-if numba is not None:
-    _jit = numba.njit(cache=True, nogil=True)
-    others_bbox = _jit(_others_bbox)
-    grouped_pins = _jit(_grouped_pins)
-    rows = _jit(_rows)
-    windows = _jit(_windows)
-    reorder = _jit(_reorder)
-    median = _jit(_median)
-    gain_x = _jit(_gain_x)
-    pair_cost = _jit(_pair_cost)
-else:
-    others_bbox = grouped_pins = rows = windows = reorder = median = gain_x = pair_cost = None
+others_bbox = _compile(_others_bbox)
+grouped_pins = _compile(_grouped_pins)
+rows = _compile(_rows)
+windows = _compile(_windows)
+reorder = _compile(_reorder)
+median = _compile(_median)
+gain_x = _compile(_gain_x)
+pair_cost = _compile(_pair_cost)
