@@ -43,15 +43,6 @@ def ensure_design(work: Path, cells: int, macros: int) -> Path:
     return aux
 
 
-def counts(aux: Path) -> dict:
-    """Cells, macros and pins of a design (read once, in a child process, so its memory is not ours)."""
-    code = ("import json, sys; from flow.bookshelf import read_design; d = read_design(sys.argv[1]); "
-            "print(json.dumps({'cells': int(d.cell_mask.sum()), 'macros': int(d.macro_mask.sum()), "
-            "'pins': int(d.num_pins), 'nets': int(d.num_nets)}))")
-    out = subprocess.run([sys.executable, "-c", code, str(aux)], check=True, capture_output=True, text=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
 def slope(points: list[tuple[float, float]]) -> float | None:
     """Least-squares slope of log(y) on log(x)."""
     pts = [(math.log(x), math.log(y)) for x, y in points if x > 0 and y and y > 0]
@@ -128,12 +119,11 @@ def main(argv: list[str] | None = None) -> int:
         if not todo:
             print(f"{aux.stem}: already in {out}", flush=True)
             continue
-        size = counts(aux)
         for who in todo:
             row = run_one(str(aux), "fixed", placer=who, work=work / "placer" / aux.stem, refs={})
-            row.update(size, design=aux.stem)
+            row["design"] = aux.stem
             if who == "builtin":
-                row["kernels"] = kernels_used(size["cells"])
+                row["kernels"] = kernels_used(row["cells"])
             done = record(out, row)
             print(json.dumps(row), flush=True)
     print(json.dumps(done.get("exponents", {})), flush=True)

@@ -112,7 +112,8 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
     wall = time.perf_counter() - t0
     cpu = _child_cpu() - cpu0
     row: dict = {"design": name, "mode": mode, "placer": placer, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
-                 "peak_mb": _peak_mb(proc.stderr)}
+                 "peak_mb": _peak_mb(proc.stderr), "cells": int(d.cell_mask.sum()), "macros": int(d.macro_mask.sum()),
+                 "pins": int(d.num_pins), "nets": int(d.num_nets)}
     if proc.returncode != 0:
         text = "\n".join(ln for ln in (proc.stderr or proc.stdout).splitlines() if not ln.startswith("PEAK_RSS_KB"))
         row.update(ok=False, error=text.strip()[-400:])
