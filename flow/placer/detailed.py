@@ -189,6 +189,23 @@ def _sum_rows(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
+_NO_FIT = 1e30  # the ISM cost of a slot a cell does not fit
+
+
+def _slot_x(x, sl, sr, w, site, multi, w_slot=None):
+    """ISM: the x of a cell of width `w` put in a slot at `x` with space [sl, sr] (pushed left to end
+    inside it, on the sites from sl), and whether it fits (a multi-row cell: only a slot of its own
+    width, `w_slot`, at x). Broadcasts; where it does not fit the x is the slot's."""
+    tx = np.minimum(x, sr - w)
+    tx = sl + np.floor((tx - sl) / site + 1e-9) * site
+    fits = tx >= sl - 1e-9
+    if np.any(multi):
+        ws = w_slot if w_slot is not None else w
+        fits = np.where(multi, ws == w, fits)
+        tx = np.where(multi, x, tx)
+    return np.where(fits, tx, x), fits
+
+
 def _span(lo, hi, vmin, vmax):
     """HPWL span of a net given the others' bbox and the moving pins' extent."""
     a = np.maximum(hi, vmax) - np.minimum(lo, vmin)
@@ -640,27 +657,62 @@ class DetailedPlacer:
         return total
 
     def ism(self, size: int = 64) -> int:
-        """Independent-set matching: groups of same-size, net-disjoint cells near each other swap
-        positions by an optimal assignment (scipy)."""
-        nl = self.nl
+        """Independent-set matching (ABCDPlace's): groups of `size` net-disjoint cells of one height near
+        each other trade places by an optimal assignment (scipy). A member's place is its slot's space
+        (from the slot cell's x, or its segment's start for a segment's first cell, to the next cell or
+        the segment's end): a cell fits when its width does, at the slot's x pushed left as needed, so
+        cells of different widths trade too (multi-row cells only with cells of their own width)."""
         sel = self._independent_cells()
         if len(sel) < 2:
             return 0
-        node = self.cells[sel]
-        xs, ys = self.x[node], self.y[node]
-        # spatial order: coarse grid cells in boustrophedon order, then by size
+        order, _, left, right, rank = self._rows()
+        at = np.empty(len(self.cells), np.int64)
+        at[order] = np.arange(len(order))
+        xs, ys = self.x[self.cells[sel]], self.y[self.cells[sel]]
+        # spatial order: coarse grid cells in boustrophedon order, by height class
         rh = float(np.median(self.h))
         gs = rh * 8.0
         gx = np.floor(xs / gs).astype(np.int64)
         gy = np.floor(ys / gs).astype(np.int64)
         gx = np.where(gy % 2 == 0, gx, -gx)
-        o = np.lexsort((xs, gx, gy, self.h[sel], self.w[sel]))
-        sel, node = sel[o], node[o]
-        wkey = self.w[sel] * 1e6 + self.h[sel]
-        brk = np.flatnonzero(np.r_[True, wkey[1:] != wkey[:-1]])
-        # chunks of `size` inside each size class
-        rank = np.arange(len(sel)) - np.repeat(brk, np.diff(np.r_[brk, len(sel)]))
-        chunk = np.cumsum(np.r_[True, (wkey[1:] != wkey[:-1]) | (rank[1:] % size == 0)]) - 1
+        o = np.lexsort((xs, gx, gy, self.h[sel]))
+        sel, xs, ys = sel[o], xs[o], ys[o]
+        t = at[sel]
+        node = self.cells[sel]
+        hkey = self.h[sel]
+        brk = np.flatnonzero(np.r_[True, hkey[1:] != hkey[:-1]])
+        rank_c = np.arange(len(sel)) - np.repeat(brk, np.diff(np.r_[brk, len(sel)]))
+        chunk = np.cumsum(np.r_[True, (hkey[1:] != hkey[:-1]) | (rank_c[1:] % size == 0)]) - 1
+        cstart = np.flatnonzero(np.r_[True, chunk[1:] != chunk[:-1]])
+        clen = np.diff(np.r_[cstart, len(sel)])
+        first_of = cstart[chunk]  # first member index of each member's chunk
+        space = np.where(rank[t] == 0, left[t], xs), right[t]
+        cost = self._ism_costs(sel, node, xs, ys, space, first_of, clen[chunk], size)
+        site = float(self.seg.site.min()) if len(self.seg.site) else 1.0
+        multi = self.h[sel] > (self.seg.height.min() if len(self.seg.height) else np.inf) + 1e-9
+        newx, newy = xs.copy(), ys.copy()
+        moved = 0
+        for c0, ln in zip(cstart.tolist(), clen.tolist(), strict=True):
+            if ln < 2:
+                continue
+            k = slice(c0, c0 + ln)
+            tx, fits = _slot_x(xs[k][None, :], space[0][k][None, :], space[1][k][None, :],
+                               self.w[sel[k]][:, None], site, multi[k][:, None])
+            cm = np.where(fits, cost[k, :ln], _NO_FIT)
+            r, c = linear_sum_assignment(cm)
+            if cm[r, c].sum() < np.trace(cm) - 1e-9:
+                newx[c0 + r] = tx[r, c]
+                newy[c0 + r] = ys[c0 + c]
+                moved += int((c != r).sum())
+        self.x[node] = newx
+        self.y[node] = newy
+        self.moves["ism"] += moved
+        return moved
+
+    def _ism_costs(self, sel, node, xs, ys, space, first_of, length, size):
+        """cost[i, j]: the weighted HPWL of member i's nets with i at slot j of its chunk (its x by
+        `_slot_x`; slots past the chunk: its first), the slot's y."""
+        nl = self.nl
         moving = np.zeros(nl.n_nodes, bool)
         moving[node] = True
         lox, hix, loy, hiy = nl.others_bbox(self.x, self.y, moving)
@@ -670,42 +722,26 @@ class DetailedPlacer:
         m = cpos[nl.pair_cell[pk]]
         pn = nl.pair_net[pk]
         pw = nl.pair_w[pk]
-        cstart = np.flatnonzero(np.r_[True, chunk[1:] != chunk[:-1]])
-        clen = np.diff(np.r_[cstart, len(sel)])
-        first_of = cstart[chunk]  # first member index of each member's chunk
-        jpos = np.arange(size)
+        site = float(self.seg.site.min()) if len(self.seg.site) else 1.0
+        multi = self.h[sel] > (self.seg.height.min() if len(self.seg.height) else np.inf) + 1e-9
+        w = self.w[sel]
         if self.kernels == "numba":
             from flow.placer.kernels import ism_cost
 
             cost = np.zeros((len(sel), size))
             ism_cost(m, pn, pw, lox, hix, loy, hiy, nl.pair_xmin[pk], nl.pair_xmax[pk], nl.pair_ymin[pk],
-                     nl.pair_ymax[pk], first_of[m], clen[chunk[m]], xs[o], ys[o], cost)
-        else:
-            cand = first_of[m][:, None] + jpos[None, :]  # candidate member slots for each pair
-            valid = jpos[None, :] < clen[chunk[m]][:, None]
-            cand = np.where(valid, cand, first_of[m][:, None])
-            cx, cy = xs[o][cand], ys[o][cand]
-            span = (_span(lox[pn][:, None], hix[pn][:, None], cx + nl.pair_xmin[pk][:, None],
-                          cx + nl.pair_xmax[pk][:, None])
-                    + _span(loy[pn][:, None], hiy[pn][:, None], cy + nl.pair_ymin[pk][:, None],
-                            cy + nl.pair_ymax[pk][:, None])) * pw[:, None]
-            cost = _sum_rows(m, span, len(sel))
-        newx, newy = xs[o].copy(), ys[o].copy()
-        moved = 0
-        for c0, ln in zip(cstart.tolist(), clen.tolist(), strict=True):
-            if ln < 2:
-                continue
-            cm = cost[c0 : c0 + ln, :ln]
-            r, c = linear_sum_assignment(cm)
-            if cm[r, c].sum() < np.trace(cm) - 1e-9:
-                tgt = c0 + c
-                newx[c0 + r] = xs[o][tgt]
-                newy[c0 + r] = ys[o][tgt]
-                moved += int((c != r).sum())
-        self.x[node] = newx
-        self.y[node] = newy
-        self.moves["ism"] += moved
-        return moved
+                     nl.pair_ymax[pk], first_of[m], length[m], xs, ys, space[0], space[1], w, multi, site, cost)
+            return cost
+        jpos = np.arange(size)
+        cand = first_of[:, None] + np.where(jpos[None, :] < length[:, None], jpos[None, :], 0)
+        tx, _ = _slot_x(xs[cand], space[0][cand], space[1][cand], w[:, None], site, multi[:, None],
+                        w[cand])
+        cx, cy = tx[m], ys[cand[m]]
+        span = (_span(lox[pn][:, None], hix[pn][:, None], cx + nl.pair_xmin[pk][:, None],
+                      cx + nl.pair_xmax[pk][:, None])
+                + _span(loy[pn][:, None], hiy[pn][:, None], cy + nl.pair_ymin[pk][:, None],
+                        cy + nl.pair_ymax[pk][:, None])) * pw[:, None]
+        return _sum_rows(m, span, len(sel))
 
     def placement(self) -> Placement:
         q = self.p.copy()
@@ -718,11 +754,11 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, r
                    swap_passes: int = 3, logf=None, progress: bool = False,
                    kernels: str = "torch") -> tuple[Placement, DPStats]:
     """Improve the HPWL of a legal placement of `cells` without breaking legality; `kernels` as
-    PlacerParams.kernels (auto: numba from 100,000 cells)."""
-    from flow.placer.wirelength import check_kernel
+    PlacerParams.kernels (auto: numba from AUTO_NUMBA_DP_CELLS cells; the same moves either way)."""
+    from flow.placer.wirelength import AUTO_NUMBA_DP_CELLS, check_kernel
 
     t0 = time.perf_counter()
-    dp = DetailedPlacer(design, placement, cells, seed, check_kernel(kernels, "cpu", len(cells)))
+    dp = DetailedPlacer(design, placement, cells, seed, check_kernel(kernels, "cpu", len(cells), AUTO_NUMBA_DP_CELLS))
     h0 = dp.nl.hpwl(dp.x, dp.y)
     cur = h0
     bar = None

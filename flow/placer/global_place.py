@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from flow.design import Design, Placement
-from flow.errors import PlacementError
+from flow.errors import FlowError, PlacementError
 from flow.placer.density import ElectroDensity, auto_bins
 from flow.placer.nesterov import Nesterov
 from flow.placer.netlist import build_netlist
@@ -71,6 +71,8 @@ class GlobalPlacer:
                                           device=device, dtype=dtype)
         self.n_mov = n_mov = nl.n_mov
         kernel = check_kernel(p.kernels, device, nl.n_mov)
+        if p.mu_rule not in ("replace", "dreamplace"):
+            raise FlowError(f"placer mu_rule {p.mu_rule!r}: expected 'replace' or 'dreamplace'")
         self.fnets = FlatNets(nl, kernel)
         self.iterations, self.history, self.best, self.prev_hpwl = 0, [], None, None
         self.state = {"gamma": 0.0, "lam": 0.0, "hpwl": 0.0, "overflow": 1.0}
@@ -123,6 +125,7 @@ class GlobalPlacer:
         gw1 = float(gwx.abs().sum() + gwy.abs().sum())
         gd1 = float(gd.abs().sum())
         self.state["lam"] = p.density_weight * gw1 / max(gd1, 1e-30) if lam_init is None else lam_init
+        self.lam_floor = self.state["lam"]  # the weight never falls below its start (see `run`)
         self.state["overflow"] = dens.overflow(mreal, mov_area)
         self._update_gamma(self.state["overflow"])
         if logf:
@@ -195,17 +198,16 @@ class GlobalPlacer:
                 bar.update(1)
                 bar.set_postfix(hpwl=f"{hp:.4g}", overflow=f"{ov:.3f}")
             if ov < 0.3 and (self.best is None or ov < self.best[0]):
-                self.best = (ov, opt.u.clone())
+                self.best = (ov, opt.u.clone(), it)
             if ov <= p.stop_overflow and it >= p.min_iterations:
                 break
+            if p.stall_iterations and self.best is not None and it - self.best[2] >= p.stall_iterations:
+                break  # stalled: the least-overflow iterate is the result
             # density weight (ePlace mu rule) and gamma (overflow driven)
             if self.prev_hpwl is not None:
-                dh = hp - self.prev_hpwl
-                if dh < 0:
-                    mu = p.mu_upper * max(0.9999**it, 0.98)
-                else:
-                    mu = max(p.mu_lower, p.mu_upper * 2.0 ** (-dh / p.ref_hpwl))
-                state["lam"] *= mu
+                # floored at the start: from a centre start on a 1M-cell design the HPWL grows for hundreds
+                # of iterations as the clump spreads, and the rule alone cut the weight 360-fold in 200
+                state["lam"] = max(state["lam"] * density_weight_step(p, hp - self.prev_hpwl, it), self.lam_floor)
             self.prev_hpwl = hp
             self._update_gamma(ov)
         self.v = opt.u
@@ -226,6 +228,16 @@ class GlobalPlacer:
                  state["hpwl"], secs)
         return GPResult(x, y, nl.mov_idx, self.iterations, float(state["overflow"]), float(state["hpwl"]), secs,
                         self.history, float(state["lam"]))
+
+
+def density_weight_step(p: PlacerParams, dh: float, iteration: int) -> float:
+    """The factor on the density weight after an iteration whose HPWL changed by `dh` (ePlace's mu rule,
+    in RePlAce's or DREAMPlace's form: `PlacerParams.mu_rule`)."""
+    if dh < 0:
+        return p.mu_upper * max(0.9999**iteration, 0.98)
+    if p.mu_rule == "dreamplace":
+        return p.mu_upper * min(max(p.mu_upper ** (-dh / p.ref_hpwl), p.mu_lower), p.mu_upper)
+    return max(p.mu_lower, p.mu_upper * 2.0 ** (-dh / p.ref_hpwl))
 
 
 def global_place(design: Design, placement: Placement, movable: np.ndarray, params: PlacerParams, *,

@@ -156,17 +156,26 @@ density_scatter = _compile(_density_scatter)
 density_gather = _compile(_density_gather)
 
 
-def _ism_cost(m, pn, pw, lox, hix, loy, hiy, pxmin, pxmax, pymin, pymax, first, length, xo, yo, cost):
+def _ism_cost(m, pn, pw, lox, hix, loy, hiy, pxmin, pxmax, pymin, pymax, first, length, xo, yo, sl, sr, wc,
+              multi, site, cost):
     """Detailed placement's independent-set matching costs: cost[i, j] = the weighted HPWL of member i's
-    nets with i at member slot j of its chunk (slots past the chunk: its first slot), summed over the pin
-    pairs k of member m[k] (net pn[k], weight pw[k], pins' extent pxmin..pymax from the cell's corner)
-    against the other pins' bbox lox..hiy (`flow.placer.detailed.DetailedPlacer.ism`)."""
+    nets with i in member slot j of its chunk (slots past the chunk: its first slot): at the slot's y and
+    its x pushed left to end in the slot's space [sl, sr], on the sites (`flow.placer.detailed._slot_x`;
+    a multi-row member at the slot's x), summed over the pin pairs k of member m[k] (net pn[k], weight
+    pw[k], pins' extent pxmin..pymax from the cell's corner) against the other pins' bbox lox..hiy
+    (`flow.placer.detailed.DetailedPlacer.ism`)."""
     size = cost.shape[1]
     for k in range(len(m)):
         i, f, n, net, w = m[k], first[k], length[k], pn[k], pw[k]
         for j in range(size):
             c = f + j if j < n else f
-            sx = max(hix[net], xo[c] + pxmax[k]) - min(lox[net], xo[c] + pxmin[k])
+            x = xo[c]
+            if not multi[i]:
+                t = min(x, sr[c] - wc[i])
+                t = sl[c] + math.floor((t - sl[c]) / site + 1e-9) * site
+                if t >= sl[c] - 1e-9:
+                    x = t
+            sx = max(hix[net], x + pxmax[k]) - min(lox[net], x + pxmin[k])
             sy = max(hiy[net], yo[c] + pymax[k]) - min(loy[net], yo[c] + pymin[k])
             cost[i, j] += (sx + sy) * w
 

@@ -19,6 +19,9 @@ class PlacerParams(StrictConfig):
     target_density: float = 1.0
     stop_overflow: float = 0.07
     max_iterations: int = 1000
+    # stop when the least overflow (once under 0.3) has not improved for this many iterations (0: never);
+    # the least-overflow iterate is then the result, as at max_iterations
+    stall_iterations: int = 100
     min_iterations: int = 30
     density_weight: float = 8e-5  # lambda0 = density_weight * |grad WL|_1 / |grad D|_1
     gamma: float = 4.0  # base gamma in bins: gamma = gamma * bin * 10^(k*overflow + b)
@@ -27,21 +30,25 @@ class PlacerParams(StrictConfig):
     mu_upper: float = 1.05
     mu_lower: float = 0.95
     ref_hpwl: float = 3.5e5
+    # density-weight step when HPWL grew by dh: "replace": max(mu_lower, mu_upper * 2^(-dh/ref_hpwl));
+    # "dreamplace" (DREAMPlace 4.x PlaceObj): mu_upper * clamp(mu_upper^(-dh/ref_hpwl), mu_lower, mu_upper)
+    mu_rule: str = "replace"
     ignore_net_degree: int = 100
     init_noise: float = 0.001  # std of the centre init, fraction of the core size
     enable_fillers: bool = True
     max_backtracks: int = 10
-    # "numba": fused CPU kernels for wirelength and density (flow.placer.kernels); "auto":
-    # numba from 100,000 movable nodes (ISPD2005 scale: about 2x faster per iteration), torch below, which keeps
-    # the ICCAD04-scale results (and the committed tables made with the torch path) bit for bit
+    # "numba": fused CPU kernels (flow.placer.kernels); "auto": global placement's wirelength and density
+    # from 100,000 movable nodes (ISPD2005 scale: about 2x faster per iteration), torch below, which keeps
+    # the ICCAD04-scale results (and the committed tables made with the torch path) bit for bit; detailed
+    # placement's from 5,000 cells (its kernels make the numpy path's moves exactly)
     kernels: str = "auto"
     # legalization
     lg_row_search: int = 40  # rows tried on each side of a cell's row at most
     lg_dy_weight: float = 2.0  # Abacus row choice: cost = |dx| + lg_dy_weight * |dy|
     # detailed placement
     detailed: bool = True
-    dp_rounds: int = 8
-    dp_ism_size: int = 64
+    dp_rounds: int = 16  # at most; a round that gains under 0.02 % ends it
+    dp_ism_size: int = 128
     dp_ism_passes: int = 4
     dp_reorder_passes: int = 4
     dp_shift_passes: int = 4

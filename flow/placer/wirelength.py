@@ -98,17 +98,20 @@ class FlatNets:
 
 
 AUTO_NUMBA_NODES = 100_000
+# detailed placement's kernels make exactly the numpy path's moves, so "auto" takes them from this size on
+# (below it numba's load costs more than it saves)
+AUTO_NUMBA_DP_CELLS = 5_000
 
 
-def check_kernel(kernel: str, device: torch.device | str, n_mov: int = 0) -> str:
+def check_kernel(kernel: str, device: torch.device | str, n_mov: int = 0, auto_from: int = AUTO_NUMBA_NODES) -> str:
     """The kernels to use for PlacerParams.kernels = `kernel` ("auto": numba on the CPU for problems of
-    AUTO_NUMBA_NODES movable nodes or more when numba is installed, else torch), or a FlowError saying why
+    `auto_from` movable nodes or more when numba is installed, else torch), or a FlowError saying why
     they cannot run here."""
     from flow.errors import FlowError
 
     cpu = getattr(device, "type", str(device)) == "cpu"
     if kernel == "auto":
-        if n_mov < AUTO_NUMBA_NODES or not cpu:  # numba not even imported
+        if n_mov < auto_from or not cpu:  # numba not even imported
             return "torch"
         from flow.placer import kernels
 

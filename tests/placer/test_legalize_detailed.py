@@ -65,3 +65,24 @@ def test_detailed_never_worse_and_legal(seed):
     assert hpwl(d, q) < h0
     assert check_legality(d, q).legal
     assert st.hpwl_after <= st.hpwl_before
+
+
+def test_ism_trades_cells_of_different_widths_into_their_spaces():
+    """Independent-set matching puts a cell in another's slot when it fits the slot's space (the slot
+    cell's x to the next cell or the segment's end), so cells of different widths trade; legal, never worse."""
+    d = tiny_design(cells=400, macros=2, pads=12, util=0.6, seed=21)
+    p = random_legal(d, 3)
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    for kernels in ("torch", "numba"):
+        dp = DetailedPlacer(d, p, cells, 0, kernels)
+        before = dp.nl.hpwl(dp.x, dp.y)
+        x0, y0, w = dp.x[cells].copy(), dp.y[cells].copy(), d.width[cells]
+        assert dp.ism(32) > 0
+        q = dp.placement()
+        assert check_legality(d, q).legal
+        assert dp.nl.hpwl(dp.x, dp.y) <= before + 1e-6
+        moved = np.flatnonzero((dp.x[cells] != x0) | (dp.y[cells] != y0))
+        # moved cells now at the place of a cell of another width (the slot's x, not pushed left)
+        xn, yn = dp.x[cells], dp.y[cells]
+        other_width = sum(int(np.any((x0 == xn[i]) & (y0 == yn[i]) & (w != w[i]))) for i in moved)
+        assert other_width > 0

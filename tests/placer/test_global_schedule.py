@@ -1,0 +1,50 @@
+"""Global placement's density-weight schedule: the mu rule's two forms, its floor, the stall stop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from flow.errors import FlowError
+from flow.placer import PlacerParams, place
+from flow.placer.global_place import GlobalPlacer, density_weight_step
+from tests.placer.tiny import tiny_design
+
+
+def test_mu_rules():
+    replace, dp = PlacerParams(), PlacerParams(mu_rule="dreamplace")
+    for p in (replace, dp):  # HPWL fell: the weight grows
+        assert density_weight_step(p, -10.0, 5) == pytest.approx(1.05 * 0.9999**5)
+    assert density_weight_step(replace, 1e9, 5) == pytest.approx(0.95)  # RePlAce's form: floor 0.95
+    assert density_weight_step(dp, 1e9, 5) == pytest.approx(1.05 * 0.95)  # DREAMPlace's: 1.05 x clamp
+    assert density_weight_step(dp, 3.5e4, 5) > 1.0 > density_weight_step(replace, 3.5e4, 5)
+    with pytest.raises(FlowError, match="mu_rule"):
+        place(tiny_design(cells=60, macros=0, seed=1), seed=0, device="cpu", params=PlacerParams(mu_rule="x"))
+
+
+def _placer(**kw) -> GlobalPlacer:
+    d = tiny_design(cells=400, macros=2, pads=12, util=0.6, seed=8)
+    p = d.placement.copy()
+    return GlobalPlacer(d, p, d.cell_mask & d.movable, PlacerParams(**kw), seed=0, device=torch.device("cpu"))
+
+
+def test_density_weight_never_falls_below_its_start():
+    # a tiny ref_hpwl: every HPWL rise cuts the weight by 0.95, so the rule alone would sink it
+    gp = _placer(max_iterations=300, ref_hpwl=1.0)
+    lam0, seen = gp.state["lam"], []
+    gp.run(300, on_step=lambda opt, it: seen.append(gp.state["lam"]))
+    assert min(seen) == lam0 and max(seen) > lam0
+    assert any(a > lam0 and b == lam0 for a, b in zip(seen, seen[1:], strict=False))  # back to the floor
+
+
+def test_stalled_global_placement_stops_with_its_least_overflow_iterate():
+    # an unreachable stop overflow: the run ends by the stall rule, on the least-overflow iterate
+    gp = _placer(stop_overflow=0.0, stall_iterations=25, max_iterations=2000)
+    gp.run(2000)
+    assert gp.iterations < 2000
+    best_ov, _, best_it = gp.best
+    assert gp.iterations - best_it == 25
+    assert best_ov == min(ov for _, _, ov in gp.history if ov < 0.3)
+    res = gp.result()
+    assert np.isfinite(res.x).all() and res.iterations == gp.iterations
