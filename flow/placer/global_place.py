@@ -75,6 +75,7 @@ class GlobalPlacer:
             raise FlowError(f"placer mu_rule {p.mu_rule!r}: expected 'replace' or 'dreamplace'")
         self.fnets = FlatNets(nl, kernel)
         self.iterations, self.history, self.best, self.prev_hpwl = 0, [], None, None
+        self.least = (math.inf, 0)  # the least overflow so far and its iteration (the stall stop)
         self.state = {"gamma": 0.0, "lam": 0.0, "hpwl": 0.0, "overflow": 1.0}
         if n_mov == 0:
             return
@@ -198,11 +199,13 @@ class GlobalPlacer:
                 bar.update(1)
                 bar.set_postfix(hpwl=f"{hp:.4g}", overflow=f"{ov:.3f}")
             if ov < 0.3 and (self.best is None or ov < self.best[0]):
-                self.best = (ov, opt.u.clone(), it)
+                self.best = (ov, opt.u.clone())
+            if ov < self.least[0]:
+                self.least = (ov, it)
             if ov <= p.stop_overflow and it >= p.min_iterations:
                 break
-            if p.stall_iterations and self.best is not None and it - self.best[2] >= p.stall_iterations:
-                break  # stalled: the least-overflow iterate is the result
+            if p.stall_iterations and self.least[0] < 0.5 and it - self.least[1] >= p.stall_iterations:
+                break  # stalled: the least-overflow iterate (under 0.3; else the last) is the result
             # density weight (ePlace mu rule) and gamma (overflow driven)
             if self.prev_hpwl is not None:
                 # floored at the start: from a centre start on a 1M-cell design the HPWL grows for hundreds

@@ -4,6 +4,7 @@ spread positions around the legal macros, and their legalization and detailed pl
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import torch
@@ -25,7 +26,8 @@ def place_mixed(design: Design, placement: Placement, params: PlacerParams, *, s
     out = placement.copy()
     out.orient[movable] = 0
     t = time.perf_counter()
-    gp = global_place(d, out, movable, params, seed=seed, device=device, logf=logf, progress=progress)
+    leg = dataclasses.replace(params, max_iterations=min(params.max_iterations, params.mixed_max_iterations))
+    gp = global_place(d, out, movable, leg, seed=seed, device=device, logf=logf, progress=progress)
     out.x[gp.mov_idx], out.y[gp.mov_idx] = gp.x, gp.y
     times["global_mixed"] = time.perf_counter() - t
     t = time.perf_counter()

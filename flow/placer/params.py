@@ -18,10 +18,13 @@ class PlacerParams(StrictConfig):
     bins_y: int = 0
     target_density: float = 1.0
     stop_overflow: float = 0.07
-    max_iterations: int = 1000
-    # stop when the least overflow (once under 0.3) has not improved for this many iterations (0: never);
-    # the least-overflow iterate is then the result, as at max_iterations
-    stall_iterations: int = 100
+    # a cells-only leg stops at stop_overflow long before this on ICCAD04 (500-600) and ISPD2005 scale (about
+    # 800); a 1M-cell design needs about 1,400
+    max_iterations: int = 2000
+    # stop when the overflow, once under 0.5, has made no new low for this many iterations (0: never; on
+    # ICCAD04 mixed-size the first leg's plateau at overflow 0.35 still gains 3 % HPWL, so off); the
+    # result is then what it is at max_iterations: the least-overflow iterate under 0.3, else the last
+    stall_iterations: int = 0
     min_iterations: int = 30
     density_weight: float = 8e-5  # lambda0 = density_weight * |grad WL|_1 / |grad D|_1
     gamma: float = 4.0  # base gamma in bins: gamma = gamma * bin * 10^(k*overflow + b)
@@ -53,6 +56,9 @@ class PlacerParams(StrictConfig):
     dp_reorder_passes: int = 4
     dp_shift_passes: int = 4
     dp_swap_passes: int = 3
+    # mixed-size: the first leg (cells and macros) stops here (or at max_iterations): it plateaus near
+    # overflow 0.3 on ICCAD04, still gaining HPWL, and the macro legalization follows it
+    mixed_max_iterations: int = 1000
     # mixed-size: the cells' GP leg after macro legalization
     mixed_cells_restart: bool = False  # True: it starts with the initial density weight
     mixed_density_weight_factor: float = 0.5  # else: at this times the first GP's final weight
