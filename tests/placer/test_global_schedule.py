@@ -43,8 +43,8 @@ def test_stalled_global_placement_stops_with_its_least_overflow_iterate():
     gp = _placer(stop_overflow=0.0, stall_iterations=25, max_iterations=2000)
     gp.run(2000)
     assert gp.iterations < 2000
-    best_ov, _, best_it = gp.best
-    assert gp.iterations - best_it == 25
-    assert best_ov == min(ov for _, _, ov in gp.history if ov < 0.3)
+    least, least_it = gp.least
+    assert gp.iterations - least_it == 25
+    assert least == min(ov for _, _, ov in gp.history) == gp.best[0]
     res = gp.result()
     assert np.isfinite(res.x).all() and res.iterations == gp.iterations
