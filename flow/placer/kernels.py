@@ -9,7 +9,8 @@ Why numba (a dependency): it compiles these loops from Python source at first us
 C++ toolchain at install time; the torch path stays the reference (and the only GPU path). Same formula,
 same float32 inputs; the per-net and per-node sums run in float64 and in another order, so results agree
 with the torch path to float32 rounding, not bit for bit. `PlacerParams.kernels` "auto" (the default)
-takes them from 100,000 movable nodes on the CPU.
+takes the global-placement ones from 10,000 movable nodes on the CPU (ICCAD04 ibm04: wirelength 4.4 vs
+5.9 ms, density 5.7 vs 6.3 ms per evaluation) and the detailed-placement ones from 5,000 cells.
 """
 
 from __future__ import annotations

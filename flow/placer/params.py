@@ -41,9 +41,9 @@ class PlacerParams(StrictConfig):
     enable_fillers: bool = True
     max_backtracks: int = 10
     # "numba": fused CPU kernels (flow.placer.kernels); "auto": global placement's wirelength and density
-    # from 100,000 movable nodes (ISPD2005 scale: about 2x faster per iteration), torch below, which keeps
-    # the ICCAD04-scale results (and the committed tables made with the torch path) bit for bit; detailed
-    # placement's from 5,000 cells (its kernels make the numpy path's moves exactly)
+    # from 10,000 movable nodes (about 2x faster per iteration at 210k cells, 20 % at ICCAD04's 27k; the
+    # results agree with the torch path to float32 rounding, not bit for bit), torch below; detailed
+    # placement's from 5,000 cells (its kernels make the numpy path's moves, ties aside)
     kernels: str = "auto"
     # legalization
     lg_row_search: int = 40  # rows tried on each side of a cell's row at most

@@ -97,7 +97,8 @@ class FlatNets:
             self.np_work = scratch(self.np_start)
 
 
-AUTO_NUMBA_NODES = 100_000
+# global placement's kernels: from ICCAD04 size on (ibm04, 27k cells: 20 % less per gradient evaluation)
+AUTO_NUMBA_NODES = 10_000
 # detailed placement's kernels make exactly the numpy path's moves, so "auto" takes them from this size on
 # (below it numba's load costs more than it saves)
 AUTO_NUMBA_DP_CELLS = 5_000
