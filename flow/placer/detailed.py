@@ -192,6 +192,12 @@ def _sum_rows(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
 _NO_FIT = 1e30  # the ISM cost of a slot a cell does not fit
 
 
+def _tie_units(cost: np.ndarray) -> np.ndarray:
+    """Costs in whole millionths (floor(cost * 1e6 + 0.5), as the numba kernels do), so that the two paths'
+    different summation orders cannot break a tie between equal-cost moves differently."""
+    return np.floor(cost * 1e6 + 0.5)
+
+
 def _slot_x(x, sl, sr, w, site, multi, w_slot=None):
     """ISM: the x of a cell of width `w` put in a slot at `x` with space [sl, sr] (pushed left to end
     inside it, on the sites from sl), and whether it fits (a multi-row cell: only a slot of its own
@@ -616,7 +622,7 @@ class DetailedPlacer:
             gmax = np.maximum.reduceat(vmax, gfirst, axis=0)
             gn, gw = pn[gfirst], wi[gfirst]
             span = _span(lox[gn][:, None], hix[gn][:, None], gmin, gmax) * pwt[gfirst][:, None]
-            cost = _sum_rows(gw, span, nwin)
+            cost = _tie_units(_sum_rows(gw, span, nwin))
             bestp = np.argmin(cost, 1)
             gain = cost[:, 0] - cost[np.arange(nwin), bestp]  # perms[0] is the identity
             take = (gain > 1e-9) & (bestp != 0)
@@ -687,7 +693,7 @@ class DetailedPlacer:
         clen = np.diff(np.r_[cstart, len(sel)])
         first_of = cstart[chunk]  # first member index of each member's chunk
         space = np.where(rank[t] == 0, left[t], xs), right[t]
-        cost = self._ism_costs(sel, node, xs, ys, space, first_of, clen[chunk], size)
+        cost = _tie_units(self._ism_costs(sel, node, xs, ys, space, first_of, clen[chunk], size))
         site = float(self.seg.site.min()) if len(self.seg.site) else 1.0
         multi = self.h[sel] > (self.seg.height.min() if len(self.seg.height) else np.inf) + 1e-9
         newx, newy = xs.copy(), ys.copy()

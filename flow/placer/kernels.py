@@ -411,6 +411,8 @@ def _reorder(mem, perms, x, cells, w, pair_start, pair_net, pair_xmin, pair_xmax
                     gmax = max(gmax, v + pair_xmax[eq[t]])
                 cost[p] += (max(hix[net], gmax) - min(lox[net], gmin)) * pair_w[eq[a]]
             a = b
+        for p in range(nperm):  # whole millionths, as `flow.placer.detailed._tie_units`
+            cost[p] = math.floor(cost[p] * 1e6 + 0.5)
         best = 0
         for p in range(1, nperm):
             if cost[p] < cost[best]:

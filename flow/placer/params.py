@@ -47,7 +47,9 @@ class PlacerParams(StrictConfig):
     kernels: str = "auto"
     # legalization
     lg_row_search: int = 40  # rows tried on each side of a cell's row at most
-    lg_dy_weight: float = 2.0  # Abacus row choice: cost = |dx| + lg_dy_weight * |dy|
+    # Abacus row choice: cost = |dx| + lg_dy_weight * |dy| (legalized HPWL, weight 1 against 2: ICCAD04
+    # -0.4 % to +0.35 %, the adaptec1-like design -4.6 %)
+    lg_dy_weight: float = 1.0
     # detailed placement
     detailed: bool = True
     dp_rounds: int = 16  # at most; a round that gains under 0.02 % ends it
