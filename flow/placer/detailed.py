@@ -671,39 +671,25 @@ class DetailedPlacer:
         sel = self._independent_cells()
         if len(sel) < 2:
             return 0
+        sel, cstart, clen, first_of, length = self._ism_chunks(sel, size)
         order, _, left, right, rank = self._rows()
         at = np.empty(len(self.cells), np.int64)
         at[order] = np.arange(len(order))
-        xs, ys = self.x[self.cells[sel]], self.y[self.cells[sel]]
-        # spatial order: coarse grid cells in boustrophedon order, by height class
-        rh = float(np.median(self.h))
-        gs = rh * 8.0
-        gx = np.floor(xs / gs).astype(np.int64)
-        gy = np.floor(ys / gs).astype(np.int64)
-        gx = np.where(gy % 2 == 0, gx, -gx)
-        o = np.lexsort((xs, gx, gy, self.h[sel]))
-        sel, xs, ys = sel[o], xs[o], ys[o]
         t = at[sel]
         node = self.cells[sel]
-        hkey = self.h[sel]
-        brk = np.flatnonzero(np.r_[True, hkey[1:] != hkey[:-1]])
-        rank_c = np.arange(len(sel)) - np.repeat(brk, np.diff(np.r_[brk, len(sel)]))
-        chunk = np.cumsum(np.r_[True, (hkey[1:] != hkey[:-1]) | (rank_c[1:] % size == 0)]) - 1
-        cstart = np.flatnonzero(np.r_[True, chunk[1:] != chunk[:-1]])
-        clen = np.diff(np.r_[cstart, len(sel)])
-        first_of = cstart[chunk]  # first member index of each member's chunk
+        xs, ys = self.x[node], self.y[node]
         space = np.where(rank[t] == 0, left[t], xs), right[t]
-        cost = _tie_units(self._ism_costs(sel, node, xs, ys, space, first_of, clen[chunk], size))
-        site = float(self.seg.site.min()) if len(self.seg.site) else 1.0
-        multi = self.h[sel] > (self.seg.height.min() if len(self.seg.height) else np.inf) + 1e-9
+        site, multi = self._ism_kind(sel)
+        cost = _tie_units(self._ism_costs(sel, node, xs, ys, space, first_of, length, size))
         newx, newy = xs.copy(), ys.copy()
         moved = 0
         for c0, ln in zip(cstart.tolist(), clen.tolist(), strict=True):
             if ln < 2:
                 continue
             k = slice(c0, c0 + ln)
-            tx, fits = _slot_x(xs[k][None, :], space[0][k][None, :], space[1][k][None, :],
-                               self.w[sel[k]][:, None], site, multi[k][:, None])
+            w = self.w[sel[k]]
+            tx, fits = _slot_x(xs[k][None, :], space[0][k][None, :], space[1][k][None, :], w[:, None], site,
+                               multi[k][:, None], w[None, :])
             cm = np.where(fits, cost[k, :ln], _NO_FIT)
             r, c = linear_sum_assignment(cm)
             if cm[r, c].sum() < np.trace(cm) - 1e-9:
@@ -714,6 +700,30 @@ class DetailedPlacer:
         self.y[node] = newy
         self.moves["ism"] += moved
         return moved
+
+    def _ism_chunks(self, sel: np.ndarray, size: int):
+        """The independent cells `sel` in spatial order (coarse grid cells in boustrophedon order) by height
+        class, cut into chunks of `size`: (sel reordered, chunk starts, chunk lengths, each member's chunk
+        start, each member's chunk length)."""
+        xs, ys = self.x[self.cells[sel]], self.y[self.cells[sel]]
+        gs = float(np.median(self.h)) * 8.0
+        gx = np.floor(xs / gs).astype(np.int64)
+        gy = np.floor(ys / gs).astype(np.int64)
+        gx = np.where(gy % 2 == 0, gx, -gx)
+        sel = sel[np.lexsort((xs, gx, gy, self.h[sel]))]
+        hkey = self.h[sel]
+        brk = np.flatnonzero(np.r_[True, hkey[1:] != hkey[:-1]])
+        rank = np.arange(len(sel)) - np.repeat(brk, np.diff(np.r_[brk, len(sel)]))
+        chunk = np.cumsum(np.r_[True, (hkey[1:] != hkey[:-1]) | (rank[1:] % size == 0)]) - 1
+        cstart = np.flatnonzero(np.r_[True, chunk[1:] != chunk[:-1]])
+        clen = np.diff(np.r_[cstart, len(sel)])
+        return sel, cstart, clen, cstart[chunk], clen[chunk]
+
+    def _ism_kind(self, sel: np.ndarray) -> tuple[float, np.ndarray]:
+        """The site width ISM snaps to and which members of `sel` are multi-row cells."""
+        site = float(self.seg.site.min()) if len(self.seg.site) else 1.0
+        multi = self.h[sel] > (self.seg.height.min() if len(self.seg.height) else np.inf) + 1e-9
+        return site, multi
 
     def _ism_costs(self, sel, node, xs, ys, space, first_of, length, size):
         """cost[i, j]: the weighted HPWL of member i's nets with i at slot j of its chunk (its x by
@@ -728,8 +738,7 @@ class DetailedPlacer:
         m = cpos[nl.pair_cell[pk]]
         pn = nl.pair_net[pk]
         pw = nl.pair_w[pk]
-        site = float(self.seg.site.min()) if len(self.seg.site) else 1.0
-        multi = self.h[sel] > (self.seg.height.min() if len(self.seg.height) else np.inf) + 1e-9
+        site, multi = self._ism_kind(sel)
         w = self.w[sel]
         if self.kernels == "numba":
             from flow.placer.kernels import ism_cost
