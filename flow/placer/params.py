@@ -34,7 +34,8 @@ class PlacerParams(StrictConfig):
     mu_lower: float = 0.95
     ref_hpwl: float = 3.5e5
     # density-weight step when HPWL grew by dh: "replace": max(mu_lower, mu_upper * 2^(-dh/ref_hpwl));
-    # "dreamplace" (DREAMPlace 4.x PlaceObj): mu_upper * clamp(mu_upper^(-dh/ref_hpwl), mu_lower, mu_upper)
+    # "dreamplace" (DREAMPlace 4.x PlaceObj): mu_upper * clamp(mu_upper^(-dh/ref_hpwl), mu_lower, mu_upper);
+    # either way the weight never falls below its start (flow.placer.global_place.GlobalPlacer.run)
     mu_rule: str = "replace"
     ignore_net_degree: int = 100
     init_noise: float = 0.001  # std of the centre init, fraction of the core size
@@ -43,7 +44,8 @@ class PlacerParams(StrictConfig):
     # "numba": fused CPU kernels (flow.placer.kernels); "auto": global placement's wirelength and density
     # from 10,000 movable nodes (about 2x faster per iteration at 210k cells, 20 % at ICCAD04's 27k; the
     # results agree with the torch path to float32 rounding, not bit for bit), torch below; detailed
-    # placement's from 5,000 cells (its kernels make the numpy path's moves, ties aside)
+    # placement's from 5,000 cells (the numpy path's moves: its ISM and reorder costs are whole millionths
+    # in both paths, so ties break alike)
     kernels: str = "auto"
     # legalization
     lg_row_search: int = 40  # rows tried on each side of a cell's row at most
