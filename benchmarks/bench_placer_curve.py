@@ -81,12 +81,10 @@ def side_by_side(runs: list[dict]) -> list[dict]:
 
 def kernels_used(cells: int) -> str:
     """The built-in placer's kernels for a design of `cells` movable cells (PlacerParams.kernels 'auto')."""
-    from flow.placer import kernels
-    from flow.placer.wirelength import AUTO_NUMBA_DP_CELLS, AUTO_NUMBA_NODES
+    from flow.placer.wirelength import AUTO_NUMBA_DP_CELLS, check_kernel
 
-    ok = kernels.available()
-    gp = "numba" if cells >= AUTO_NUMBA_NODES and ok else "torch"
-    dp = "numba" if cells >= AUTO_NUMBA_DP_CELLS and ok else "numpy"
+    gp = check_kernel("auto", "cpu", cells)
+    dp = check_kernel("auto", "cpu", cells, AUTO_NUMBA_DP_CELLS).replace("torch", "numpy")
     return f"{gp} in global placement, {dp} in detailed placement"
 
 

@@ -680,7 +680,7 @@ class DetailedPlacer:
         xs, ys = self.x[node], self.y[node]
         space = np.where(rank[t] == 0, left[t], xs), right[t]
         site, multi = self._ism_kind(sel)
-        cost = _tie_units(self._ism_costs(sel, node, xs, ys, space, first_of, length, size))
+        cost = _tie_units(self._ism_costs(sel, node, xs, ys, space, site, multi, first_of, length, size))
         newx, newy = xs.copy(), ys.copy()
         moved = 0
         for c0, ln in zip(cstart.tolist(), clen.tolist(), strict=True):
@@ -725,7 +725,7 @@ class DetailedPlacer:
         multi = self.h[sel] > (self.seg.height.min() if len(self.seg.height) else np.inf) + 1e-9
         return site, multi
 
-    def _ism_costs(self, sel, node, xs, ys, space, first_of, length, size):
+    def _ism_costs(self, sel, node, xs, ys, space, site, multi, first_of, length, size):
         """cost[i, j]: the weighted HPWL of member i's nets with i at slot j of its chunk (its x by
         `_slot_x`; slots past the chunk: its first), the slot's y."""
         nl = self.nl
@@ -738,7 +738,6 @@ class DetailedPlacer:
         m = cpos[nl.pair_cell[pk]]
         pn = nl.pair_net[pk]
         pw = nl.pair_w[pk]
-        site, multi = self._ism_kind(sel)
         w = self.w[sel]
         if self.kernels == "numba":
             from flow.placer.kernels import ism_cost
