@@ -17,7 +17,7 @@ from flow.errors import PlacementError
 from flow.metrics import hpwl
 from flow.placer.detailed import detailed_place
 from flow.placer.global_place import global_place
-from flow.placer.legalize import legalize_cells
+from flow.placer.legalize import ORDERS, legalize_cells
 from flow.placer.params import PlacerParams
 
 log = logging.getLogger("flow.placer")
@@ -84,13 +84,12 @@ def finish_cells(design: Design, placement: Placement, params: PlacerParams, *, 
         return out
     h_gp = hpwl(d, out)
     t = time.perf_counter()
-    lg = legalize_cells(d, out, cells, row_search=params.lg_row_search, dy_factor=params.lg_dy_weight)
+    lg, h_lg, order = legalize_best(d, out, cells, params)
     out.x[cells], out.y[cells] = lg.x, lg.y
     times["legalize"] = time.perf_counter() - t
-    h_lg = hpwl(d, out)
     if logf:
-        logf.write(f"# GP HPWL {h_gp:.6g}; LG HPWL {h_lg:.6g}, displacement total {lg.displacement_total:.6g} "
-                   f"max {lg.displacement_max:.6g}\n")
+        logf.write(f"# GP HPWL {h_gp:.6g}; LG HPWL {h_lg:.6g} ({order} order), displacement total "
+                   f"{lg.displacement_total:.6g} max {lg.displacement_max:.6g}\n")
     if params.detailed:
         t = time.perf_counter()
         out, _ = detailed_place(d, out, cells, rounds=params.dp_rounds, seed=seed, ism_size=params.dp_ism_size,
@@ -99,6 +98,22 @@ def finish_cells(design: Design, placement: Placement, params: PlacerParams, *, 
                                 logf=logf, progress=progress, kernels=params.kernels)
         times["detailed"] = time.perf_counter() - t
     return out
+
+
+def legalize_best(design: Design, placement: Placement, cells: np.ndarray, params: PlacerParams):
+    """(legalization, its HPWL, the order used): one per order `params.lg_order` names ("best": the
+    centre and the left-edge order both, the lower HPWL kept)."""
+    orders = ORDERS if params.lg_order == "best" else (params.lg_order,)
+    best = None
+    for order in orders:
+        lg = legalize_cells(design, placement, cells, row_search=params.lg_row_search, dy_factor=params.lg_dy_weight,
+                            cost=params.lg_cost, order=order)
+        trial = placement.copy()
+        trial.x[cells], trial.y[cells] = lg.x, lg.y
+        h = hpwl(design, trial)
+        if best is None or h < best[1]:
+            best = (lg, h, order)
+    return best
 
 
 def place(design: Design, placement: Placement | None = None, *, mixed: bool = False, seed: int = 0,

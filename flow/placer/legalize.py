@@ -2,8 +2,9 @@
 
 Rows are cut into segments by every blocking fixed node; segment ends are snapped to the site
 grid. Cells are taken in x order; each goes to the segment (nearest rows first) where the Abacus
-cluster collapse gives it the smallest displacement. Cluster positions are rounded to sites at
-the end, which keeps the order and cannot create overlaps (widths are whole sites).
+cluster collapse raises the row's weighted squared displacement least (the cells it pushes count,
+not only its own move; `cost="displacement"` is the cell's own move alone). Cluster positions are
+rounded to sites at the end, which keeps the order and cannot create overlaps (widths are whole sites).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flow.design import Design, Placement
-from flow.errors import PlacementError
+from flow.errors import FlowError, PlacementError
 
 
 @dataclass
@@ -63,7 +64,10 @@ def row_segments(design: Design, placement: Placement, blocking: np.ndarray) -> 
 
 
 class _Seg:
-    __slots__ = ("xl", "xh", "used", "cx", "ce", "cq", "cw", "cells")
+    """One row segment's Abacus clusters: left x, weight e, q = sum e*(target - offset), width, and
+    c = sum e*(target - offset)^2, so a cluster at x costs e x^2 - 2 q x + c (weighted squared x moves)."""
+
+    __slots__ = ("xl", "xh", "used", "cx", "ce", "cq", "cw", "cc", "cells")
 
     def __init__(self, xl: float, xh: float):
         self.xl, self.xh, self.used = xl, xh, 0.0
@@ -71,22 +75,28 @@ class _Seg:
         self.ce: list[float] = []
         self.cq: list[float] = []
         self.cw: list[float] = []
+        self.cc: list[float] = []
         self.cells: list[list[int]] = []
 
-    def trial(self, x: float, w: float, ei: float = 1.0) -> float:
-        """Position the cell would get if appended now (no change made)."""
+    def trial(self, x: float, w: float, ei: float = 1.0) -> tuple[float, float]:
+        """(x the cell would get if appended now, the rise of the segment's weighted squared x
+        displacement, the cell's own included); no change made."""
         lo, hi = self.xl, self.xh
-        e, q, cw = ei, ei * x, w
+        e, q, c, cw = ei, ei * x, ei * x * x, w
+        before = 0.0
         k = len(self.cx) - 1
         pos = min(max(q / e, lo), hi - cw)
         while k >= 0 and self.cx[k] + self.cw[k] > pos:
-            # merge cluster k in front of the trial cluster
-            q = self.cq[k] + q - e * self.cw[k]
-            e += self.ce[k]
-            cw += self.cw[k]
+            # merge cluster k in front of the trial cluster (whose targets shift by its width)
+            ek, qk, wk, xk = self.ce[k], self.cq[k], self.cw[k], self.cx[k]
+            before += ek * xk * xk - 2.0 * qk * xk + self.cc[k]
+            c = self.cc[k] + c - 2.0 * wk * q + wk * wk * e
+            q = qk + q - e * wk
+            e += ek
+            cw += wk
             pos = min(max(q / e, lo), hi - cw)
             k -= 1
-        return pos + cw - w
+        return pos + cw - w, e * pos * pos - 2.0 * q * pos + c - before
 
     def add(self, cell: int, x: float, w: float, ei: float = 1.0) -> None:
         lo, hi = self.xl, self.xh
@@ -94,12 +104,15 @@ class _Seg:
         self.cx.append(min(max(x, lo), hi - w))
         self.ce.append(ei)
         self.cq.append(ei * x)
+        self.cc.append(ei * x * x)
         self.cw.append(w)
         self.cells.append([cell])
         while len(self.cx) > 1 and self.cx[-2] + self.cw[-2] > self.cx[-1]:
-            e, q, cw, cells = self.ce.pop(), self.cq.pop(), self.cw.pop(), self.cells.pop()
+            e, q, c, cw, cells = self.ce.pop(), self.cq.pop(), self.cc.pop(), self.cw.pop(), self.cells.pop()
             self.cx.pop()
-            self.cq[-1] += q - e * self.cw[-1]
+            wk = self.cw[-1]
+            self.cc[-1] += c - 2.0 * wk * q + wk * wk * e
+            self.cq[-1] += q - e * wk
             self.ce[-1] += e
             self.cw[-1] += cw
             self.cells[-1].extend(cells)
@@ -115,18 +128,28 @@ class LegalizeResult:
     seconds: float
 
 
+COSTS = ("quadratic", "displacement")
+ORDERS = ("center", "left")
+
+
 def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, row_search: int = 40,
-                   weights: np.ndarray | None = None, dy_factor: float = 1.0) -> LegalizeResult:
+                   weights: np.ndarray | None = None, dy_factor: float = 1.0, cost: str = "quadratic",
+                   order: str = "center") -> LegalizeResult:
     """Legal lower-left positions for the node indices `cells` (std cells at `placement`); every
-    other node that blocks (not terminal_NI, positive area) is an obstacle."""
+    other node that blocks (not terminal_NI, positive area) is an obstacle.
+
+    Cells are taken in `order` of their x (centre or left edge). `cost` picks each one's segment:
+    "quadratic": the rise of the row's weighted squared displacement, the cells its cluster pushes
+    included, plus e*(dy_factor*dy)^2 (weight e: `weights`, default the width in sites);
+    "displacement": the cell's own |dx| + dy_factor*|dy| (weight 1)."""
+    if cost not in COSTS or order not in ORDERS:
+        raise FlowError(f"placer lg_cost {cost!r} / lg_order {order!r}: expected one of {COSTS} / {ORDERS}")
     t0 = time.perf_counter()
     d = design
-    n = d.num_nodes
-    is_cell = np.zeros(n, bool)
+    is_cell = np.zeros(d.num_nodes, bool)
     is_cell[cells] = True
     w_all, h_all = d.oriented_size(placement.orient)
-    blocking = ~is_cell & ~d.terminal_ni & (w_all * h_all > 0)
-    seg = row_segments(d, placement, blocking)
+    seg = row_segments(d, placement, ~is_cell & ~d.terminal_ni & (w_all * h_all > 0))
     if len(seg.row) == 0 and len(cells):
         raise PlacementError("no free row segment: the rows are entirely covered by fixed objects")
     x0, y0 = placement.x[cells].astype(float), placement.y[cells].astype(float)
@@ -134,6 +157,20 @@ def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, r
         raise PlacementError("cell positions contain NaN/inf before legalization")
     site = float(np.median(seg.site)) if len(seg.site) else 1.0
     wc = np.ceil(d.width[cells] / site - 1e-9) * site
+    _check_fits(d, cells, wc, seg)
+    if weights is not None:
+        ew = np.asarray(weights, float)
+    else:
+        ew = wc / site if cost == "quadratic" else np.ones(len(cells))
+    key = x0 + 0.5 * wc if order == "center" else x0
+    segs = _assign(d, seg, cells, np.argsort(key, kind="stable"), x0, y0, wc, ew, row_search=row_search,
+                   dy_factor=dy_factor, quadratic=cost == "quadratic")
+    x, y = _positions(segs, seg, wc)
+    disp = np.abs(x - x0) + np.abs(y - y0)
+    return LegalizeResult(x, y, float(disp.sum()), float(disp.max(initial=0.0)), time.perf_counter() - t0)
+
+
+def _check_fits(d: Design, cells: np.ndarray, wc: np.ndarray, seg: Segments) -> None:
     hc = d.height[cells]
     rh = float(np.max(seg.height)) if len(seg.height) else 0.0
     if (hc > rh + 1e-9).any():
@@ -143,28 +180,26 @@ def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, r
     cap = float((seg.xh - seg.xl).sum())
     if wc.sum() > cap + 1e-6:
         raise PlacementError(f"total cell width {wc.sum():.6g} exceeds the free row length {cap:.6g}")
-    # rows -> their segments (sorted by xl)
+
+
+def _assign(d: Design, seg: Segments, cells: np.ndarray, order: np.ndarray, x0, y0, wc, ew, *, row_search: int,
+            dy_factor: float, quadratic: bool) -> list[_Seg]:
+    """Append every cell (in `order`) to its cheapest segment, rows scanned outward from its own."""
     nrows = len(d.rows)
-    row_y = d.rows.y
     by_row: list[list[int]] = [[] for _ in range(nrows)]
     for k in np.argsort(seg.xl, kind="stable"):
         by_row[int(seg.row[k])].append(int(k))
     row_left = [[float(seg.xl[k]) for k in ks] for ks in by_row]
     segs = [_Seg(float(a), float(b)) for a, b in zip(seg.xl, seg.xh, strict=True)]
-    row_of_y = np.argsort(row_y)
-    ys_sorted = row_y[row_of_y]
-    order = np.argsort(x0 + 0.5 * wc, kind="stable")
-    ew = np.ones(len(cells)) if weights is None else np.asarray(weights, float)
-    assign = np.full(len(cells), -1, np.int64)
+    row_of_y = np.argsort(d.rows.y)
     # plain Python scalars in the per-cell loop (numpy scalar indexing costs a microsecond each)
-    ys_l, row_of_y_l = ys_sorted.tolist(), row_of_y.tolist()
+    ys_l, row_of_y_l = d.rows.y[row_of_y].tolist(), row_of_y.tolist()
     x0_l, y0_l, wc_l, ew_l = x0.tolist(), y0.tolist(), wc.tolist(), ew.tolist()
     inf = math.inf
     for ci in order.tolist():
         xc, yc, wi, ei = x0_l[ci], y0_l[ci], wc_l[ci], ew_l[ci]
         best, best_cost = -1, inf
         r0 = min(max(bisect.bisect_left(ys_l, yc), 0), nrows - 1)
-        # scan rows outward from the nearest
         lo_i, hi_i = r0 - 1, r0
         tried = 0
         while lo_i >= 0 or hi_i < nrows:
@@ -176,34 +211,37 @@ def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, r
             else:
                 ri, dy = row_of_y_l[hi_i], dhi * dy_factor
                 hi_i += 1
+            if quadratic:
+                dy = ei * dy * dy
             if dy >= best_cost or (tried >= 2 * row_search and best >= 0):
                 break
             tried += 1
             ks = by_row[ri]
-            if not ks:
-                continue
             j = bisect.bisect_right(row_left[ri], xc) - 1
-            nks = len(ks)
             for jj in (j, j + 1, j - 1, j + 2, j - 2):
-                if jj < 0 or jj >= nks:
+                if jj < 0 or jj >= len(ks):
                     continue
                 s = segs[ks[jj]]
                 if s.used + wi > s.xh - s.xl + 1e-9:
                     continue
                 gap = max(s.xl - xc, xc + wi - s.xh, 0.0)
-                if gap + dy >= best_cost:
+                if (ei * gap * gap if quadratic else gap) + dy >= best_cost:  # a lower bound of its cost
                     continue
-                pos = s.trial(xc, wi, ei)
-                cost = abs(pos - xc) + dy
-                if cost < best_cost:
-                    best, best_cost = ks[jj], cost
+                pos, rise = s.trial(xc, wi, ei)
+                c = (rise if quadratic else abs(pos - xc)) + dy
+                if c < best_cost:
+                    best, best_cost = ks[jj], c
         if best < 0:
             raise PlacementError(f"cell {d.node_names[cells[ci]]!r} (width {wi:g}) fits in no row segment: "
                                  "the free row space near it is full")
         segs[best].add(ci, xc, wi, ei)
-        assign[ci] = best
-    x = np.empty(len(cells))
-    y = np.empty(len(cells))
+    return segs
+
+
+def _positions(segs: list[_Seg], seg: Segments, wc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cluster positions rounded to sites, members side by side."""
+    x = np.empty(len(wc))
+    y = np.empty(len(wc))
     for k, s in enumerate(segs):
         st = seg.site[k]
         for cx, cw, members in zip(s.cx, s.cw, s.cells, strict=True):
@@ -212,5 +250,4 @@ def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, r
             ws = wc[members]
             x[members] = px + np.concatenate([[0.0], np.cumsum(ws)[:-1]])
             y[members] = seg.y[k]
-    disp = np.abs(x - x0) + np.abs(y - y0)
-    return LegalizeResult(x, y, float(disp.sum()), float(disp.max(initial=0.0)), time.perf_counter() - t0)
+    return x, y

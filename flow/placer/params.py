@@ -49,9 +49,14 @@ class PlacerParams(StrictConfig):
     kernels: str = "auto"
     # legalization
     lg_row_search: int = 40  # rows tried on each side of a cell's row at most
-    # Abacus row choice: cost = |dx| + lg_dy_weight * |dy| (legalized HPWL, weight 1 against 2: ICCAD04
-    # -0.4 % to +0.35 %, the adaptec1-like design -4.6 %)
+    # Abacus row choice (flow.placer.legalize.legalize_cells): "quadratic": the rise of the row's
+    # width-weighted squared displacement, pushed cells included, + width * (lg_dy_weight * dy)^2;
+    # "displacement": the cell's own |dx| + lg_dy_weight * |dy| (weight 1 against 2: ICCAD04 -0.4 % to
+    # +0.35 %, the adaptec1-like design -4.6 %)
+    lg_cost: str = "quadratic"
     lg_dy_weight: float = 1.0
+    # cells taken in the x order of their "center" or "left" edge; "best": both, the lower HPWL kept
+    lg_order: str = "best"
     # detailed placement
     detailed: bool = True
     dp_rounds: int = 16  # at most; a round that gains under 0.02 % ends it

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flow.errors import PlacementError
+from flow.errors import FlowError, PlacementError
 from flow.metrics import hpwl
 from flow.metrics.legality import check_legality
 from flow.placer.detailed import DetailedPlacer, detailed_place
@@ -14,7 +14,8 @@ from tests.placer.tiny import random_legal, tiny_design
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_legalizer_always_legal(seed):
+@pytest.mark.parametrize("cost,order", [("quadratic", "center"), ("quadratic", "left"), ("displacement", "center")])
+def test_legalizer_always_legal(seed, cost, order):
     util = [0.3, 0.6, 0.85, 0.95, 0.7, 0.5][seed]
     d = tiny_design(cells=250, macros=seed % 3, pads=10, util=util, seed=seed)
     p = d.placement.copy()
@@ -23,11 +24,38 @@ def test_legalizer_always_legal(seed):
     if seed % 2:  # everything piled at one spot, some outside the core
         p.x[cells] = rng.normal(20, 5, len(cells))
         p.y[cells] = rng.normal(-5, 3, len(cells))
-    res = legalize_cells(d, p, cells)
+    res = legalize_cells(d, p, cells, cost=cost, order=order)
     p.x[cells], p.y[cells] = res.x, res.y
     rep = check_legality(d, p)
     assert rep.legal, rep.to_dict()["violations"]
     assert res.displacement_max >= 0
+
+
+def _squared_displacement(d, p, cells, res):
+    w = d.width[cells]  # the quadratic cost's weight: the width in sites (sites are 1 wide here)
+    return float((w * ((res.x - p.x[cells]) ** 2 + (res.y - p.y[cells]) ** 2)).sum())
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_quadratic_cost_counts_the_cells_it_pushes(seed):
+    """Cells piled on one spot of a half-empty core: pricing a row by the squared moves of every cell
+    its cluster pushes ends with less total squared displacement than pricing it by the appended
+    cell's own move."""
+    d = tiny_design(cells=120, macros=0, pads=4, util=0.4, seed=seed)
+    cells = np.flatnonzero(d.cell_mask)
+    p = d.placement.copy()
+    rng = np.random.default_rng(seed)
+    p.x[cells] = 60 + rng.normal(0, 2, len(cells))
+    p.y[cells] = 80 + rng.normal(0, 2, len(cells))
+    quad = legalize_cells(d, p, cells, cost="quadratic")
+    own = legalize_cells(d, p, cells, cost="displacement")
+    assert _squared_displacement(d, p, cells, quad) < 0.97 * _squared_displacement(d, p, cells, own)
+
+
+def test_legalizer_rejects_unknown_cost():
+    d = tiny_design(cells=20, macros=0, seed=3)
+    with pytest.raises(FlowError, match="lg_cost 'cheap'"):
+        legalize_cells(d, d.placement, np.flatnonzero(d.cell_mask), cost="cheap")
 
 
 def test_legalizer_raises_when_full():
