@@ -95,7 +95,8 @@ def finish_cells(design: Design, placement: Placement, params: PlacerParams, *, 
         out, _ = detailed_place(d, out, cells, rounds=params.dp_rounds, seed=seed, ism_size=params.dp_ism_size,
                                 ism_passes=params.dp_ism_passes, reorder_passes=params.dp_reorder_passes,
                                 shift_passes=params.dp_shift_passes, swap_passes=params.dp_swap_passes,
-                                logf=logf, progress=progress, kernels=params.kernels)
+                                ism_min_share=params.dp_ism_min_share, logf=logf, progress=progress,
+                                kernels=params.kernels)
         times["detailed"] = time.perf_counter() - t
     return out
 

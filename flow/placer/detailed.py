@@ -238,6 +238,7 @@ class DetailedPlacer:
         wa, ha = design.oriented_size(placement.orient)
         self.seg = row_segments(design, placement, ~is_cell & ~design.terminal_ni & (wa * ha > 0))
         self.moves = {"ism": 0, "reorder": 0, "shift": 0}
+        self.ism_gain = 0.0  # the weighted HPWL the ISM passes saved so far
         self._order = np.zeros(0, np.int64)  # the last `_rows` order and segments (numba: the next one's seed)
         self._sid = np.zeros(len(self.cells), np.int64)
 
@@ -683,6 +684,7 @@ class DetailedPlacer:
         cost = _tie_units(self._ism_costs(sel, node, xs, ys, space, site, multi, first_of, length, size))
         newx, newy = xs.copy(), ys.copy()
         moved = 0
+        gain = 0.0  # exact: the members' nets are disjoint
         for c0, ln in zip(cstart.tolist(), clen.tolist(), strict=True):
             if ln < 2:
                 continue
@@ -692,13 +694,16 @@ class DetailedPlacer:
                                multi[k][:, None], w[None, :])
             cm = np.where(fits, cost[k, :ln], _NO_FIT)
             r, c = linear_sum_assignment(cm)
-            if cm[r, c].sum() < np.trace(cm) - 1e-9:
+            saved = np.trace(cm) - cm[r, c].sum()
+            if saved > 1e-9:
                 newx[c0 + r] = tx[r, c]
                 newy[c0 + r] = ys[c0 + c]
                 moved += int((c != r).sum())
+                gain += float(saved) * 1e-6  # costs are in millionths (_tie_units)
         self.x[node] = newx
         self.y[node] = newy
         self.moves["ism"] += moved
+        self.ism_gain += gain
         return moved
 
     def _ism_chunks(self, sel: np.ndarray, size: int):
@@ -765,10 +770,12 @@ class DetailedPlacer:
 
 def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, rounds: int = 3, seed: int = 0,
                    ism_size: int = 64, ism_passes: int = 4, reorder_passes: int = 2, shift_passes: int = 2,
-                   swap_passes: int = 3, logf=None, progress: bool = False,
+                   swap_passes: int = 3, ism_min_share: float = 0.0, logf=None, progress: bool = False,
                    kernels: str = "torch") -> tuple[Placement, DPStats]:
     """Improve the HPWL of a legal placement of `cells` without breaking legality; `kernels` as
-    PlacerParams.kernels (auto: numba from AUTO_NUMBA_DP_CELLS cells; the same moves either way)."""
+    PlacerParams.kernels (auto: numba from AUTO_NUMBA_DP_CELLS cells; the same moves either way). A round
+    whose ISM saved under `ism_min_share` of what its reorder saved is followed by one ISM pass, not
+    `ism_passes`."""
     from flow.placer.wirelength import AUTO_NUMBA_DP_CELLS, check_kernel
 
     t0 = time.perf_counter()
@@ -780,14 +787,21 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, r
         from tqdm import tqdm
 
         bar = tqdm(total=rounds, desc="detailed place", unit="round", leave=False)
+    ism_now = ism_passes
     for r in range(rounds):
         for _ in range(swap_passes):
             dp.global_move()
             dp.global_swap()
-        for _ in range(ism_passes):
+        g_ism = dp.ism_gain
+        for _ in range(ism_now):
             dp.ism(ism_size)
+        g_ism = dp.ism_gain - g_ism
+        h_mid = dp.nl.hpwl(dp.x, dp.y)
         for _ in range(reorder_passes):
             dp.reorder(3)
+        # a pass of ISM costs about two of reorder: when the round's ISM saved under `ism_min_share` of
+        # what its reorder did, the next round makes one ISM pass
+        ism_now = ism_passes if g_ism >= ism_min_share * (h_mid - dp.nl.hpwl(dp.x, dp.y)) else min(1, ism_passes)
         for _ in range(shift_passes):
             dp.shift()
         new = dp.nl.hpwl(dp.x, dp.y)

@@ -58,10 +58,14 @@ def _wa_flat_grad(allc, slot, off, start, weight, inv, grad, pv, pa, pb):
         sb = 0.0
         xa = 0.0
         xb = 0.0
+        # exp((mn - v) / gamma) = exp((mn - mx) / gamma) / exp((v - mx) / gamma): one exponential per
+        # pin, where the quotient cannot overflow (every exp((v - mx) / gamma) above e^-500)
+        wide = (mx - mn) * inv > 500.0
+        e_span = math.exp((mn - mx) * inv)
         for t in range(m):
             v = pv[t]
             ea = math.exp((v - mx) * inv)
-            eb = math.exp((mn - v) * inv)
+            eb = math.exp((mn - v) * inv) if wide else e_span / ea
             pa[t] = ea
             pb[t] = eb
             sa += ea

@@ -62,6 +62,9 @@ class PlacerParams(StrictConfig):
     dp_rounds: int = 16  # at most; a round that gains under 0.02 % ends it
     dp_ism_size: int = 128
     dp_ism_passes: int = 4
+    # a round whose ISM saved under this share of what its reorder saved is followed by one ISM pass (the
+    # adaptec1-like design: ISM saves a tenth of what reorder does at twice its time; ICCAD04: about as much)
+    dp_ism_min_share: float = 0.1
     dp_reorder_passes: int = 4
     dp_shift_passes: int = 4
     dp_swap_passes: int = 3

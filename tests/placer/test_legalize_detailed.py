@@ -95,6 +95,20 @@ def test_detailed_never_worse_and_legal(seed):
     assert st.hpwl_after <= st.hpwl_before
 
 
+@pytest.mark.parametrize("kernels", ["torch", "numba"])
+def test_ism_counts_what_it_saves(kernels):
+    """ISM's members share no net, so the sum of its assignments' savings is the HPWL it saved (the
+    figure the detailed placer's ISM schedule compares with reorder's), to the costs' millionths."""
+    d = tiny_design(cells=400, macros=2, pads=12, util=0.6, seed=22)
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    dp = DetailedPlacer(d, random_legal(d, 4), cells, 0, kernels)
+    for _ in range(3):
+        before, gain = dp.nl.hpwl(dp.x, dp.y), dp.ism_gain
+        dp.ism(32)
+        assert dp.ism_gain - gain == pytest.approx(before - dp.nl.hpwl(dp.x, dp.y), abs=1e-6 * len(cells))
+    assert dp.ism_gain > 0
+
+
 def test_ism_trades_cells_of_different_widths_into_their_spaces():
     """Independent-set matching puts a cell in another's slot when it fits the slot's space (the slot
     cell's x to the next cell or the segment's end), so cells of different widths trade; legal, never worse."""
