@@ -95,8 +95,8 @@ def finish_cells(design: Design, placement: Placement, params: PlacerParams, *, 
         out, _ = detailed_place(d, out, cells, rounds=params.dp_rounds, seed=seed, ism_size=params.dp_ism_size,
                                 ism_passes=params.dp_ism_passes, reorder_passes=params.dp_reorder_passes,
                                 shift_passes=params.dp_shift_passes, swap_passes=params.dp_swap_passes,
-                                ism_min_share=params.dp_ism_min_share, logf=logf, progress=progress,
-                                kernels=params.kernels)
+                                ism_min_share=params.dp_ism_min_share, reorder_window=params.dp_reorder_window,
+                                logf=logf, progress=progress, kernels=params.kernels)
         times["detailed"] = time.perf_counter() - t
     return out
 
@@ -108,7 +108,7 @@ def legalize_best(design: Design, placement: Placement, cells: np.ndarray, param
     best = None
     for order in orders:
         lg = legalize_cells(design, placement, cells, row_search=params.lg_row_search, dy_factor=params.lg_dy_weight,
-                            cost=params.lg_cost, order=order)
+                            cost=params.lg_cost, order=order, kernels=params.kernels)
         trial = placement.copy()
         trial.x[cells], trial.y[cells] = lg.x, lg.y
         h = hpwl(design, trial)

@@ -635,6 +635,25 @@ class DetailedPlacer:
         self.moves["reorder"] += total
         return total
 
+    def reorder_seq(self, window: int = 4) -> int:
+        """Every window of `window` consecutive cells of a segment (every window // 2 cells), one after
+        the other, takes its cells' best order, gaps kept in place (flow.placer.kernels.reorder_seq;
+        the same Python function uncompiled without numba)."""
+        import itertools
+
+        from flow.placer import kernels as K
+
+        perms = np.array(list(itertools.permutations(range(window))), np.int64)
+        order, s_sorted, _, _, _ = self._rows()
+        nl = self.nl
+        fn = K.reorder_seq if K.reorder_seq is not None else K._reorder_seq
+        moving = np.zeros(nl.n_nodes, np.bool_)
+        total = fn(order.astype(np.int64), s_sorted.astype(np.int64), perms, max(1, window // 2), self.x,
+                   self.cells, self.w, nl.pair_start, nl.pair_net, nl.pair_xmin, nl.pair_xmax, nl.pair_w,
+                   nl.start, nl.node, nl.ax, moving)
+        self.moves["reorder"] += int(total)
+        return int(total)
+
     def _reorder_numba(self, window: int, perms: np.ndarray) -> int:
         """`reorder` by flow.placer.kernels: windows, their independent sets and the permutations' costs
         and moves in kernels (no (pairs x permutations) temporaries)."""
@@ -770,8 +789,8 @@ class DetailedPlacer:
 
 def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, rounds: int = 3, seed: int = 0,
                    ism_size: int = 64, ism_passes: int = 4, reorder_passes: int = 2, shift_passes: int = 2,
-                   swap_passes: int = 3, ism_min_share: float = 0.0, logf=None, progress: bool = False,
-                   kernels: str = "torch") -> tuple[Placement, DPStats]:
+                   swap_passes: int = 3, ism_min_share: float = 0.0, reorder_window: int = 0, logf=None,
+                   progress: bool = False, kernels: str = "torch") -> tuple[Placement, DPStats]:
     """Improve the HPWL of a legal placement of `cells` without breaking legality; `kernels` as
     PlacerParams.kernels (auto: numba from AUTO_NUMBA_DP_CELLS cells; the same moves either way). A round
     whose ISM saved under `ism_min_share` of what its reorder saved is followed by one ISM pass, not
@@ -798,7 +817,10 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, r
         g_ism = dp.ism_gain - g_ism
         h_mid = dp.nl.hpwl(dp.x, dp.y)
         for _ in range(reorder_passes):
-            dp.reorder(3)
+            if reorder_window:
+                dp.reorder_seq(reorder_window)
+            else:
+                dp.reorder(3)
         # a pass of ISM costs about two of reorder: when the round's ISM saved under `ism_min_share` of
         # what its reorder did, the next round makes one ISM pass
         ism_now = ism_passes if g_ism >= ism_min_share * (h_mid - dp.nl.hpwl(dp.x, dp.y)) else min(1, ism_passes)

@@ -339,6 +339,108 @@ def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, prev, sid, order, s_sorted,
             right[t] = seg_xh[s] if t == b - 1 else cx[order[t + 1]]
 
 
+def _reorder_seq(order, s_sorted, perms, stride, x, cells, w, pair_start, pair_net, pair_xmin, pair_xmax, pair_w,
+                 net_start, pin_node, pin_ax, moving):
+    """Sequential reordering, window by window along each segment (`order`: cell slots by segment and
+    x, `s_sorted` their segments), windows of len(perms[0]) cells every `stride` cells: each window's
+    best permutation of its cells with the gaps kept (perms[0]: the identity), its nets' other pins at
+    their current x (so every window counts, none waits for an independent set); moves x and `order` in
+    place, returns the windows changed. `moving`: all False scratch over nodes. Costs in whole
+    millionths, as `flow.placer.detailed._tie_units`."""
+    n = len(order)
+    window = perms.shape[1]
+    nperm = len(perms)
+    n_pin = len(pin_node)
+    n_net = len(net_start)
+    most = 0
+    for c in range(len(pair_start) - 1):
+        most = max(most, pair_start[c + 1] - pair_start[c])
+    size = most * window
+    en = np.empty(size, np.int64)
+    ek = np.empty(size, np.int64)
+    eq = np.empty(size, np.int64)
+    mem = np.empty(window, np.int64)
+    xs = np.empty(window)
+    ws = np.empty(window)
+    cg = np.empty(window)
+    newx = np.empty((nperm, window))
+    cost = np.empty(nperm)
+    total = 0
+    i = 0
+    while i + window <= n:
+        if s_sorted[i + window - 1] != s_sorted[i]:
+            i += 1  # the window would cross into the next segment: start over at its first cell
+            while i < n and s_sorted[i] == s_sorted[i - 1]:
+                i += 1
+            continue
+        ne = 0
+        for k in range(window):
+            c = order[i + k]
+            mem[k] = c
+            xs[k] = x[cells[c]]
+            ws[k] = w[c]
+            moving[cells[c]] = True
+            for q in range(pair_start[c], pair_start[c + 1]):
+                t = ne  # insertion by net, stable
+                while t > 0 and en[t - 1] > pair_net[q]:
+                    en[t], ek[t], eq[t] = en[t - 1], ek[t - 1], eq[t - 1]
+                    t -= 1
+                en[t], ek[t], eq[t] = pair_net[q], k, q
+                ne += 1
+        cg[0] = 0.0
+        for k in range(1, window):
+            gap = xs[k] - (xs[k - 1] + ws[k - 1])
+            cg[k] = gap if k == 1 else cg[k - 1] + gap
+        for p in range(nperm):
+            cum = 0.0
+            for j in range(window):
+                if j == 1:
+                    cum = ws[perms[p, 0]]
+                elif j > 1:
+                    cum = cum + ws[perms[p, j - 1]]
+                newx[p, perms[p, j]] = xs[0] + cum + cg[j]
+            cost[p] = 0.0
+        a = 0
+        while a < ne:
+            net = en[a]
+            b = a + 1
+            while b < ne and en[b] == net:
+                b += 1
+            lo = math.inf
+            hi = -math.inf
+            e = net_start[net + 1] if net + 1 < n_net else n_pin
+            for t in range(net_start[net], e):
+                v = pin_node[t]
+                if not moving[v]:
+                    px = x[v] + pin_ax[t]
+                    lo = min(lo, px)
+                    hi = max(hi, px)
+            for p in range(nperm):
+                gmin = math.inf
+                gmax = -math.inf
+                for t in range(a, b):
+                    v2 = newx[p, ek[t]]
+                    gmin = min(gmin, v2 + pair_xmin[eq[t]])
+                    gmax = max(gmax, v2 + pair_xmax[eq[t]])
+                cost[p] += (max(hi, gmax) - min(lo, gmin)) * pair_w[eq[a]]
+            a = b
+        for k in range(window):
+            moving[cells[mem[k]]] = False
+        best = 0
+        for p in range(nperm):
+            cost[p] = math.floor(cost[p] * 1e6 + 0.5)
+            if cost[p] < cost[best]:
+                best = p
+        if best != 0 and cost[0] - cost[best] > 0.5:
+            for k in range(window):
+                x[cells[mem[k]]] = newx[best, k]
+            for j in range(window):
+                order[i + j] = mem[perms[best, j]]
+            total += 1
+        i += stride
+    return total
+
+
 def _windows(s_sorted, rank, phase, window, wslot):
     """Reordering windows: `window` consecutive cells of a segment from rank `phase` on, numbered in
     row order (-1: in no full window); returns their count."""
@@ -513,6 +615,7 @@ grouped_pins = _compile(_grouped_pins)
 rows = _compile(_rows)
 windows = _compile(_windows)
 reorder = _compile(_reorder)
+reorder_seq = _compile(_reorder_seq)
 median = _compile(_median)
 gain_x = _compile(_gain_x)
 pair_cost = _compile(_pair_cost)

@@ -134,14 +134,16 @@ ORDERS = ("center", "left")
 
 def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, row_search: int = 40,
                    weights: np.ndarray | None = None, dy_factor: float = 1.0, cost: str = "quadratic",
-                   order: str = "center") -> LegalizeResult:
+                   order: str = "center", kernels: str = "auto") -> LegalizeResult:
     """Legal lower-left positions for the node indices `cells` (std cells at `placement`); every
     other node that blocks (not terminal_NI, positive area) is an obstacle.
 
     Cells are taken in `order` of their x (centre or left edge). `cost` picks each one's segment:
     "quadratic": the rise of the row's weighted squared displacement, the cells its cluster pushes
     included, plus e*(dy_factor*dy)^2 (weight e: `weights`, default the width in sites);
-    "displacement": the cell's own |dx| + dy_factor*|dy| (weight 1)."""
+    "displacement": the cell's own |dx| + dy_factor*|dy| (weight 1). `kernels` as PlacerParams.kernels:
+    "numba" (auto: from AUTO_NUMBA_DP_CELLS cells) runs the loop compiled (flow.placer.abacus), with
+    the same positions."""
     if cost not in COSTS or order not in ORDERS:
         raise FlowError(f"placer lg_cost {cost!r} / lg_order {order!r}: expected one of {COSTS} / {ORDERS}")
     t0 = time.perf_counter()
@@ -163,11 +165,43 @@ def legalize_cells(design: Design, placement: Placement, cells: np.ndarray, *, r
     else:
         ew = wc / site if cost == "quadratic" else np.ones(len(cells))
     key = x0 + 0.5 * wc if order == "center" else x0
-    segs = _assign(d, seg, cells, np.argsort(key, kind="stable"), x0, y0, wc, ew, row_search=row_search,
-                   dy_factor=dy_factor, quadratic=cost == "quadratic")
-    x, y = _positions(segs, seg, wc)
+    take = np.argsort(key, kind="stable")
+    if _use_kernel(kernels, len(cells)):
+        x, y = _assign_compiled(d, seg, cells, take, x0, y0, wc, ew, row_search=row_search, dy_factor=dy_factor,
+                                quadratic=cost == "quadratic")
+    else:
+        segs = _assign(d, seg, cells, take, x0, y0, wc, ew, row_search=row_search, dy_factor=dy_factor,
+                       quadratic=cost == "quadratic")
+        x, y = _positions(segs, seg, wc)
     disp = np.abs(x - x0) + np.abs(y - y0)
     return LegalizeResult(x, y, float(disp.sum()), float(disp.max(initial=0.0)), time.perf_counter() - t0)
+
+
+def _use_kernel(kernels: str, n_cells: int) -> bool:
+    from flow.placer.wirelength import AUTO_NUMBA_DP_CELLS, check_kernel
+
+    return check_kernel(kernels, "cpu", n_cells, AUTO_NUMBA_DP_CELLS) == "numba"
+
+
+def _assign_compiled(d: Design, seg: Segments, cells: np.ndarray, order: np.ndarray, x0, y0, wc, ew, *,
+                     row_search: int, dy_factor: float, quadratic: bool) -> tuple[np.ndarray, np.ndarray]:
+    """`_assign` and `_positions` by flow.placer.abacus (the same positions)."""
+    from flow.placer.abacus import abacus
+
+    by_xl = np.argsort(seg.xl, kind="stable")
+    row_seg = by_xl[np.argsort(seg.row[by_xl], kind="stable")].astype(np.int64)
+    row_ptr = np.concatenate([[0], np.cumsum(np.bincount(seg.row, minlength=len(d.rows)))]).astype(np.int64)
+    row_of_y = np.argsort(d.rows.y).astype(np.int64)
+    x = np.empty(len(cells))
+    y = np.empty(len(cells))
+    f = float
+    bad = abacus(order.astype(np.int64), x0, y0, wc.astype(f), ew.astype(f), seg.xl.astype(f), seg.xh.astype(f),
+                 seg.y.astype(f), seg.site.astype(f), row_ptr, row_seg, seg.xl[row_seg].astype(f),
+                 d.rows.y[row_of_y].astype(f), row_of_y, int(row_search), float(dy_factor), bool(quadratic), x, y)
+    if bad >= 0:
+        raise PlacementError(f"cell {d.node_names[cells[bad]]!r} (width {wc[bad]:g}) fits in no row segment: "
+                             "the free row space near it is full")
+    return x, y
 
 
 def _check_fits(d: Design, cells: np.ndarray, wc: np.ndarray, seg: Segments) -> None:

@@ -66,6 +66,9 @@ class PlacerParams(StrictConfig):
     # adaptec1-like design: ISM saves a tenth of what reorder does at twice its time; ICCAD04: about as much)
     dp_ism_min_share: float = 0.1
     dp_reorder_passes: int = 4
+    # 0: windows of 3 cells in net-independent batches; k >= 2: windows of k cells one after the other, every
+    # k // 2 cells (DREAMPlace's K-reorder way; adaptec1-like: 0.2-0.3 % lower HPWL, 25 % more DP time)
+    dp_reorder_window: int = 0
     dp_shift_passes: int = 4
     dp_swap_passes: int = 3
     # mixed-size: the first leg (cells and macros) stops here (or at max_iterations): it plateaus near

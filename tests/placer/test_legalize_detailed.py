@@ -58,12 +58,38 @@ def test_legalizer_rejects_unknown_cost():
         legalize_cells(d, d.placement, np.flatnonzero(d.cell_mask), cost="cheap")
 
 
-def test_legalizer_raises_when_full():
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_legalizer_gives_the_python_loops_positions(seed):
+    """flow.placer.abacus (numba) and legalize's Python loop: the same positions, every cost and order."""
+    d = tiny_design(cells=300, macros=seed % 3, pads=10, util=[0.5, 0.8, 0.95, 0.7][seed], seed=40 + seed)
+    p = d.placement.copy()
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    if seed % 2:
+        p.x[cells] = np.random.default_rng(seed).normal(40, 8, len(cells))
+    for cost in ("quadratic", "displacement"):
+        for order in ("center", "left"):
+            a = legalize_cells(d, p, cells, cost=cost, order=order, kernels="torch")
+            b = legalize_cells(d, p, cells, cost=cost, order=order, kernels="numba")
+            assert np.array_equal(a.x, b.x) and np.array_equal(a.y, b.y), (cost, order)
+
+
+@pytest.mark.parametrize("kernels", ["torch", "numba"])
+def test_legalizer_raises_when_full(kernels):
     d = tiny_design(cells=200, macros=2, util=0.6, seed=1)
     d.width[: 200] *= 3  # more cell width than row length
     cells = np.flatnonzero(d.cell_mask)
     with pytest.raises(PlacementError, match="exceeds the free row length|fits in no row"):
-        legalize_cells(d, d.placement, cells)
+        legalize_cells(d, d.placement, cells, kernels=kernels)
+
+
+def test_compiled_legalizer_names_the_cell_that_fits_nowhere():
+    """Total width fits, one cell is wider than every segment: both paths name it."""
+    d = tiny_design(cells=50, macros=0, pads=4, util=0.3, seed=5)
+    d.width[7] = 130.0  # the rows are 120 sites long
+    cells = np.flatnonzero(d.cell_mask)
+    for kernels in ("torch", "numba"):
+        with pytest.raises(PlacementError, match="cell 'o7' .*fits in no row segment"):
+            legalize_cells(d, d.placement, cells, kernels=kernels)
 
 
 def test_legalizer_rejects_nan():
@@ -128,3 +154,31 @@ def test_ism_trades_cells_of_different_widths_into_their_spaces():
         xn, yn = dp.x[cells], dp.y[cells]
         other_width = sum(int(np.any((x0 == xn[i]) & (y0 == yn[i]) & (w != w[i]))) for i in moved)
         assert other_width > 0
+
+
+def test_sequential_reorder_is_legal_never_worse_and_compiles_to_itself():
+    """reorder_seq (windows one after the other, DREAMPlace's K-reorder way): legal, HPWL never up, and
+    its kernel compiled by numba moves exactly as its Python source run as Python."""
+    import itertools
+
+    from flow.placer import kernels as K
+
+    d = tiny_design(cells=400, macros=2, pads=12, util=0.7, seed=31)
+    p = random_legal(d, 5)
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    dp = DetailedPlacer(d, p, cells, 0, "numba")
+    before = dp.nl.hpwl(dp.x, dp.y)
+    assert dp.reorder_seq(4) > 0
+    assert check_legality(d, dp.placement()).legal
+    assert dp.nl.hpwl(dp.x, dp.y) <= before + 1e-6
+    perms = np.array(list(itertools.permutations(range(3))), np.int64)
+    order, s_sorted, _, _, _ = dp._rows()
+    runs = []
+    for fn in (K.reorder_seq, K._reorder_seq):
+        x, o = dp.x.copy(), order.astype(np.int64).copy()
+        nl = dp.nl
+        n = fn(o, s_sorted.astype(np.int64), perms, 1, x, dp.cells, dp.w, nl.pair_start, nl.pair_net, nl.pair_xmin,
+               nl.pair_xmax, nl.pair_w, nl.start, nl.node, nl.ax, np.zeros(nl.n_nodes, np.bool_))
+        runs.append((n, x, o))
+    assert runs[0][0] == runs[1][0]
+    assert np.array_equal(runs[0][1], runs[1][1]) and np.array_equal(runs[0][2], runs[1][2])
