@@ -650,7 +650,7 @@ class DetailedPlacer:
         moving = np.zeros(nl.n_nodes, np.bool_)
         total = fn(order.astype(np.int64), s_sorted.astype(np.int64), perms, max(1, window // 2), self.x,
                    self.cells, self.w, nl.pair_start, nl.pair_net, nl.pair_xmin, nl.pair_xmax, nl.pair_w,
-                   nl.start, nl.node, nl.ax, moving)
+                   nl.start, nl.node, nl.ax, moving, 16)
         self.moves["reorder"] += int(total)
         return int(total)
 

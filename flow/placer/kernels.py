@@ -339,19 +339,44 @@ def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, prev, sid, order, s_sorted,
             right[t] = seg_xh[s] if t == b - 1 else cx[order[t + 1]]
 
 
+def _net_span_x(net, net_start, pin_node, pin_ax, x, n_pin, n_net, moving):
+    """(lo, hi) of net's pins in x, the `moving` nodes' pins left out."""
+    lo = math.inf
+    hi = -math.inf
+    e = net_start[net + 1] if net + 1 < n_net else n_pin
+    for t in range(net_start[net], e):
+        v = pin_node[t]
+        if not moving[v]:
+            px = x[v] + pin_ax[t]
+            lo = min(lo, px)
+            hi = max(hi, px)
+    return lo, hi
+
+
 def _reorder_seq(order, s_sorted, perms, stride, x, cells, w, pair_start, pair_net, pair_xmin, pair_xmax, pair_w,
-                 net_start, pin_node, pin_ax, moving):
+                 net_start, pin_node, pin_ax, moving, big):
     """Sequential reordering, window by window along each segment (`order`: cell slots by segment and
     x, `s_sorted` their segments), windows of len(perms[0]) cells every `stride` cells: each window's
     best permutation of its cells with the gaps kept (perms[0]: the identity), its nets' other pins at
     their current x (so every window counts, none waits for an independent set); moves x and `order` in
     place, returns the windows changed. `moving`: all False scratch over nodes. Costs in whole
-    millionths, as `flow.placer.detailed._tie_units`."""
+    millionths, as `flow.placer.detailed._tie_units`.
+
+    A net of more than `big` pins keeps its exact x extent (lo, hi): a window whose cells' pins cannot
+    leave the open interval (lo, hi), whatever their order, leaves its span alone, so it is not scanned
+    (its cost is the same for every permutation); one that is scanned has its extent measured again
+    after the window moves."""
     n = len(order)
     window = perms.shape[1]
     nperm = len(perms)
     n_pin = len(pin_node)
     n_net = len(net_start)
+    net_lo = np.empty(n_net)
+    net_hi = np.empty(n_net)
+    for net in range(n_net):
+        e = net_start[net + 1] if net + 1 < n_net else n_pin
+        if e - net_start[net] > big:
+            net_lo[net], net_hi[net] = _net_span_x(net, net_start, pin_node, pin_ax, x, n_pin, n_net, moving)
     most = 0
     for c in range(len(pair_start) - 1):
         most = max(most, pair_start[c + 1] - pair_start[c])
@@ -359,6 +384,7 @@ def _reorder_seq(order, s_sorted, perms, stride, x, cells, w, pair_start, pair_n
     en = np.empty(size, np.int64)
     ek = np.empty(size, np.int64)
     eq = np.empty(size, np.int64)
+    scanned = np.empty(size, np.int64)
     mem = np.empty(window, np.int64)
     xs = np.empty(window)
     ws = np.empty(window)
@@ -391,6 +417,7 @@ def _reorder_seq(order, s_sorted, perms, stride, x, cells, w, pair_start, pair_n
         for k in range(1, window):
             gap = xs[k] - (xs[k - 1] + ws[k - 1])
             cg[k] = gap if k == 1 else cg[k - 1] + gap
+        x_end = xs[window - 1] + ws[window - 1]
         for p in range(nperm):
             cum = 0.0
             for j in range(window):
@@ -400,21 +427,26 @@ def _reorder_seq(order, s_sorted, perms, stride, x, cells, w, pair_start, pair_n
                     cum = cum + ws[perms[p, j - 1]]
                 newx[p, perms[p, j]] = xs[0] + cum + cg[j]
             cost[p] = 0.0
+        n_scanned = 0
         a = 0
         while a < ne:
             net = en[a]
             b = a + 1
             while b < ne and en[b] == net:
                 b += 1
-            lo = math.inf
-            hi = -math.inf
             e = net_start[net + 1] if net + 1 < n_net else n_pin
-            for t in range(net_start[net], e):
-                v = pin_node[t]
-                if not moving[v]:
-                    px = x[v] + pin_ax[t]
-                    lo = min(lo, px)
-                    hi = max(hi, px)
+            if e - net_start[net] > big:
+                reach_lo = math.inf
+                reach_hi = -math.inf
+                for t in range(a, b):
+                    reach_lo = min(reach_lo, xs[0] + pair_xmin[eq[t]])
+                    reach_hi = max(reach_hi, x_end + pair_xmax[eq[t]])
+                if reach_lo > net_lo[net] and reach_hi < net_hi[net]:
+                    a = b
+                    continue  # its span is the same for every permutation
+                scanned[n_scanned] = net
+                n_scanned += 1
+            lo, hi = _net_span_x(net, net_start, pin_node, pin_ax, x, n_pin, n_net, moving)
             for p in range(nperm):
                 gmin = math.inf
                 gmax = -math.inf
@@ -436,6 +468,9 @@ def _reorder_seq(order, s_sorted, perms, stride, x, cells, w, pair_start, pair_n
                 x[cells[mem[k]]] = newx[best, k]
             for j in range(window):
                 order[i + j] = mem[perms[best, j]]
+            for t in range(n_scanned):
+                net = scanned[t]
+                net_lo[net], net_hi[net] = _net_span_x(net, net_start, pin_node, pin_ax, x, n_pin, n_net, moving)
             total += 1
         i += stride
     return total
@@ -615,6 +650,7 @@ grouped_pins = _compile(_grouped_pins)
 rows = _compile(_rows)
 windows = _compile(_windows)
 reorder = _compile(_reorder)
+_net_span_x = _compile(_net_span_x, inline=True) or _net_span_x
 reorder_seq = _compile(_reorder_seq)
 median = _compile(_median)
 gain_x = _compile(_gain_x)

@@ -59,16 +59,20 @@ class PlacerParams(StrictConfig):
     lg_order: str = "best"
     # detailed placement
     detailed: bool = True
-    dp_rounds: int = 16  # at most; a round that gains under 0.02 % ends it
+    # at most; a round that gains under 0.02 % ends it (ICCAD04 stops at 7-12, the adaptec1-like design
+    # still gains 0.05 % a round at 12, 0.1 % in all by 16, for 12 s more)
+    dp_rounds: int = 12
     dp_ism_size: int = 128
     dp_ism_passes: int = 4
-    # a round whose ISM saved under this share of what its reorder saved is followed by one ISM pass (the
-    # adaptec1-like design: ISM saves a tenth of what reorder does at twice its time; ICCAD04: about as much)
+    # a round whose ISM saved under this share of what its reorder saved is followed by one ISM pass (with
+    # the batched reorder, from a legalized adaptec1-like design ISM saved a tenth of what reorder did at
+    # twice its time; on ICCAD04 about as much)
     dp_ism_min_share: float = 0.1
-    dp_reorder_passes: int = 4
-    # 0: windows of 3 cells in net-independent batches; k >= 2: windows of k cells one after the other, every
-    # k // 2 cells (DREAMPlace's K-reorder way; adaptec1-like: 0.2-0.3 % lower HPWL, 25 % more DP time)
-    dp_reorder_window: int = 0
+    dp_reorder_passes: int = 1
+    # k >= 2: windows of k cells one after the other, every k // 2 (or 1) cells, DREAMPlace's K-reorder way
+    # (from a legalized adaptec1-like design one pass of windows of 3 saves 2.0 % in 0.46 s, four passes
+    # of the batched kind 0.7 % in 0.95 s); 0: windows of 3 in net-independent batches
+    dp_reorder_window: int = 3
     dp_shift_passes: int = 4
     dp_swap_passes: int = 3
     # mixed-size: the first leg (cells and macros) stops here (or at max_iterations): it plateaus near

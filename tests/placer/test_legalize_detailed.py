@@ -157,8 +157,9 @@ def test_ism_trades_cells_of_different_widths_into_their_spaces():
 
 
 def test_sequential_reorder_is_legal_never_worse_and_compiles_to_itself():
-    """reorder_seq (windows one after the other, DREAMPlace's K-reorder way): legal, HPWL never up, and
-    its kernel compiled by numba moves exactly as its Python source run as Python."""
+    """reorder_seq (windows one after the other, DREAMPlace's K-reorder way): legal, HPWL never up; its
+    kernel compiled by numba moves exactly as its Python source run as Python, and its extent cache of
+    large nets exactly as scanning every net."""
     import itertools
 
     from flow.placer import kernels as K
@@ -174,11 +175,12 @@ def test_sequential_reorder_is_legal_never_worse_and_compiles_to_itself():
     perms = np.array(list(itertools.permutations(range(3))), np.int64)
     order, s_sorted, _, _, _ = dp._rows()
     runs = []
-    for fn in (K.reorder_seq, K._reorder_seq):
+    # compiled and as Python; nets of more than 3 pins through the extent cache, and every net scanned
+    for fn, big in ((K.reorder_seq, 3), (K._reorder_seq, 3), (K.reorder_seq, 10**9)):
         x, o = dp.x.copy(), order.astype(np.int64).copy()
         nl = dp.nl
         n = fn(o, s_sorted.astype(np.int64), perms, 1, x, dp.cells, dp.w, nl.pair_start, nl.pair_net, nl.pair_xmin,
-               nl.pair_xmax, nl.pair_w, nl.start, nl.node, nl.ax, np.zeros(nl.n_nodes, np.bool_))
+               nl.pair_xmax, nl.pair_w, nl.start, nl.node, nl.ax, np.zeros(nl.n_nodes, np.bool_), big)
         runs.append((n, x, o))
-    assert runs[0][0] == runs[1][0]
-    assert np.array_equal(runs[0][1], runs[1][1]) and np.array_equal(runs[0][2], runs[1][2])
+    for n, x, o in runs[1:]:
+        assert n == runs[0][0] and np.array_equal(x, runs[0][1]) and np.array_equal(o, runs[0][2])
