@@ -59,9 +59,10 @@ class PlacerParams(StrictConfig):
     lg_order: str = "best"
     # detailed placement
     detailed: bool = True
-    # at most; a round that gains under 0.02 % ends it (ICCAD04 stops at 7-12, the adaptec1-like design
-    # still gains 0.05 % a round at 12, 0.1 % in all by 16, for 12 s more)
-    dp_rounds: int = 12
+    # at most; a round that gains under 0.02 % ends it (ICCAD04 fixed stops at 7-12 rounds; ICCAD04 ibm01
+    # mixed-size still gains 0.1 % a round at 12: 2.2110e6 at 12, 2.2062e6 at 16, 2.2033e6 at 20 rounds; the
+    # adaptec1-like design 0.05 % a round, at about 2.8 s CPU each)
+    dp_rounds: int = 16
     dp_ism_size: int = 128
     dp_ism_passes: int = 4
     # a round whose ISM saved under this share of what its reorder saved is followed by one ISM pass (with
