@@ -787,13 +787,32 @@ class DetailedPlacer:
         return q
 
 
+def _round(dp: DetailedPlacer, ism_passes: int, *, ism_size: int, swap_passes: int, reorder_passes: int,
+           reorder_window: int, shift_passes: int) -> float:
+    """One round of every move; returns what its ISM passes saved."""
+    for _ in range(swap_passes):
+        dp.global_move()
+        dp.global_swap()
+    g_ism = dp.ism_gain
+    for _ in range(ism_passes):
+        dp.ism(ism_size)
+    for _ in range(reorder_passes):
+        if reorder_window:
+            dp.reorder_seq(reorder_window)
+        else:
+            dp.reorder(3)
+    for _ in range(shift_passes):
+        dp.shift()
+    return dp.ism_gain - g_ism
+
+
 def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, rounds: int = 3, seed: int = 0,
                    ism_size: int = 64, ism_passes: int = 4, reorder_passes: int = 2, shift_passes: int = 2,
                    swap_passes: int = 3, ism_min_share: float = 0.0, reorder_window: int = 0, logf=None,
                    progress: bool = False, kernels: str = "torch") -> tuple[Placement, DPStats]:
     """Improve the HPWL of a legal placement of `cells` without breaking legality; `kernels` as
     PlacerParams.kernels (auto: numba from AUTO_NUMBA_DP_CELLS cells; the same moves either way). A round
-    whose ISM saved under `ism_min_share` of what its reorder saved is followed by one ISM pass, not
+    whose ISM saved under `ism_min_share` of what the whole round saved is followed by one ISM pass, not
     `ism_passes`."""
     from flow.placer.wirelength import AUTO_NUMBA_DP_CELLS, check_kernel
 
@@ -808,27 +827,15 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, r
         bar = tqdm(total=rounds, desc="detailed place", unit="round", leave=False)
     ism_now = ism_passes
     for r in range(rounds):
-        for _ in range(swap_passes):
-            dp.global_move()
-            dp.global_swap()
-        g_ism = dp.ism_gain
-        for _ in range(ism_now):
-            dp.ism(ism_size)
-        g_ism = dp.ism_gain - g_ism
-        h_mid = dp.nl.hpwl(dp.x, dp.y)
-        for _ in range(reorder_passes):
-            if reorder_window:
-                dp.reorder_seq(reorder_window)
-            else:
-                dp.reorder(3)
-        # a pass of ISM costs about two of reorder: when the round's ISM saved under `ism_min_share` of
-        # what its reorder did, the next round makes one ISM pass
-        ism_now = ism_passes if g_ism >= ism_min_share * (h_mid - dp.nl.hpwl(dp.x, dp.y)) else min(1, ism_passes)
-        for _ in range(shift_passes):
-            dp.shift()
+        g_ism = _round(dp, ism_now, ism_size=ism_size, swap_passes=swap_passes, reorder_passes=reorder_passes,
+                       reorder_window=reorder_window, shift_passes=shift_passes)
         new = dp.nl.hpwl(dp.x, dp.y)
         if logf:
-            logf.write(f"DP round {r + 1}: HPWL {new:.6g} ({(new - h0) / h0 * 100:+.2f}%) moves {dp.moves}\n")
+            logf.write(f"DP round {r + 1}: HPWL {new:.6g} ({(new - h0) / h0 * 100:+.2f}%) moves {dp.moves}; "
+                       f"{ism_now} ISM passes saved {g_ism:.6g} of {cur - new:.6g}\n")
+        # a pass of ISM costs about as much as all the round's other moves on a 210k-cell design: when the
+        # round's ISM saved under `ism_min_share` of what the round did, the next round makes one ISM pass
+        ism_now = ism_passes if g_ism >= ism_min_share * (cur - new) else min(1, ism_passes)
         if bar is not None:
             bar.update(1)
         if cur - new < 2e-4 * cur:

@@ -65,10 +65,11 @@ class PlacerParams(StrictConfig):
     dp_rounds: int = 16
     dp_ism_size: int = 128
     dp_ism_passes: int = 4
-    # a round whose ISM saved under this share of what its reorder saved is followed by one ISM pass (with
-    # the batched reorder, from a legalized adaptec1-like design ISM saved a tenth of what reorder did at
-    # twice its time; on ICCAD04 about as much)
-    dp_ism_min_share: float = 0.1
+    # a round whose ISM saved under this share of what the round saved is followed by one ISM pass (the
+    # adaptec1-like design: 1-3 % after its first round, four passes costing as much as the rest of the
+    # round: DP 34.7 s against 53.1 s, HPWL 9.4126e6 against 9.4187e6; ICCAD04 keeps its four passes, at
+    # 0.1 mixed-size ibm01 would lose 0.14 %)
+    dp_ism_min_share: float = 0.05
     dp_reorder_passes: int = 1
     # k >= 2: windows of k cells one after the other, every k // 2 (or 1) cells, DREAMPlace's K-reorder way
     # (from a legalized adaptec1-like design one pass of windows of 3 saves 2.0 % in 0.46 s, four passes
