@@ -339,6 +339,76 @@ def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, prev, sid, order, s_sorted,
             right[t] = seg_xh[s] if t == b - 1 else cx[order[t + 1]]
 
 
+def _most_pairs(pair_start):
+    """The most (cell, net) pairs of one cell."""
+    most = 0
+    for c in range(len(pair_start) - 1):
+        most = max(most, pair_start[c + 1] - pair_start[c])
+    return most
+
+
+def _add_window_pairs(c, k, ne, pair_start, pair_net, en, ek, eq):
+    """Append cell slot c's pairs (member k of a window) to en/ek/eq, kept sorted by net (stable insertion);
+    returns the new count."""
+    for q in range(pair_start[c], pair_start[c + 1]):
+        t = ne
+        while t > 0 and en[t - 1] > pair_net[q]:
+            en[t], ek[t], eq[t] = en[t - 1], ek[t - 1], eq[t - 1]
+            t -= 1
+        en[t], ek[t], eq[t] = pair_net[q], k, q
+        ne += 1
+    return ne
+
+
+def _perm_positions(xs, ws, perms, cg, newx, cost):
+    """newx[p, k]: member k's x under permutation p, the window's cells packed from xs[0] with its gaps kept
+    in place; zeroes cost."""
+    window = len(xs)
+    cg[0] = 0.0
+    for k in range(1, window):
+        gap = xs[k] - (xs[k - 1] + ws[k - 1])
+        cg[k] = gap if k == 1 else cg[k - 1] + gap
+    for p in range(len(perms)):
+        cum = 0.0
+        for j in range(window):
+            if j == 1:
+                cum = ws[perms[p, 0]]
+            elif j > 1:
+                cum = cum + ws[perms[p, j - 1]]
+            newx[p, perms[p, j]] = xs[0] + cum + cg[j]
+        cost[p] = 0.0
+
+
+def _add_net_cost(a, b, lo, hi, newx, ek, eq, pair_xmin, pair_xmax, pair_w, cost):
+    """Add to cost[p] the x span of the net whose window pairs are a:b, its other pins spanning (lo, hi)."""
+    for p in range(len(cost)):
+        gmin = math.inf
+        gmax = -math.inf
+        for t in range(a, b):
+            v = newx[p, ek[t]]
+            gmin = min(gmin, v + pair_xmin[eq[t]])
+            gmax = max(gmax, v + pair_xmax[eq[t]])
+        cost[p] += (max(hi, gmax) - min(lo, gmin)) * pair_w[eq[a]]
+
+
+def _best_perm(cost):
+    """The costs in whole millionths (as `flow.placer.detailed._tie_units`, in place) and the first least."""
+    for p in range(len(cost)):
+        cost[p] = math.floor(cost[p] * 1e6 + 0.5)
+    best = 0
+    for p in range(1, len(cost)):
+        if cost[p] < cost[best]:
+            best = p
+    return best
+
+
+_most_pairs = _compile(_most_pairs, inline=True) or _most_pairs
+_add_window_pairs = _compile(_add_window_pairs, inline=True) or _add_window_pairs
+_perm_positions = _compile(_perm_positions, inline=True) or _perm_positions
+_add_net_cost = _compile(_add_net_cost, inline=True) or _add_net_cost
+_best_perm = _compile(_best_perm, inline=True) or _best_perm
+
+
 def _net_span_x(net, net_start, pin_node, pin_ax, x, n_pin, n_net, moving):
     """(lo, hi) of net's pins in x, the `moving` nodes' pins left out."""
     lo = math.inf
@@ -377,10 +447,7 @@ def _reorder_seq(order, s_sorted, perms, stride, x, cells, w, pair_start, pair_n
         e = net_start[net + 1] if net + 1 < n_net else n_pin
         if e - net_start[net] > big:
             net_lo[net], net_hi[net] = _net_span_x(net, net_start, pin_node, pin_ax, x, n_pin, n_net, moving)
-    most = 0
-    for c in range(len(pair_start) - 1):
-        most = max(most, pair_start[c + 1] - pair_start[c])
-    size = most * window
+    size = _most_pairs(pair_start) * window
     en = np.empty(size, np.int64)
     ek = np.empty(size, np.int64)
     eq = np.empty(size, np.int64)
@@ -406,27 +473,9 @@ def _reorder_seq(order, s_sorted, perms, stride, x, cells, w, pair_start, pair_n
             xs[k] = x[cells[c]]
             ws[k] = w[c]
             moving[cells[c]] = True
-            for q in range(pair_start[c], pair_start[c + 1]):
-                t = ne  # insertion by net, stable
-                while t > 0 and en[t - 1] > pair_net[q]:
-                    en[t], ek[t], eq[t] = en[t - 1], ek[t - 1], eq[t - 1]
-                    t -= 1
-                en[t], ek[t], eq[t] = pair_net[q], k, q
-                ne += 1
-        cg[0] = 0.0
-        for k in range(1, window):
-            gap = xs[k] - (xs[k - 1] + ws[k - 1])
-            cg[k] = gap if k == 1 else cg[k - 1] + gap
+            ne = _add_window_pairs(c, k, ne, pair_start, pair_net, en, ek, eq)
+        _perm_positions(xs, ws, perms, cg, newx, cost)
         x_end = xs[window - 1] + ws[window - 1]
-        for p in range(nperm):
-            cum = 0.0
-            for j in range(window):
-                if j == 1:
-                    cum = ws[perms[p, 0]]
-                elif j > 1:
-                    cum = cum + ws[perms[p, j - 1]]
-                newx[p, perms[p, j]] = xs[0] + cum + cg[j]
-            cost[p] = 0.0
         n_scanned = 0
         a = 0
         while a < ne:
@@ -447,22 +496,11 @@ def _reorder_seq(order, s_sorted, perms, stride, x, cells, w, pair_start, pair_n
                 scanned[n_scanned] = net
                 n_scanned += 1
             lo, hi = _net_span_x(net, net_start, pin_node, pin_ax, x, n_pin, n_net, moving)
-            for p in range(nperm):
-                gmin = math.inf
-                gmax = -math.inf
-                for t in range(a, b):
-                    v2 = newx[p, ek[t]]
-                    gmin = min(gmin, v2 + pair_xmin[eq[t]])
-                    gmax = max(gmax, v2 + pair_xmax[eq[t]])
-                cost[p] += (max(hi, gmax) - min(lo, gmin)) * pair_w[eq[a]]
+            _add_net_cost(a, b, lo, hi, newx, ek, eq, pair_xmin, pair_xmax, pair_w, cost)
             a = b
         for k in range(window):
             moving[cells[mem[k]]] = False
-        best = 0
-        for p in range(nperm):
-            cost[p] = math.floor(cost[p] * 1e6 + 0.5)
-            if cost[p] < cost[best]:
-                best = p
+        best = _best_perm(cost)
         if best != 0 and cost[0] - cost[best] > 0.5:
             for k in range(window):
                 x[cells[mem[k]]] = newx[best, k]
@@ -498,10 +536,7 @@ def _reorder(mem, perms, x, cells, w, pair_start, pair_net, pair_xmin, pair_xmax
     count. Costs summed net by net in net order (`flow.placer.detailed.DetailedPlacer.reorder`)."""
     nwin, window = mem.shape
     nperm = len(perms)
-    most = 0
-    for c in range(len(pair_start) - 1):
-        most = max(most, pair_start[c + 1] - pair_start[c])
-    size = most * window
+    size = _most_pairs(pair_start) * window
     en = np.empty(size, np.int64)
     ek = np.empty(size, np.int64)
     eq = np.empty(size, np.int64)
@@ -517,47 +552,17 @@ def _reorder(mem, perms, x, cells, w, pair_start, pair_net, pair_xmin, pair_xmax
             c = mem[wi, k]
             xs[k] = x[cells[c]]
             ws[k] = w[c]
-            for q in range(pair_start[c], pair_start[c + 1]):
-                t = ne  # insertion by net, stable
-                while t > 0 and en[t - 1] > pair_net[q]:
-                    en[t], ek[t], eq[t] = en[t - 1], ek[t - 1], eq[t - 1]
-                    t -= 1
-                en[t], ek[t], eq[t] = pair_net[q], k, q
-                ne += 1
-        cg[0] = 0.0
-        for k in range(1, window):
-            gap = xs[k] - (xs[k - 1] + ws[k - 1])
-            cg[k] = gap if k == 1 else cg[k - 1] + gap
-        for p in range(nperm):
-            cum = 0.0
-            for j in range(window):
-                if j == 1:
-                    cum = ws[perms[p, 0]]
-                elif j > 1:
-                    cum = cum + ws[perms[p, j - 1]]
-                newx[p, perms[p, j]] = xs[0] + cum + cg[j]
-            cost[p] = 0.0
+            ne = _add_window_pairs(c, k, ne, pair_start, pair_net, en, ek, eq)
+        _perm_positions(xs, ws, perms, cg, newx, cost)
         a = 0
         while a < ne:
             net = en[a]
             b = a + 1
             while b < ne and en[b] == net:
                 b += 1
-            for p in range(nperm):
-                gmin = math.inf
-                gmax = -math.inf
-                for t in range(a, b):
-                    v = newx[p, ek[t]]
-                    gmin = min(gmin, v + pair_xmin[eq[t]])
-                    gmax = max(gmax, v + pair_xmax[eq[t]])
-                cost[p] += (max(hix[net], gmax) - min(lox[net], gmin)) * pair_w[eq[a]]
+            _add_net_cost(a, b, lox[net], hix[net], newx, ek, eq, pair_xmin, pair_xmax, pair_w, cost)
             a = b
-        for p in range(nperm):  # whole millionths, as `flow.placer.detailed._tie_units`
-            cost[p] = math.floor(cost[p] * 1e6 + 0.5)
-        best = 0
-        for p in range(1, nperm):
-            if cost[p] < cost[best]:
-                best = p
+        best = _best_perm(cost)
         if best != 0 and cost[0] - cost[best] > tol:
             for k in range(window):
                 x[cells[mem[wi, k]]] = newx[best, k]
