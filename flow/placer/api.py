@@ -3,6 +3,7 @@ mixed-size mode, of the movable macros first)."""
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import logging
 import time
@@ -150,7 +151,8 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
             # the same run goes on: the cells' GP continues from their spread positions around the legal
             # macros (without it, Abacus alone from the first GP's positions: ibm06 9.60e6 vs 5.73e6)
             lam2 = None if params.mixed_cells_restart else lam * params.mixed_density_weight_factor
-            out, it2 = place_cells(d, p1, params, seed=seed, device=dev, logf=logf, progress=progress, times=times,
+            cells_leg = dataclasses.replace(params, macro_halo=params.mixed_macro_halo)
+            out, it2 = place_cells(d, p1, cells_leg, seed=seed, device=dev, logf=logf, progress=progress, times=times,
                                    init=True, lam_init=lam2)
             iterations = it1 + it2
         else:

@@ -43,6 +43,16 @@ def fixed_boxes(design: Design, placement: Placement, movable: np.ndarray) -> np
     return np.stack([x, y, x + w[sel], y + h[sel]], 1) if sel.any() else np.zeros((0, 4))
 
 
+def grow_boxes(boxes: np.ndarray, core, hx: float, hy: float) -> np.ndarray:
+    """The boxes that reach into the core, grown by hx on the left and right and hy below and above
+    (the density map clips them to the core). Blocking a thin halo keeps the cells off the macros'
+    edges, which the bin-smoothed density lets them straddle by up to a bin."""
+    xl, yl, xh, yh = core
+    b = np.asarray(boxes, float).reshape(-1, 4)
+    inside = (np.minimum(b[:, 2], xh) > np.maximum(b[:, 0], xl)) & (np.minimum(b[:, 3], yh) > np.maximum(b[:, 1], yl))
+    return b[inside] + np.array([-hx, -hy, hx, hy])
+
+
 def _trimmed_mean(a: np.ndarray) -> float:
     s = np.sort(a)
     lo, hi = int(0.05 * len(s)), max(int(0.95 * len(s)), int(0.05 * len(s)) + 1)
@@ -80,18 +90,11 @@ class GlobalPlacer:
         if n_mov == 0:
             return
         xl, yl, xh, yh = design.core
-        nb = auto_bins(n_mov)
-        nbx, nby = p.bins_x or nb, p.bins_y or nb
-        dens = self.dens = ElectroDensity(design.core, nbx, nby, p.target_density,
-                                          fixed_boxes(design, placement, movable), device, dtype,
-                                          kernel=kernel)
         w_np, h_np = nl.mov_w.cpu().numpy().astype(float), nl.mov_h.cpu().numpy().astype(float)
         self.w_np, self.h_np = w_np, h_np
         self.mov_area = mov_area = float((w_np * h_np).sum())
+        dens = self.dens = self._density(design, fixed_boxes(design, placement, movable), device, dtype, kernel)
         free = (xh - xl) * (yh - yl) - float(dens.fixed_map.sum())
-        if mov_area > p.target_density * free * 1.0001:
-            raise PlacementError(f"movable area {mov_area:.6g} exceeds target density x free area "
-                                 f"{p.target_density * free:.6g}: no placement can meet the density target")
         # fillers
         n_fill, fw, fh = 0, 0.0, 0.0
         if p.enable_fillers:
@@ -130,9 +133,30 @@ class GlobalPlacer:
         self.state["overflow"] = dens.overflow(mreal, mov_area)
         self._update_gamma(self.state["overflow"])
         if logf:
-            logf.write(f"# GP: {n_mov} movable, {n_fill} fillers ({fw:.3g}x{fh:.3g}), bins {nbx}x{nby}, "
+            logf.write(f"# GP: {n_mov} movable, {n_fill} fillers ({fw:.3g}x{fh:.3g}), bins {dens.nbx}x{dens.nby}, "
                        f"lambda0 {self.state['lam']:.4g}, gamma0 {self.state['gamma']:.4g}\n")
             logf.write("iter hpwl overflow lambda gamma alpha evals\n")
+
+    def _density(self, design: Design, boxes: np.ndarray, device, dtype, kernel: str) -> ElectroDensity:
+        """The bin grid with the fixed boxes grown by `macro_halo` bins; without the halo when the grown
+        boxes leave the movable area no room at the target density (an error when even the bare boxes
+        leave none)."""
+        p, core = self.params, design.core
+        nb = auto_bins(self.n_mov)
+        nbx, nby = p.bins_x or nb, p.bins_y or nb
+        area = (core[2] - core[0]) * (core[3] - core[1])
+        grown = grow_boxes(boxes, core, p.macro_halo * (core[2] - core[0]) / nbx,
+                           p.macro_halo * (core[3] - core[1]) / nby)
+        for trial in (grown, boxes):
+            dens = ElectroDensity(core, nbx, nby, p.target_density, trial, device, dtype, kernel=kernel)
+            room = p.target_density * (area - float(dens.fixed_map.sum()))
+            if self.mov_area <= room * 1.0001:
+                if trial is boxes and p.macro_halo > 0 and len(boxes):
+                    log.warning("%s: the macro halo (%g bins) leaves the cells no room at target density %g; "
+                                "placing without it", design.name, p.macro_halo, p.target_density)
+                return dens
+        raise PlacementError(f"movable area {self.mov_area:.6g} exceeds target density x free area "
+                             f"{room:.6g}: no placement can meet the density target")
 
     def project(self, v: torch.Tensor) -> torch.Tensor:
         return torch.minimum(torch.maximum(v, self.lo), self.hi)

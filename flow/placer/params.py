@@ -17,6 +17,11 @@ class PlacerParams(StrictConfig):
     bins_x: int = 0  # 0: automatic (power of two near sqrt(#movable), 256 for ICCAD04-sized designs)
     bins_y: int = 0
     target_density: float = 1.0
+    # the fixed macros' density footprint grows by this many bins on each side: the bin-smoothed density
+    # lets cells straddle a macro's edge, and legalization then drags them off it (ICCAD04 with
+    # DREAMPlace's macros: 2.2 % of the cell area on macros after GP at 0, its legalization +5.6-9.7 % HPWL;
+    # at 0.25 +2.4-4.7 %, the final HPWL 1.0-3.0 % lower)
+    macro_halo: float = 0.25
     stop_overflow: float = 0.07
     # a cells-only leg stops at stop_overflow long before this on ICCAD04 (500-600) and ISPD2005 scale (about
     # 800); a 1M-cell design needs about 1,400
@@ -83,5 +88,8 @@ class PlacerParams(StrictConfig):
     # mixed-size: the cells' GP leg after macro legalization
     mixed_cells_restart: bool = False  # True: it starts with the initial density weight
     mixed_density_weight_factor: float = 0.5  # else: at this times the first GP's final weight
+    # mixed-size: `macro_halo` of the cells' leg around the legalized macros (ICCAD04 ibm01 / ibm02: 0
+    # 2.2062e6 / 4.6203e6, 0.1 2.2058e6 / 4.6386e6, 0.25 2.2145e6 / 4.6779e6, 0.5 2.2444e6 / 4.7539e6)
+    mixed_macro_halo: float = 0.0
     dtype: str = "float32"
 
