@@ -93,11 +93,7 @@ def finish_cells(design: Design, placement: Placement, params: PlacerParams, *, 
                    f"{lg.displacement_total:.6g} max {lg.displacement_max:.6g}\n")
     if params.detailed:
         t = time.perf_counter()
-        out, _ = detailed_place(d, out, cells, rounds=params.dp_rounds, seed=seed, ism_size=params.dp_ism_size,
-                                ism_passes=params.dp_ism_passes, reorder_passes=params.dp_reorder_passes,
-                                shift_passes=params.dp_shift_passes, swap_passes=params.dp_swap_passes,
-                                ism_min_share=params.dp_ism_min_share, reorder_window=params.dp_reorder_window,
-                                logf=logf, progress=progress, kernels=params.kernels)
+        out, _ = detailed_place(d, out, cells, params, seed=seed, logf=logf, progress=progress)
         times["detailed"] = time.perf_counter() - t
     return out
 

@@ -15,6 +15,7 @@ import numpy as np
 from flow.design import Design, Placement
 from flow.metrics.hpwl import oriented_offsets
 from flow.placer.legalize import row_segments
+from flow.placer.params import PlacerParams
 
 
 def _load_lsap():
@@ -787,37 +788,37 @@ class DetailedPlacer:
         return q
 
 
-def _round(dp: DetailedPlacer, ism_passes: int, *, ism_size: int, swap_passes: int, reorder_passes: int,
-           reorder_window: int, shift_passes: int) -> float:
-    """One round of every move; returns what its ISM passes saved."""
-    for _ in range(swap_passes):
+def _round(dp: DetailedPlacer, ism_passes: int, p: PlacerParams) -> float:
+    """One round of every move (`p`'s pass counts; `ism_passes` ISM passes); returns what they saved."""
+    for _ in range(p.dp_swap_passes):
         dp.global_move()
         dp.global_swap()
     g_ism = dp.ism_gain
     for _ in range(ism_passes):
-        dp.ism(ism_size)
-    for _ in range(reorder_passes):
-        if reorder_window:
-            dp.reorder_seq(reorder_window)
+        dp.ism(p.dp_ism_size)
+    for _ in range(p.dp_reorder_passes):
+        if p.dp_reorder_window:
+            dp.reorder_seq(p.dp_reorder_window)
         else:
             dp.reorder(3)
-    for _ in range(shift_passes):
+    for _ in range(p.dp_shift_passes):
         dp.shift()
     return dp.ism_gain - g_ism
 
 
-def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, rounds: int = 3, seed: int = 0,
-                   ism_size: int = 64, ism_passes: int = 4, reorder_passes: int = 2, shift_passes: int = 2,
-                   swap_passes: int = 3, ism_min_share: float = 0.0, reorder_window: int = 0, logf=None,
-                   progress: bool = False, kernels: str = "torch") -> tuple[Placement, DPStats]:
-    """Improve the HPWL of a legal placement of `cells` without breaking legality; `kernels` as
-    PlacerParams.kernels (auto: numba from AUTO_NUMBA_DP_CELLS cells; the same moves either way). A round
-    whose ISM saved under `ism_min_share` of what the whole round saved is followed by one ISM pass, not
-    `ism_passes`."""
+def detailed_place(design: Design, placement: Placement, cells: np.ndarray, params: PlacerParams | None = None, *,
+                   rounds: int | None = None, seed: int = 0, logf=None,
+                   progress: bool = False) -> tuple[Placement, DPStats]:
+    """Improve the HPWL of a legal placement of `cells` without breaking legality, with the `dp_*` settings
+    and `kernels` of `params` (default PlacerParams(); `rounds` overrides `dp_rounds`; kernels auto: numba
+    from AUTO_NUMBA_DP_CELLS cells, the same moves either way). A round whose ISM saved under
+    `dp_ism_min_share` of what the whole round saved is followed by one ISM pass, not `dp_ism_passes`."""
     from flow.placer.wirelength import AUTO_NUMBA_DP_CELLS, check_kernel
 
+    p = params or PlacerParams()
+    rounds = p.dp_rounds if rounds is None else rounds
     t0 = time.perf_counter()
-    dp = DetailedPlacer(design, placement, cells, seed, check_kernel(kernels, "cpu", len(cells), AUTO_NUMBA_DP_CELLS))
+    dp = DetailedPlacer(design, placement, cells, seed, check_kernel(p.kernels, "cpu", len(cells), AUTO_NUMBA_DP_CELLS))
     h0 = dp.nl.hpwl(dp.x, dp.y)
     cur = h0
     bar = None
@@ -825,17 +826,16 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, *, r
         from tqdm import tqdm
 
         bar = tqdm(total=rounds, desc="detailed place", unit="round", leave=False)
-    ism_now = ism_passes
+    ism_now = p.dp_ism_passes
     for r in range(rounds):
-        g_ism = _round(dp, ism_now, ism_size=ism_size, swap_passes=swap_passes, reorder_passes=reorder_passes,
-                       reorder_window=reorder_window, shift_passes=shift_passes)
+        g_ism = _round(dp, ism_now, p)
         new = dp.nl.hpwl(dp.x, dp.y)
         if logf:
             logf.write(f"DP round {r + 1}: HPWL {new:.6g} ({(new - h0) / h0 * 100:+.2f}%) moves {dp.moves}; "
                        f"{ism_now} ISM passes saved {g_ism:.6g} of {cur - new:.6g}\n")
         # a pass of ISM costs about as much as all the round's other moves on a 210k-cell design: when the
-        # round's ISM saved under `ism_min_share` of what the round did, the next round makes one ISM pass
-        ism_now = ism_passes if g_ism >= ism_min_share * (cur - new) else min(1, ism_passes)
+        # round's ISM saved under `dp_ism_min_share` of what the round did, the next round makes one ISM pass
+        ism_now = p.dp_ism_passes if g_ism >= p.dp_ism_min_share * (cur - new) else min(1, p.dp_ism_passes)
         if bar is not None:
             bar.update(1)
         if cur - new < 2e-4 * cur:

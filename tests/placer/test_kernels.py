@@ -160,6 +160,8 @@ def test_numba_detailed_place_makes_the_same_moves():
     from flow.placer.detailed import detailed_place
 
     d, legal, cells, _ = _placers(7)
-    (pa, sa), (pb, sb) = (detailed_place(d, legal, cells, rounds=2, kernels=k) for k in ("torch", "numba"))
-    assert sa.moves == sb.moves and sa.hpwl_after == sb.hpwl_after
-    assert np.array_equal(pa.x, pb.x) and np.array_equal(pa.y, pb.y)
+    for window in (0, 3):  # the batched and the sequential reorder
+        (pa, sa), (pb, sb) = (detailed_place(d, legal, cells, PlacerParams(kernels=k, dp_reorder_window=window),
+                                             rounds=2) for k in ("torch", "numba"))
+        assert sa.moves == sb.moves and sa.hpwl_after == sb.hpwl_after
+        assert np.array_equal(pa.x, pb.x) and np.array_equal(pa.y, pb.y)
