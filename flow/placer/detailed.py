@@ -203,8 +203,9 @@ def _slot_x(x, sl, sr, w, site, multi, w_slot=None):
     """ISM: the x of a cell of width `w` put in a slot at `x` with space [sl, sr] (pushed left to end
     inside it, on the sites from sl), and whether it fits (a multi-row cell: only a slot of its own
     width, `w_slot`, at x). Broadcasts; where it does not fit the x is the slot's."""
-    tx = np.minimum(x, sr - w)
-    tx = sl + np.floor((tx - sl) / site + 1e-9) * site
+    from flow.placer.kernels import slot_left  # the ISM kernel's rule (numba: lazily imported)
+
+    tx = slot_left(x, sl, sr, w, site)
     fits = tx >= sl - 1e-9
     if np.any(multi):
         ws = w_slot if w_slot is not None else w

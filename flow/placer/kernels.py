@@ -161,11 +161,20 @@ density_scatter = _compile(_density_scatter)
 density_gather = _compile(_density_gather)
 
 
+def slot_left(x, sl, sr, w, site):
+    """Where a cell of width `w` put in a slot at `x` with space [sl, sr] goes: pushed left to end inside
+    the space, on the sites counted from sl; it fits where the result is >= sl (scalars or arrays)."""
+    return sl + np.floor((np.minimum(x, sr - w) - sl) / site + 1e-9) * site
+
+
+_slot_left = _compile(slot_left, inline=True) or slot_left
+
+
 def _ism_cost(m, pn, pw, lox, hix, loy, hiy, pxmin, pxmax, pymin, pymax, first, length, xo, yo, sl, sr, wc,
               multi, site, cost):
     """Detailed placement's independent-set matching costs: cost[i, j] = the weighted HPWL of member i's
     nets with i in member slot j of its chunk (slots past the chunk: its first slot): at the slot's y and
-    its x pushed left to end in the slot's space [sl, sr], on the sites (`flow.placer.detailed._slot_x`;
+    its x pushed left to end in the slot's space [sl, sr], on the sites (`slot_left`;
     a multi-row member at the slot's x), summed over the pin pairs k of member m[k] (net pn[k], weight
     pw[k], pins' extent pxmin..pymax from the cell's corner) against the other pins' bbox lox..hiy
     (`flow.placer.detailed.DetailedPlacer.ism`)."""
@@ -176,8 +185,7 @@ def _ism_cost(m, pn, pw, lox, hix, loy, hiy, pxmin, pxmax, pymin, pymax, first, 
             c = f + j if j < n else f
             x = xo[c]
             if not multi[i]:
-                t = min(x, sr[c] - wc[i])
-                t = sl[c] + math.floor((t - sl[c]) / site + 1e-9) * site
+                t = _slot_left(x, sl[c], sr[c], wc[i], site)
                 if t >= sl[c] - 1e-9:
                     x = t
             sx = max(hix[net], x + pxmax[k]) - min(lox[net], x + pxmin[k])
