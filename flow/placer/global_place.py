@@ -145,13 +145,16 @@ class GlobalPlacer:
         nb = auto_bins(self.n_mov)
         nbx, nby = p.bins_x or nb, p.bins_y or nb
         area = (core[2] - core[0]) * (core[3] - core[1])
-        grown = grow_boxes(boxes, core, p.macro_halo * (core[2] - core[0]) / nbx,
-                           p.macro_halo * (core[3] - core[1]) / nby)
-        for trial in (grown, boxes):
+        halo = p.macro_halo > 0 and len(boxes) > 0
+        trials = [boxes]
+        if halo:
+            trials.insert(0, grow_boxes(boxes, core, p.macro_halo * (core[2] - core[0]) / nbx,
+                                        p.macro_halo * (core[3] - core[1]) / nby))
+        for trial in trials:
             dens = ElectroDensity(core, nbx, nby, p.target_density, trial, device, dtype, kernel=kernel)
             room = p.target_density * (area - float(dens.fixed_map.sum()))
             if self.mov_area <= room * 1.0001:
-                if trial is boxes and p.macro_halo > 0 and len(boxes):
+                if halo and trial is boxes:
                     log.warning("%s: the macro halo (%g bins) leaves the cells no room at target density %g; "
                                 "placing without it", design.name, p.macro_halo, p.target_density)
                 return dens
