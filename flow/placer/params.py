@@ -19,8 +19,9 @@ class PlacerParams(StrictConfig):
     target_density: float = 1.0
     # the fixed macros' density footprint grows by this many bins on each side: the bin-smoothed density
     # lets cells straddle a macro's edge, and legalization then drags them off it (ICCAD04 with
-    # DREAMPlace's macros: 2.2 % of the cell area on macros after GP at 0, its legalization +5.6-9.7 % HPWL;
-    # at 0.25 +2.4-4.7 %, the final HPWL 1.0-3.0 % lower)
+    # DREAMPlace's macros: at 0, 2.2 % of ibm01's cell area on macros after GP, legalization +9.7 / +5.6 /
+    # +6.3 % HPWL on ibm01 / 02 / 06; at 0.25 +3.7 / +2.4 / +4.7 %, the final HPWL of ibm01-04, 06 lower by
+    # 2.9 / 1.2 / 1.6 / 0.1 / 1.0 %)
     macro_halo: float = 0.25
     stop_overflow: float = 0.07
     # a cells-only leg stops at stop_overflow long before this on ICCAD04 (500-600) and ISPD2005 scale (about
