@@ -17,6 +17,10 @@ from flow.metrics.hpwl import oriented_offsets
 from flow.placer.legalize import row_segments
 from flow.placer.params import PlacerParams
 
+# sequential reordering keeps the exact x extent of nets of more than this many pins and scans one only when
+# a window can reach its ends (the same moves as scanning every net: tested)
+EXTENT_CACHE_PINS = 16
+
 
 def _load_lsap():
     """scipy's linear_sum_assignment from its compiled module alone: `import scipy.optimize`
@@ -637,7 +641,7 @@ class DetailedPlacer:
         self.moves["reorder"] += total
         return total
 
-    def reorder_seq(self, window: int = 4) -> int:
+    def reorder_seq(self, window: int) -> int:
         """Every window of `window` consecutive cells of a segment (every window // 2 cells), one after
         the other, takes its cells' best order, gaps kept in place (flow.placer.kernels.reorder_seq;
         the same Python function uncompiled without numba)."""
@@ -652,7 +656,7 @@ class DetailedPlacer:
         moving = np.zeros(nl.n_nodes, np.bool_)
         total = fn(order.astype(np.int64), s_sorted.astype(np.int64), perms, max(1, window // 2), self.x,
                    self.cells, self.w, nl.pair_start, nl.pair_net, nl.pair_xmin, nl.pair_xmax, nl.pair_w,
-                   nl.start, nl.node, nl.ax, moving, 16)
+                   nl.start, nl.node, nl.ax, moving, EXTENT_CACHE_PINS)
         self.moves["reorder"] += int(total)
         return int(total)
 
