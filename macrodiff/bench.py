@@ -24,8 +24,9 @@ import numpy as np
 import pandas as pd
 import torch
 
-from flow.design import Design, Placement
+from flow.design import Design
 from flow.metrics import macro_hpwl
+from macrodiff.sampler import macro_overlap_pct
 
 CHIPDIFFUSION_DIR = "baselines/chipdiffusion-iccad04"
 DIRECT_COLUMNS = ("unguided", "macro-guidance-only")  # computed here, not flow runs
@@ -46,15 +47,6 @@ class BenchConfig:
     device: str | None = None
     ckpt: str | None = None
     columns: list[str] = field(default_factory=lambda: [*DIRECT_COLUMNS, *FLOW_COLUMNS])
-
-
-def macro_overlap_pct(design: Design, placement: Placement) -> float:
-    """Pairwise overlap area among the macros (movable and fixed), in % of the core area."""
-    from macrodiff.graph import build_graph
-    from macrodiff.physics import overlap_area
-
-    g = build_graph(design, placement)
-    return 100.0 * float(overlap_area(g, g["cell"].pos.double())) / 4.0
 
 
 def chipdiffusion_file(design: str, cfg: BenchConfig) -> Path | None:
@@ -97,14 +89,12 @@ def run_flow(cfg: BenchConfig, log=print) -> list:
 
 def unguided_rows(design: Design, cfg: BenchConfig) -> list[dict]:
     """Column (a): the model's samples without guidance."""
-    from macrodiff.guidance import GuidanceConfig, PhysicsGuidance
     from macrodiff.method import DEFAULT_CKPT
-    from macrodiff.sampler import MacroDiffPipeline, sample_design
-    from macrodiff.train import default_device, load_checkpoint
+    from macrodiff.sampler import MacroDiffPipeline
 
-    model, sched, _ = load_checkpoint(Path(cfg.ckpt or DEFAULT_CKPT), default_device(cfg.device))
-    pipe = MacroDiffPipeline(model, sched, PhysicsGuidance(GuidanceConfig(mode="none")))
-    return [timed_row(design, "a", "unguided", s, lambda s=s: sample_design(design, pipe, seed=s)[0])
+    pipe = MacroDiffPipeline.from_pretrained(cfg.ckpt or DEFAULT_CKPT, cfg.device)
+    return [timed_row(design, "a", "unguided", s,
+                      lambda s=s: pipe.sample(design, seed=s, guidance="none", proxy="none").placement)
             for s in range(cfg.seeds)]
 
 

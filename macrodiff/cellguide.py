@@ -28,7 +28,8 @@ is what carries over.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -36,7 +37,7 @@ from torch_geometric.data import HeteroData
 
 from flow.config import StrictConfig
 from flow.design import Design, Placement
-from flow.placer.global_place import GlobalPlacer
+from flow.placer.global_place import GlobalPlacer, Selection, StepControl, second_leg
 from flow.placer.params import PlacerParams
 from macrodiff.clusters import cluster_design
 from macrodiff.errors import MacroDiffError
@@ -81,30 +82,21 @@ class CellGuidanceConfig(StrictConfig):
     model_weight_power: float = 0.0
 
 
-def slots_of(gp: GlobalPlacer, nodes: np.ndarray) -> np.ndarray:
-    """Where the movable ``nodes`` (node indices of the placer's design) sit in ``gp``'s movable order."""
-    return np.searchsorted(gp.netlist.mov_idx, nodes)
-
-
-def centres_of(gp: GlobalPlacer, nodes: np.ndarray) -> np.ndarray:
-    """Centres [2, len(nodes)] (float64) of the movable ``nodes`` (node indices of the placer's design)."""
-    c = gp.centres()
-    slots = torch.as_tensor(slots_of(gp, nodes), dtype=torch.long, device=c.device)
-    return c[:, slots].detach().cpu().double().numpy()
-
-
 class CellGuidance:
     """Callable ``(data, x0, step, num_steps) -> (x0_guided, info)`` for one design."""
 
     def __init__(self, design: Design, data: HeteroData, placement: Placement | None = None,
-                 config: CellGuidanceConfig | None = None, *, seed: int = 0, device: str | torch.device = "cpu"):
+                 config: CellGuidanceConfig | None = None, *, seed: int = 0, device: str | torch.device = "cpu",
+                 placer_params: PlacerParams | None = None):
         self.config = cfg = config or CellGuidanceConfig()
         if cfg.start not in ("centre", "x0"):
             raise MacroDiffError(f"cell guidance start must be 'centre' or 'x0', not {cfg.start!r}")
         self.design = design
         self.placement = design.placement if placement is None else placement
         macro_nodes = data["cell"].node[data["cell"].movable].numpy()
-        params = PlacerParams(max_iterations=cfg.max_iterations, target_density=cfg.target_density)
+        # the user's placer settings (``--placer-params``), with this guidance's own iterations and density
+        self.placer_params = placer_params or PlacerParams()
+        params = replace(self.placer_params, max_iterations=cfg.max_iterations, target_density=cfg.target_density)
         if cfg.clusters < 0:  # the flat netlist throughout: every std cell moves with the macros
             self.clustered = None
             c, c_nodes = design, macro_nodes
@@ -121,11 +113,13 @@ class CellGuidance:
             movable[cd.cluster_nodes] = True
             movable[c_nodes] = True
         self.placer = GlobalPlacer(c, start, movable, params, seed=seed, device=torch.device(device))
-        self.c_nodes = c_nodes
+        self.macros: Selection = self.placer.select(c_nodes)
         self.scale = core_scale(design)
         self.macro_nodes = macro_nodes
         self.seed, self.device = seed, torch.device(device)
         self.flat: GlobalPlacer | None = None
+        self.cpu: dict[str, float] = {}  # CPU seconds of the clustered and the flat legs
+        self.summary: dict = {}  # the last step's info, with the CPU seconds
 
     def to_core(self, x: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
         xl, yl, w, h = self.scale
@@ -144,64 +138,69 @@ class CellGuidance:
         budget = cfg.max_iterations - gp.iterations if last else cfg.iterations_per_step
         if budget <= 0 and not last:  # no leg at this step: the model's x0-hat goes on as it is
             return clamp_to_core(data, x0), {"steps": 0, "iterations": gp.iterations}
-        slots = slots_of(gp, self.c_nodes)
         tx, ty = self.target(x0, step, num_steps)
         if cfg.start == "x0":
-            gp.set_centres(slots, tx, ty)
-        pull = self.pulls(slots, tx, ty) if cfg.anchor > 0 or cfg.edge_pull > 0 else None
+            gp.move(self.macros, tx, ty)
+        pull = self.pulls(tx, ty) if cfg.anchor > 0 or cfg.edge_pull > 0 else None
+        t0 = time.process_time()
         ran = gp.run(max(budget, 1), on_step=pull)  # a leg here has budget > 0 unless it is the last
-        c = centres_of(gp, self.c_nodes)
-        info = {"steps": ran, "iterations": gp.iterations, "overflow": round(float(gp.state["overflow"]), 4),
+        self.cpu["clustered_s"] = self.cpu.get("clustered_s", 0.0) + time.process_time() - t0
+        c = gp.positions(self.macros)
+        info = {"steps": ran, "iterations": gp.iterations, "overflow": round(gp.overflow, 4),
                 "clusters": self.clustered.num_clusters if self.clustered else 0}
         if last and cfg.flat_finish and self.clustered is not None:
+            t0 = time.process_time()
             cx, cy, flat_its = self.finish_flat(c[0], c[1])
+            self.cpu["flat_s"] = time.process_time() - t0
             c = np.stack([cx, cy])
-            info.update(flat_iterations=flat_its, flat_overflow=round(float(self.flat.state["overflow"]), 4))
+            info.update(flat_iterations=flat_its, flat_overflow=round(self.flat.overflow, 4),
+                        flat_hpwl=self.flat.hpwl)
+        if last:
+            self.summary = {**info, "cpu": {k: round(v, 3) for k, v in self.cpu.items()}}
         return self.from_core(c[0], c[1], x0), info
 
-    def pulls(self, slots: np.ndarray, tx: np.ndarray, ty: np.ndarray):
-        """The placer's ``on_step``: after iteration i < ``anchor_iterations`` the macros at ``slots``
-        move the fraction ``anchor * (1 - i / anchor_iterations)`` of the way to centres (tx, ty); after
-        every iteration the big ones move toward the core edge (:meth:`edge_step`)."""
-        cfg, dev = self.config, self.placer.v.device
-        idx = torch.as_tensor(slots, dtype=torch.long, device=dev)
-        goal = torch.as_tensor(np.stack([tx, ty]), dtype=self.placer.v.dtype, device=dev)
-        edge = self.edge_step(slots) if cfg.edge_pull > 0 else None
+    def pulls(self, tx: np.ndarray, ty: np.ndarray):
+        """The placer's ``on_step``: after iteration i < ``anchor_iterations`` the macros move the
+        fraction ``anchor * (1 - i / anchor_iterations)`` of the way to centres (tx, ty); after every
+        iteration the big ones move toward the core edge (:meth:`edge_step`)."""
+        cfg, gp = self.config, self.placer
+        goal = torch.as_tensor(np.stack([tx, ty]), dtype=gp.dtype, device=gp.device)
+        edge = self.edge_step() if cfg.edge_pull > 0 else None
 
-        def pull(opt, iteration: int) -> None:
-            if cfg.anchor > 0 and iteration < cfg.anchor_iterations:
-                w = cfg.anchor * (1.0 - iteration / cfg.anchor_iterations)
-                for z in (opt.u, opt.v):
-                    z[:, idx] += w * (goal - z[:, idx])
+        def pull(step: StepControl) -> None:
+            if cfg.anchor > 0 and step.iteration < cfg.anchor_iterations:
+                step.pull(self.macros, goal, cfg.anchor * (1.0 - step.iteration / cfg.anchor_iterations))
             if edge is not None:
-                edge(opt)
+                edge(step)
 
         return pull
 
-    def edge_step(self, slots: np.ndarray):
+    def edge_step(self):
         """A step that moves each big macro (``edge_macro_area``) ``edge_pull`` of the way to the
         nearest core edge, along that edge's axis only; None when there is no big macro."""
         gp, cfg = self.placer, self.config
         xl, yl, xh, yh = (float(v) for v in self.design.core)
-        area = gp.w_np[slots] * gp.h_np[slots]
-        big = slots[area >= cfg.edge_macro_area * (xh - xl) * (yh - yl)]
+        size = gp.sizes(self.macros)
+        big = self.macros.nodes[size[0] * size[1] >= cfg.edge_macro_area * (xh - xl) * (yh - yl)]
         if len(big) == 0:
             return None
-        dev, dt = gp.v.device, gp.v.dtype
-        idx = torch.as_tensor(big, dtype=torch.long, device=dev)
+        sel = gp.select(big)
+        dev, dt = gp.device, gp.dtype
         col = torch.arange(len(big), device=dev)
-        half = torch.as_tensor(np.stack([gp.w_np[big], gp.h_np[big]]) * 0.5, dtype=dt, device=dev)
+        half = torch.as_tensor(gp.sizes(sel) * 0.5, dtype=dt, device=dev)
         lo = torch.tensor([[xl], [yl]], dtype=dt, device=dev) + half  # centre flush with the left / bottom edge
         hi = torch.tensor([[xh], [yh]], dtype=dt, device=dev) - half  # ... right / top edge
 
-        def step(opt) -> None:
-            for z in (opt.u, opt.v):
-                c = z[:, idx]
-                side = torch.cat([c - lo, hi - c]).argmin(0)  # 0 left, 1 bottom, 2 right, 3 top
-                axis = side % 2
-                goal = torch.where(side < 2, lo[axis, col], hi[axis, col])
-                cur = c[axis, col]
-                z[axis, idx] = cur + cfg.edge_pull * (goal - cur)
+        def nearest_edge(c: torch.Tensor) -> torch.Tensor:
+            """Each centre moved onto its nearest core edge, along that edge's axis only."""
+            side = torch.cat([c - lo, hi - c]).argmin(0)  # 0 left, 1 bottom, 2 right, 3 top
+            axis = side % 2
+            goal = c.clone()
+            goal[axis, col] = torch.where(side < 2, lo[axis, col], hi[axis, col])
+            return goal
+
+        def step(ctrl: StepControl) -> None:
+            ctrl.pull(sel, nearest_edge, cfg.edge_pull)
 
         return step
 
@@ -213,13 +212,36 @@ class CellGuidance:
         if p <= 0:
             return cx, cy
         w = ((step + 1) / max(num_steps, 1)) ** p
-        cur = centres_of(self.placer, self.c_nodes)
+        cur = self.placer.positions(self.macros)
         return w * cx + (1 - w) * cur[0], w * cy + (1 - w) * cur[1]
 
+    def cells_proxy(self, legal: Placement, max_iterations: int = 600) -> float:
+        """Exact HPWL of the clustered netlist once its clusters are placed from the core centre around
+        the macros of ``legal`` (fixed): a cheap stand-in for the flow's cell placement of a candidate,
+        pockets the cells do not reach included."""
+        from flow.metrics import hpwl
+
+        cd = self.clustered
+        if cd is None:
+            raise MacroDiffError("the cells proxy needs the clustered netlist (clusters >= 0)")
+        c = cd.design
+        p = c.placement.copy()
+        macros = cd.node_of[self.macro_nodes]
+        p.x[macros], p.y[macros] = legal.x[self.macro_nodes], legal.y[self.macro_nodes]
+        movable = np.zeros(c.num_nodes, dtype=bool)
+        movable[cd.cluster_nodes] = True
+        params = replace(self.placer_params, max_iterations=max_iterations, target_density=self.config.target_density)
+        gp = GlobalPlacer(c, p, movable, params, seed=self.seed, device=self.device)
+        gp.run(max_iterations)
+        res = gp.result()
+        p.x[res.mov_idx], p.y[res.mov_idx] = res.x, res.y
+        return hpwl(c, p)
+
     def finish_flat(self, mcx: np.ndarray, mcy: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-        """Decluster and place the flat netlist on; returns the macros' centres and the iterations."""
+        """Decluster and place the flat netlist on (:func:`second_leg`); returns the macros' centres
+        and the iterations."""
         d, cd, gp = self.design, self.clustered, self.placer
-        cl = centres_of(gp, cd.cluster_nodes)
+        cl = gp.positions(gp.select(cd.cluster_nodes))
         p = self.placement.copy()
         cells = cd.cells
         p.x[cells] = cl[0, cd.cell_cluster] - 0.5 * d.width[cells]
@@ -232,10 +254,10 @@ class CellGuidance:
         movable[cells] = True
         movable[macros] = True
         cfg = self.config
-        params = PlacerParams(max_iterations=cfg.flat_max_iterations, target_density=cfg.flat_target_density)
-        lam = None if cfg.flat_restart else gp.state["lam"] * cfg.flat_density_factor
-        self.flat = GlobalPlacer(d, p, movable, params, seed=self.seed, device=self.device,
-                                 init=(p.x[movable], p.y[movable]), lam_init=lam)
+        params = replace(self.placer_params, max_iterations=cfg.flat_max_iterations,
+                         target_density=cfg.flat_target_density)
+        lam = None if cfg.flat_restart else gp.density_weight * cfg.flat_density_factor
+        self.flat = second_leg(d, p, movable, params, seed=self.seed, device=self.device, density_weight=lam)
         its = self.flat.run(params.max_iterations)
-        c = centres_of(self.flat, macros)
+        c = self.flat.positions(self.flat.select(macros))
         return c[0], c[1], its

@@ -92,8 +92,9 @@ def train_cmd(data, out, steps, batch_size, lr, max_minutes, device, noise, bran
               eval_every, hidden, gnn_layers, base_width, benchmarks) -> None:
     """Train the denoiser on a dataset (resumes from --out when it exists)."""
     _threads(threads)
+    from macrodiff.checkpoint import export_checkpoint
     from macrodiff.model import ModelConfig
-    from macrodiff.train import TrainConfig, export_checkpoint, train
+    from macrodiff.train import TrainConfig, train
 
     cfg = TrainConfig(steps=steps, batch_size=batch_size, lr=lr, max_minutes=max_minutes, holdout=holdout,
                       eval_every=eval_every, benchmarks=benchmarks)
@@ -114,49 +115,45 @@ def train_cmd(data, out, steps, batch_size, lr, max_minutes, device, noise, bran
 @click.option("--gif", default=None, type=click.Path(dir_okay=False), help="GIF of the denoising path.")
 @click.option("--guidance", type=click.Choice(["cells", "macro", "full", "overlap", "none"]), default="cells",
               show_default=True, help="cells: cell-aware (default); macro: scale-free macro-level; full: the paper's.")
-@click.option("--no-model", is_flag=True, help="The guidance alone from uniform random centres (no checkpoint).")
+@click.option("--no-model", is_flag=True, help="The guidance alone from uniform random centres (no checkpoint): "
+              "what guidance-only does.")
 @click.option("--guidance-steps", default=None, type=int,
-              help="K per DDIM step (default: 25 placer iterations for cells, paper table or 100 otherwise).")
+              help="cells: placer iterations at each DDIM step before the last (default 0); other guidance: "
+                   "Adam steps K per DDIM step (paper table or 100).")
 @click.option("--guidance-lr", default=None, type=float, help="eta (default: paper table or 0.01).")
 @click.option("--steps", default=20, show_default=True, help="DDIM steps.")
+@click.option("--candidates", default=None, type=int,
+              help="Samples drawn, the best by its legalized macro HPWL kept (default: the method's).")
 @click.option("--device", default=None, help="cpu | cuda (default: cuda when available).")
 @click.option("--benchmarks", default=None, type=click.Path(file_okay=False))
 @click.option("--threads", default=None, type=int, help="torch CPU threads.")
-def sample_cmd(design, ckpt, seed, out, gif, guidance, no_model, guidance_steps, guidance_lr, steps, device,
-               benchmarks, threads) -> None:
-    """Sample macro positions of DESIGN (name or .aux) and write a .pl (pads and cells as in the design)."""
+def sample_cmd(design, ckpt, seed, out, gif, guidance, no_model, guidance_steps, guidance_lr, steps, candidates,
+               device, benchmarks, threads) -> None:
+    """Sample macro positions of DESIGN (name or .aux) and write a .pl (pads and cells as in the design):
+    the same pipeline as the flow's macrodiff (or, with --no-model, guidance-only) method."""
     _threads(threads)
     from flow.bookshelf import write_pl
     from flow.bookshelf.locate import load_design
     from flow.metrics import hpwl, macro_hpwl
-    from macrodiff.graph import build_graph
-    from macrodiff.guidance import make_guidance
-    from macrodiff.method import DEFAULT_CKPT, guidance_overrides, resolve_device
-    from macrodiff.physics import overlap_area
-    from macrodiff.sampler import MacroDiffPipeline, sample_design, save_gif
-    from macrodiff.train import default_device, load_checkpoint
+    from macrodiff.method import GuidanceOnlyMethod, MacroDiffMethod
+    from macrodiff.sampler import macro_overlap_pct
 
     d = load_design(design, benchmarks)
-    dev = default_device(resolve_device(device))
-    pipe = None
-    if not no_model:
-        model, sched, _ = load_checkpoint(Path(ckpt or DEFAULT_CKPT), dev)
-        pipe = MacroDiffPipeline(model, sched)
-    over = guidance_overrides(guidance, {"guidance_steps": guidance_steps, "guidance_lr": guidance_lr})
-
-    def factory(g):
-        return make_guidance(d, g, guidance, seed=seed, device=str(dev), **over)
-
-    placed, res, graph = sample_design(d, pipe, seed=seed, num_inference_steps=steps, guidance_factory=factory)
+    method = GuidanceOnlyMethod() if no_model else MacroDiffMethod()
+    opts = {"ckpt": ckpt, "guidance": guidance, "guidance_steps": guidance_steps, "guidance_lr": guidance_lr,
+            "steps": steps, "candidates": candidates, "gif": bool(gif)}
+    work = Path(gif).parent if gif else Path(out).parent
+    res = method.sample(d, seed=seed, device=device, work_dir=work,
+                        options={k: v for k, v in opts.items() if v is not None})
+    placed = res.placement
     write_pl(Path(out), d, placed)
-    g2 = build_graph(d, placed)
-    ov = float(overlap_area(g2, g2["cell"].pos)) / 4.0
-    t = res.times
-    click.echo(f"{d.name}: {int(graph['cell'].movable.sum())} macros, total {t['total_s']:.1f}s "
-               f"(model {t['model_s']:.1f}s, guidance {t['guidance_s']:.1f}s); HPWL {hpwl(d, placed):.4g}, "
-               f"macro HPWL {macro_hpwl(d, placed):.4g}, macro overlap {100 * ov:.2f}% of core -> {out}")
+    t = res.info["times"]
+    click.echo(f"{d.name}: {res.info['macros']} macros, best of {len(res.info['candidates'])}, CPU "
+               f"{res.info['cpu_seconds']:.1f}s (last model {t.get('model_s', 0):.1f}s, guidance "
+               f"{t.get('guidance_s', 0):.1f}s); HPWL {hpwl(d, placed):.4g}, macro HPWL {macro_hpwl(d, placed):.4g}, "
+               f"macro overlap {macro_overlap_pct(d, placed):.2f}% of core -> {out}")
     if gif:
-        save_gif(graph, res.path, Path(gif))
+        Path(res.info["gif"]).replace(gif)
         click.echo(f"GIF -> {gif}")
 
 

@@ -156,9 +156,10 @@ class PhysicsGuidance:
 
 
 def make_guidance(design, data: HeteroData, mode: str = DEFAULT_MODE, *, seed: int = 0, device: str = "cpu",
-                  **overrides):
-    """The guidance of one design: :class:`CellGuidance` for ``cells``, else :class:`PhysicsGuidance`
-    with :func:`config_for`'s settings (``overrides`` of None are ignored)."""
+                  placer_params=None, **overrides):
+    """The guidance of one design: :class:`CellGuidance` for ``cells`` (on the user's ``placer_params``,
+    a PlacerParams), else :class:`PhysicsGuidance` with :func:`config_for`'s settings (``overrides`` of
+    None are ignored)."""
     if mode == "cells":
         from macrodiff.cellguide import CellGuidance, CellGuidanceConfig
 
@@ -166,5 +167,6 @@ def make_guidance(design, data: HeteroData, mode: str = DEFAULT_MODE, *, seed: i
         unknown = {k for k, v in overrides.items() if v is not None} - set(keys)
         if unknown:
             raise MacroDiffError(f"cells guidance does not take {sorted(unknown)}")
-        return CellGuidance(design, data, config=CellGuidanceConfig(**keys), seed=seed, device=device)
+        return CellGuidance(design, data, config=CellGuidanceConfig(**keys), seed=seed, device=device,
+                            placer_params=placer_params)
     return PhysicsGuidance(config_for(design.name, mode, **overrides))

@@ -21,22 +21,17 @@ from flow.methods.base import MethodResult, macros_only
 
 DEFAULT_CKPT = Path(__file__).parent / "checkpoints" / "default.pt"
 PAPER_CKPT = Path(__file__).parent / "checkpoints" / "paper.pt"  # the paper's architecture (see checkpoints/README)
-KNOWN = {"ckpt", "guidance", "guidance_steps", "guidance_lr", "steps", "gif"}
-
-
-def resolve_device(device: str | None) -> str:
-    import torch
-
-    if device in (None, "", "auto"):
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    return device
+KNOWN = {"ckpt", "guidance", "guidance_steps", "guidance_lr", "steps", "gif", "candidates", "proxy", "placer_params"}
 
 
 class MacroDiffMethod:
     name = "macrodiff"
     guidance = "cells"
     use_model = True
+    needs_model = True
+    uses_builtin_placer = True  # the cell-aware guidance runs the built-in placer's operators (hook API)
     default_ckpt = DEFAULT_CKPT
+    candidates = 1  # samples drawn per seed, the best by the pipeline's proxy kept
     guidance_defaults: dict = {}  # settings of this method's guidance (the user's options win)
 
     @property
@@ -45,52 +40,34 @@ class MacroDiffMethod:
         return [self.default_ckpt] if self.use_model and self.default_ckpt.is_file() else []
 
     def sample(self, design: Design, *, seed: int, device: str, work_dir: Path, options: dict) -> MethodResult:
-        import torch
-
-        from macrodiff.guidance import make_guidance
-        from macrodiff.sampler import MacroDiffPipeline, sample_design, save_gif
-        from macrodiff.train import default_device, load_checkpoint
+        from flow.placer.params import PlacerParams
+        from macrodiff.sampler import MacroDiffPipeline, save_gif
 
         t0, c0 = time.perf_counter(), time.process_time()
         opts = dict(options or {})
-        ckpt = Path(opts.get("ckpt") or self.default_ckpt)
-        dev = default_device(resolve_device(device))
-        torch.manual_seed(int(seed))
+        ckpt = Path(opts.get("ckpt") or self.default_ckpt) if self.use_model else None
+        pipe = MacroDiffPipeline.from_pretrained(ckpt, device)
         mode = opts.get("guidance", self.guidance)
-        steps = int(opts.get("steps", 20))
-        pipe, ck = None, {}
-        if self.use_model:
-            model, sched, ck = load_checkpoint(ckpt, dev)
-            pipe = MacroDiffPipeline(model, sched)
-        guides = []
-
-        def factory(graph):
-            settings = self.guidance_defaults if mode == "cells" else {}
-            g = make_guidance(design, graph, mode, seed=int(seed), device=str(dev),
-                              **{**settings, **guidance_overrides(mode, opts)})
-            guides.append(g)
-            return g
-
-        placed, out, graph = sample_design(design, pipe, seed=seed, num_inference_steps=steps,
-                                           guidance_factory=factory)
-        placed = macros_only(design, placed)
-        info = {"macros": int(graph["cell"].movable.sum()), "ckpt_step": ck.get("step"), "model": self.use_model,
-                "times": {k: round(v, 3) for k, v in out.times.items()},
+        settings = {**(self.guidance_defaults if mode == "cells" else {}), **guidance_overrides(mode, opts)}
+        pp = opts.get("placer_params")
+        res = pipe.sample(design, seed=int(seed), guidance=mode, guidance_options=settings,
+                          steps=int(opts.get("steps", 20)), candidates=int(opts.get("candidates", self.candidates)),
+                          proxy=opts.get("proxy", "legal_macro_hpwl"),
+                          placer_params=PlacerParams.from_dict(dict(pp)) if pp else None,
+                          record_path=bool(opts.get("gif")))
+        placed = macros_only(design, res.placement)
+        info = {"macros": int(res.graph["cell"].movable.sum()), **res.info,
                 "ignored_options": sorted(set(opts) - KNOWN)}
         if opts.get("gif"):
-            work_dir = Path(work_dir)
-            info["gif"] = str(save_gif(graph, out.path, work_dir / "macrodiff_path.gif"))
+            info["gif"] = str(save_gif(res.graph, res.output.path, Path(work_dir) / "macrodiff_path.gif"))
         info["seconds"] = round(time.perf_counter() - t0, 3)
         info["cpu_seconds"] = round(time.process_time() - c0, 3)
-        params = {"ckpt": str(ckpt) if self.use_model else None, "seed": int(seed), "device": str(dev),
-                  "ddim_steps": steps, "guidance_mode": mode, "guidance": guides[0].config.to_dict(),
-                  "model": ck["config"]["model"] if ck else None}
-        return MethodResult(placed, params, info)
+        return MethodResult(placed, res.params, info)
 
 
 def guidance_overrides(mode: str, opts: dict) -> dict:
     """The guidance settings a user may override (``guidance_steps`` means placer iterations per DDIM
-    step for ``cells``, Adam steps K otherwise)."""
+    step for ``cells``, Adam steps K otherwise); None where not given."""
     if mode == "cells":
         if opts.get("guidance_lr") is not None:
             from macrodiff.errors import MacroDiffError
@@ -103,10 +80,11 @@ def guidance_overrides(mode: str, opts: dict) -> dict:
 class MacroDiffPaperMethod(MacroDiffMethod):
     name = "macrodiff-paper"
     guidance = "full"
+    uses_builtin_placer = False  # the paper's guidance is macro-level Adam, no placer
     default_ckpt = PAPER_CKPT
 
 
 class GuidanceOnlyMethod(MacroDiffMethod):
     name = "guidance-only"
     use_model = False
-    guidance_defaults = {"anchor": 0.0}  # no model, no sample to pull toward
+    needs_model = False

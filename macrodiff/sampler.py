@@ -32,13 +32,134 @@ class SampleOutput:
     info: dict = field(default_factory=dict)
 
 
-class MacroDiffPipeline:
-    """model + scheduler + guidance; ``__call__`` samples one placement of one graph."""
+@dataclass
+class DesignSample:
+    """What :meth:`MacroDiffPipeline.sample` returns: the chosen placement (movable macros placed as
+    sampled: the flow's legalize stage reports what legalizing them costs), its graph and denoising output,
+    the effective parameters and a report (every candidate's score, CPU seconds of all of them)."""
 
-    def __init__(self, model: MacroDiffModel, scheduler: DDIMScheduler, guidance: PhysicsGuidance | None = None):
-        self.model = model.eval()
+    placement: Placement
+    graph: HeteroData
+    output: SampleOutput
+    params: dict
+    info: dict
+
+
+PROXIES = ("legal_macro_hpwl", "cells", "none")
+
+
+def candidate_seed(seed: int, k: int) -> int:
+    """Candidate k of a seed: k = 0 is the seed itself (one candidate reproduces a plain sample)."""
+    return int(seed) if k == 0 else int(np.random.SeedSequence([int(seed), k]).generate_state(1)[0] >> 1)
+
+
+def legalize_candidate(design: Design, placed: Placement) -> tuple[Placement, dict]:
+    """The candidate's macros legalized by the flow's macro legalizer, and what that cost."""
+    from flow.macrolegal import legalize_macros
+    from flow.metrics import macro_hpwl
+
+    overlap = macro_overlap_pct(design, placed)
+    lg = legalize_macros(design, placed)
+    return lg.placement, {"macro_hpwl": macro_hpwl(design, lg.placement), "overlap_pct_before": overlap,
+                          "displacement_total": float(lg.displacement_total),
+                          "displacement_max": float(lg.displacement_max), "moved": int(lg.moved)}
+
+
+def macro_overlap_pct(design: Design, placement: Placement) -> float:
+    """Pairwise overlap area among the macros (movable and fixed), in % of the core area."""
+    from macrodiff.physics import overlap_area
+
+    g = build_graph(design, placement)
+    return 100.0 * float(overlap_area(g, g["cell"].pos.double())) / 4.0
+
+
+class MacroDiffPipeline:
+    """model + scheduler (none: the guidance alone from random centres); ``from_pretrained`` loads a
+    checkpoint, :meth:`sample` places the macros of one design (best of ``candidates``), ``__call__``
+    runs the denoising loop on one graph."""
+
+    def __init__(self, model: MacroDiffModel | None, scheduler: DDIMScheduler | None,
+                 guidance: PhysicsGuidance | None = None, *, checkpoint: dict | None = None,
+                 device: torch.device | None = None):
+        self.model = model.eval() if model is not None else None
         self.scheduler = scheduler
         self.guidance = guidance
+        self.checkpoint = checkpoint or {}
+        self.ckpt_path: Path | None = None
+        self.device = device or (next(model.parameters()).device if model is not None else torch.device("cpu"))
+
+    @classmethod
+    def from_pretrained(cls, ckpt: str | Path | None, device: str | torch.device | None = None
+                        ) -> MacroDiffPipeline:
+        """The pipeline of a checkpoint file (None: no model, the guidance alone) on ``device``
+        (default: CUDA when available)."""
+        from macrodiff.checkpoint import load_checkpoint
+        from macrodiff.train import default_device
+
+        dev = default_device(None if device is None else str(device))
+        if ckpt is None:
+            return cls(None, None, device=dev)
+        model, sched, ck = load_checkpoint(Path(ckpt), dev)
+        pipe = cls(model, sched, checkpoint=ck, device=dev)
+        pipe.ckpt_path = Path(ckpt)
+        return pipe
+
+    def sample(self, design: Design, *, seed: int = 0, guidance: str = "cells", guidance_options: dict | None = None,
+               steps: int = 20, candidates: int = 1, proxy: str = "legal_macro_hpwl", placer_params=None,
+               record_path: bool = True) -> DesignSample:
+        """Macro positions of ``design``: ``candidates`` samples (model + guidance, or the guidance alone),
+        each ranked by ``proxy`` (``legal_macro_hpwl``: the macro-level HPWL of its macros once legalized;
+        ``cells``: the HPWL of the clustered netlist placed around them, :meth:`CellGuidance.cells_proxy`;
+        ``none``: the first), the best returned as sampled. Every candidate's CPU counts."""
+        from macrodiff.guidance import make_guidance
+
+        if candidates < 1:
+            raise MacroDiffError(f"candidates must be >= 1, got {candidates}")
+        if proxy not in PROXIES:
+            raise MacroDiffError(f"proxy must be one of {PROXIES}, got {proxy!r}")
+        options = {k: v for k, v in (guidance_options or {}).items() if v is not None}
+        if self.model is None and guidance == "cells":
+            options.setdefault("anchor", 0.0)  # no model, no sample to pull the macros toward
+        c0 = time.process_time()
+        best, rows = None, []
+        for k in range(candidates):
+            ck0 = time.process_time()
+            sk = candidate_seed(seed, k)
+            torch.manual_seed(sk)
+            guides = []
+
+            def factory(graph, sk=sk, guides=guides):
+                g = make_guidance(design, graph, guidance, seed=sk, device=str(self.device),
+                                  placer_params=placer_params, **options)
+                guides.append(g)
+                return g
+
+            placed, out, graph = sample_design(design, self if self.model is not None else None, seed=sk,
+                                               num_inference_steps=steps, guidance_factory=factory,
+                                               record_path=record_path)
+            row = {"candidate": k, "seed": sk, **getattr(guides[0], "summary", {})}
+            score = float(k)
+            if proxy != "none":  # scored legalized; returned as sampled (the flow legalizes it)
+                legal_p, legal = legalize_candidate(design, placed)
+                row["legalization"] = legal
+                score = legal["macro_hpwl"]
+                if proxy == "cells":
+                    score = row["cells_hpwl"] = guides[0].cells_proxy(legal_p)
+            row.update(score=score, cpu_s=round(time.process_time() - ck0, 3))
+            rows.append(row)
+            if best is None or score < best[0]:
+                best = (score, placed, out, graph, guides[0], k)
+        score, placed, out, graph, guide, k = best
+        params = {"seed": int(seed), "ddim_steps": steps, "guidance_mode": guidance, "candidates": candidates,
+                  "proxy": proxy, "guidance": guide.config.to_dict(), "model": self.model_config(),
+                  "ckpt": str(self.ckpt_path) if self.ckpt_path else None, "device": str(self.device)}
+        info = {"chosen": k, "candidates": rows, "cpu_seconds_all": round(time.process_time() - c0, 3),
+                "times": {key: round(v, 3) for key, v in out.times.items()}, "model": self.model is not None,
+                "ckpt_step": self.checkpoint.get("step")}
+        return DesignSample(placed, graph, out, params, info)
+
+    def model_config(self) -> dict | None:
+        return self.checkpoint.get("config", {}).get("model") if self.checkpoint else None
 
     @staticmethod
     def check_inputs(data: HeteroData, num_inference_steps: int) -> None:
@@ -55,6 +176,8 @@ class MacroDiffPipeline:
         """One sample; ``guidance`` (e.g. a per-design one) replaces the pipeline's for this call."""
         self.check_inputs(data, num_inference_steps)
         guidance = self.guidance if guidance is None else guidance
+        if self.model is None:
+            raise MacroDiffError("this pipeline has no model: sample() runs the guidance alone")
         dev = next(self.model.parameters()).device
         data = data.to(dev)
         sched = self.scheduler
@@ -103,7 +226,7 @@ def guide_from_random(data: HeteroData, guidance, *, num_steps: int = 20, genera
 
 def sample_design(design: Design, pipeline: MacroDiffPipeline | None, *, seed: int = 0,
                   num_inference_steps: int = 20, placement: Placement | None = None,
-                  guidance_factory=None) -> tuple[Placement, SampleOutput, HeteroData]:
+                  guidance_factory=None, record_path: bool = True) -> tuple[Placement, SampleOutput, HeteroData]:
     """Sample the movable macros of ``design``; returns (placement, output, graph).
 
     ``guidance_factory(graph)`` builds a per-design guidance that replaces the pipeline's; with no
@@ -116,9 +239,11 @@ def sample_design(design: Design, pipeline: MacroDiffPipeline | None, *, seed: i
     if pipeline is None:
         if guidance is None:
             raise MacroDiffError("guidance alone needs a guidance")
-        out = guide_from_random(graph, guidance, num_steps=num_inference_steps, generator=gen)
+        out = guide_from_random(graph, guidance, num_steps=num_inference_steps, generator=gen,
+                                record_path=record_path)
     else:
-        out = pipeline(graph, num_inference_steps=num_inference_steps, generator=gen, guidance=guidance)
+        out = pipeline(graph, num_inference_steps=num_inference_steps, generator=gen, guidance=guidance,
+                       record_path=record_path)
     out.times["setup_s"] = round(time.perf_counter() - t0 - sum(out.times.values()), 3)
     placed = placement_from_positions(design, graph, out.positions, placement)
     out.times["total_s"] = time.perf_counter() - t0

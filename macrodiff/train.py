@@ -2,7 +2,7 @@
 
 A checkpoint is one ``.pt`` holding ``config`` (model + scheduler + training JSON-able dicts), the
 weights (``model`` and ``ema``), the optimizer state, the step and the loss history; a PNG of the
-loss curve is written beside it. ``load_checkpoint`` rebuilds model and scheduler from the config.
+loss curve is written beside it. ``macrodiff.checkpoint.load_checkpoint`` rebuilds model and scheduler from the config.
 """
 
 from __future__ import annotations
@@ -18,13 +18,12 @@ import numpy as np
 import torch
 from torch_geometric.data import HeteroData
 
-from macrodiff.dataset import atomic_save, load_dataset, safe_load
-from macrodiff.errors import CheckpointError, MacroDiffError
+from macrodiff.checkpoint import FORMAT, load_checkpoint
+from macrodiff.dataset import atomic_save, load_dataset
+from macrodiff.errors import MacroDiffError
 from macrodiff.graph import C2N, N2C, collate, graph_index
 from macrodiff.model import MacroDiffModel, ModelConfig
 from macrodiff.scheduler import DDIMScheduler, SchedulerConfig
-
-FORMAT = "macrodiff-ckpt-1"
 
 
 @dataclass
@@ -46,11 +45,14 @@ class TrainConfig:
 
 
 def default_device(device: str | None = None) -> torch.device:
-    if device in (None, "auto"):
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if device.startswith("cuda") and not torch.cuda.is_available():
-        raise MacroDiffError(f"device {device!r} requested but CUDA is not available")
-    return torch.device(device)
+    """The training / sampling device (:func:`flow.device.resolve_device`), its error a MacroDiffError."""
+    from flow.device import resolve_device
+    from flow.errors import FlowError
+
+    try:
+        return resolve_device(device)
+    except FlowError as exc:
+        raise MacroDiffError(str(exc)) from None
 
 
 def flip(g: HeteroData, fx: bool, fy: bool) -> HeteroData:
@@ -126,53 +128,18 @@ def save_loss_plot(losses: list[float], path: Path, eval_csv: Path | None = None
     tmp.replace(path)
 
 
-def load_checkpoint(path: Path, device: str | torch.device = "cpu", use_ema: bool = True
-                    ) -> tuple[MacroDiffModel, DDIMScheduler, dict]:
-    """(model in eval mode, scheduler, the raw checkpoint dict) from a checkpoint file."""
-    path = Path(path)
-    if not path.exists():
-        raise CheckpointError(f"{path}: checkpoint not found")
-    try:
-        ck = safe_load(path, "checkpoint")
-    except MacroDiffError as exc:
-        raise CheckpointError(str(exc)) from None
-    if not isinstance(ck, dict) or ck.get("format") != FORMAT or "config" not in ck:
-        raise CheckpointError(f"{path}: not a {FORMAT} checkpoint (no config inside)")
-    model = MacroDiffModel.from_config(ck["config"]["model"])
-    state = ck.get("ema") if use_ema and ck.get("ema") is not None else ck["model"]
-    state = {k: v.float() for k, v in state.items()}
-    try:
-        model.load_state_dict(state)
-    except RuntimeError as exc:
-        raise CheckpointError(f"{path}: weights do not match the config: {exc}") from None
-    sched = DDIMScheduler.from_config(ck["config"]["scheduler"])
-    return model.to(device).eval(), sched, ck
-
-
-def export_checkpoint(src: Path, dst: Path, half: bool = True) -> Path:
-    """A small inference checkpoint: config + EMA weights (fp16 if ``half``) + training summary."""
-    _, _, ck = load_checkpoint(src)
-    w = ck.get("ema") or ck["model"]
-    out = {"format": FORMAT, "config": ck["config"], "ema": {k: v.half() if half else v for k, v in w.items()},
-           "model": None, "step": ck["step"], "losses": ck["losses"], "info": ck.get("info", {})}
-    atomic_save(out, Path(dst))
-    return Path(dst)
-
-
 def holdout_eval(model: MacroDiffModel, sched: DDIMScheduler, design, step: int, seed: int = 0) -> dict:
     """Sample quality of the held-out design: macro-level HPWL of the unguided sample and of the
     sample with the default (cell-aware) guidance, with the design's own .pl beside them."""
     from flow.metrics import macro_hpwl
-    from macrodiff.bench import macro_overlap_pct
-    from macrodiff.guidance import DEFAULT_MODE, GuidanceConfig, PhysicsGuidance, make_guidance
-    from macrodiff.sampler import MacroDiffPipeline, sample_design
+    from macrodiff.guidance import DEFAULT_MODE
+    from macrodiff.sampler import MacroDiffPipeline, macro_overlap_pct
 
     t0 = time.perf_counter()
     model.eval()
-    pipe = MacroDiffPipeline(model, sched, PhysicsGuidance(GuidanceConfig(mode="none")))
-    unguided, _, _ = sample_design(design, pipe, seed=seed)
-    guided, _, _ = sample_design(design, pipe, seed=seed,
-                                 guidance_factory=lambda g: make_guidance(design, g, DEFAULT_MODE, seed=seed))
+    pipe = MacroDiffPipeline(model, sched)
+    unguided = pipe.sample(design, seed=seed, guidance="none", proxy="none", record_path=False).placement
+    guided = pipe.sample(design, seed=seed, guidance=DEFAULT_MODE, proxy="none", record_path=False).placement
     return {"step": step, "design": design.name, "unguided_macro_hpwl": macro_hpwl(design, unguided),
             "guided_macro_hpwl": macro_hpwl(design, guided), "guided_overlap_pct": macro_overlap_pct(design, guided),
             "initial_macro_hpwl": macro_hpwl(design), "seconds": round(time.perf_counter() - t0, 2)}

@@ -29,8 +29,14 @@ class MethodResult:
 
 @runtime_checkable
 class MacroMethod(Protocol):
+    """A method's capabilities are optional class attributes, read only through :func:`capabilities`:
+    ``places_cells`` (returns a full placement, see the module docstring), ``uses_placer`` (its sample
+    runs the seed's cell placer, DREAMPlace or built-in: it gets ``placer``, ``placer_params`` and
+    ``timeout`` in its options), ``uses_builtin_placer`` (its sample runs the built-in placer's
+    operators whatever the seed's placer: it gets ``placer_params``), ``needs_model`` (it reads a
+    checkpoint). The sample stage's code identity follows from them."""
+
     name: str
-    # optional class attribute `places_cells: bool` (default False): see the module docstring
 
     def sample(self, design: Design, *, seed: int, device: str, work_dir: Path, options: dict) -> MethodResult: ...
 
@@ -45,6 +51,19 @@ def macros_only(design: Design, placement: Placement, movable: np.ndarray | None
     return out
 
 
+@dataclass(frozen=True)
+class Capabilities:
+    places_cells: bool = False
+    uses_placer: bool = False
+    uses_builtin_placer: bool = False
+    needs_model: bool = False
+
+
+def capabilities(method: object) -> Capabilities:
+    """What `method` declares (see :class:`MacroMethod`); False for what it does not."""
+    return Capabilities(**{k: bool(getattr(method, k, False)) for k in Capabilities.__dataclass_fields__})
+
+
 def places_cells(method: object) -> bool:
     """Whether `method` returns a full placement (macros and cells) that the flow must not re-place."""
-    return bool(getattr(method, "places_cells", False))
+    return capabilities(method).places_cells

@@ -14,7 +14,8 @@ import numpy as np
 import torch
 
 from flow.design import Design, Placement
-from flow.errors import PlacementError
+from flow.device import resolve_device
+from flow.errors import FlowError, PlacementError
 from flow.metrics import hpwl
 from flow.placer.detailed import detailed_place
 from flow.placer.global_place import global_place
@@ -37,12 +38,11 @@ class PlaceResult:
 
 
 def pick_device(device: str | None) -> torch.device:
-    if device is None:
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    dev = torch.device(device)
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise PlacementError(f"device {device!r} requested but CUDA is not available")
-    return dev
+    """The placer's device (:func:`flow.device.resolve_device`), a CUDA one that is absent a PlacementError."""
+    try:
+        return resolve_device(device)
+    except FlowError as exc:
+        raise PlacementError(str(exc)) from None
 
 
 def _check_input(design: Design, p: Placement) -> None:

@@ -59,13 +59,55 @@ def _trimmed_mean(a: np.ndarray) -> float:
     return float(s[lo:hi].mean())
 
 
+@dataclass(frozen=True)
+class Selection:
+    """Movable nodes of one :class:`GlobalPlacer` picked by :meth:`GlobalPlacer.select`."""
+
+    nodes: np.ndarray  # design node indices
+    index: torch.Tensor  # their slots in the placer's movable order, on its device
+    slots: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.nodes)
+
+
+class StepControl:
+    """What an ``on_step`` hook sees after one Nesterov iteration: the iteration number, the selected
+    nodes' centres, and :meth:`pull`, which moves both of Nesterov's sequences, so that the move
+    survives the momentum."""
+
+    def __init__(self, opt, iteration: int):
+        self._opt, self.iteration = opt, iteration
+
+    def centres(self, sel: Selection) -> torch.Tensor:
+        """Centres [2, n] of the selected nodes (the placer's dtype and device)."""
+        return self._opt.u[:, sel.index]
+
+    def pull(self, sel: Selection, goal, fraction: float | torch.Tensor) -> None:
+        """Move the selected nodes ``fraction`` of the way to centres ``goal`` [2, n] (1: onto them;
+        a tensor [n] or [2, n] gives each node or axis its own). ``goal`` may be a function of the
+        nodes' centres [2, n] that returns the goal, evaluated for each of Nesterov's sequences."""
+        for z in (self._opt.u, self._opt.v):
+            c = z[:, sel.index]
+            target = goal(c) if callable(goal) else goal
+            z[:, sel.index] = c + fraction * (target - c)
+
+
 class GlobalPlacer:
-    """One global placement problem that can run in several legs (``run``), so a caller may move some
-    nodes between legs (``set_centres``): the density weight, gamma, fillers and the iteration count
-    carry over; each leg starts a fresh Nesterov from the current positions.
+    """One global placement problem that can run in several legs (``run``): the density weight, gamma,
+    fillers and the iteration count carry over; each leg starts a fresh Nesterov from the current
+    positions.
 
     The nodes of the bool mask `movable` start at the core centre unless `init` gives lower-left
     positions; `lam_init` then sets the starting density weight (for a placement already spread).
+
+    The hook API (what a method such as MacroDiff+ may use; nothing else of the placer's state is
+    public): :meth:`select` a subset of the movable nodes once, then read or set its centres
+    (:meth:`positions`, :meth:`move`) and sizes (:meth:`sizes`) between legs; ``run(n, on_step=hook)``
+    calls ``hook(StepControl)`` after every iteration, which may read the subset's centres and pull it
+    toward goals (:class:`StepControl`); :attr:`density_weight`, :attr:`overflow`, :attr:`hpwl` and
+    ``iterations`` say where the run stands; :func:`second_leg` goes on from a placement on another
+    netlist (declustered cells, legal macros) at a given density weight.
     """
 
     def __init__(self, design: Design, placement: Placement, movable: np.ndarray, params: PlacerParams, *,
@@ -184,17 +226,52 @@ class GlobalPlacer:
         p = self.params
         self.state["gamma"] = p.gamma * self.bin_size * 10 ** (p.gamma_k * overflow + p.gamma_b)
 
-    def centres(self) -> torch.Tensor:
-        """Current centres [2, n_mov] of the movable nodes (order of ``netlist.mov_idx``)."""
-        return self.v[:, : self.n_mov]
+    def select(self, nodes: np.ndarray) -> Selection:
+        """A handle on the movable design ``nodes`` (node indices), for the hook API; an error names a
+        node that is not movable here."""
+        nodes = np.asarray(nodes, dtype=np.int64).reshape(-1)
+        mov = self.netlist.mov_idx
+        slots = np.searchsorted(mov, nodes)
+        bad = (slots >= len(mov)) | (mov[np.minimum(slots, len(mov) - 1)] != nodes) if len(mov) else nodes >= 0
+        if np.any(bad):
+            raise FlowError(f"node {int(nodes[np.argmax(bad)])} is not movable in this global placement")
+        return Selection(nodes, torch.as_tensor(slots, dtype=torch.long, device=self.device), slots)
 
-    def set_centres(self, slots: np.ndarray, cx: np.ndarray, cy: np.ndarray) -> None:
-        """Move the movable nodes at ``slots`` (indices into ``netlist.mov_idx``) to centres (cx, cy)."""
+    def positions(self, sel: Selection) -> np.ndarray:
+        """Centres [2, n] (float64) of the selected nodes now."""
+        return self.v[:, sel.index].detach().cpu().double().numpy()
+
+    def move(self, sel: Selection, cx: np.ndarray, cy: np.ndarray) -> None:
+        """Move the selected nodes to centres (cx, cy) before the next leg (kept inside the core)."""
         v = self.v.clone()
-        s = torch.as_tensor(np.asarray(slots), dtype=torch.long, device=v.device)
-        v[0, s] = torch.as_tensor(np.asarray(cx), dtype=v.dtype, device=v.device)
-        v[1, s] = torch.as_tensor(np.asarray(cy), dtype=v.dtype, device=v.device)
+        v[0, sel.index] = torch.as_tensor(np.asarray(cx), dtype=v.dtype, device=v.device)
+        v[1, sel.index] = torch.as_tensor(np.asarray(cy), dtype=v.dtype, device=v.device)
         self.v = self.project(v)
+
+    def sizes(self, sel: Selection) -> np.ndarray:
+        """Widths and heights [2, n] of the selected nodes (as this placer sees them: orientation N)."""
+        return np.stack([self.w_np[sel.slots], self.h_np[sel.slots]])
+
+    @property
+    def device(self) -> torch.device:
+        return self.netlist.mov_w.device
+
+    @property
+    def dtype(self) -> torch.dtype:
+        return self.netlist.mov_w.dtype
+
+    @property
+    def density_weight(self) -> float:
+        return float(self.state["lam"])
+
+    @property
+    def overflow(self) -> float:
+        return float(self.state["overflow"])
+
+    @property
+    def hpwl(self) -> float:
+        """The WA model's HPWL at the last evaluation (the placer's own figure, not the exact one)."""
+        return float(self.state["hpwl"])
 
     @property
     def converged(self) -> bool:
@@ -202,7 +279,7 @@ class GlobalPlacer:
 
     def run(self, iterations: int, bar=None, on_step=None) -> int:
         """Up to ``iterations`` more Nesterov iterations (fewer when the stop rule holds); returns how many.
-        ``on_step(opt, iteration)`` runs after every step; it may move ``opt.u`` / ``opt.v`` in place."""
+        ``on_step(StepControl)`` runs after every step (the hook API: it may pull selected nodes)."""
         p, state = self.params, self.state
         if self.n_mov == 0 or iterations <= 0:
             return 0
@@ -214,7 +291,7 @@ class GlobalPlacer:
             done += 1
             opt.step()
             if on_step is not None:
-                on_step(opt, it)
+                on_step(StepControl(opt, it))
             hp, ov = state["hpwl"], state["overflow"]
             if not math.isfinite(hp) or not math.isfinite(ov):
                 raise PlacementError(f"global placement diverged at iteration {it} (HPWL {hp}, overflow {ov})")
@@ -286,3 +363,12 @@ def global_place(design: Design, placement: Placement, movable: np.ndarray, para
     if bar is not None:
         bar.close()
     return gp.result()
+
+
+def second_leg(design: Design, placement: Placement, movable: np.ndarray, params: PlacerParams, *, seed: int,
+               device: torch.device, density_weight: float | None, logf=None) -> GlobalPlacer:
+    """A global placement that goes on from where ``placement`` has the nodes of ``movable`` (spread
+    already: after a first leg, declustered, around macros just legalized) at ``density_weight``
+    (None: the placer's own initial rule). Call ``run`` on it."""
+    return GlobalPlacer(design, placement, movable, params, seed=seed, device=device, logf=logf,
+                        init=(placement.x[movable], placement.y[movable]), lam_init=density_weight)

@@ -33,11 +33,9 @@ Echo = Callable[[str], None]
 
 
 def default_device() -> str:
-    try:
-        import torch
-    except ImportError:
-        return "cpu"
-    return "cuda" if torch.cuda.is_available() else "cpu"
+    from flow.device import resolve_device
+
+    return resolve_device(None).type
 
 
 def seed_dir(out: Path, design: str, method: str, seed: int) -> Path:

@@ -13,7 +13,7 @@ import numpy as np
 
 from flow.design import Placement
 from flow.errors import FlowError, PlacementError
-from flow.methods.base import places_cells
+from flow.methods.base import capabilities, places_cells
 from flow.stages.repair import outside_core
 
 if TYPE_CHECKING:
@@ -35,8 +35,11 @@ def _moved(a: Placement, b: Placement, mask: np.ndarray, tol: float = 1e-6) -> n
 # ----- sample ------------------------------------------------------------------------------------
 def sample_request(ctx: SeedContext) -> dict:
     opts = {k: v for k, v in ctx.cfg.method_options().items() if v is not None}
-    if getattr(ctx.method, "uses_placer", False):
+    caps = capabilities(ctx.method)
+    if caps.uses_placer:
         opts.update(placer=ctx.placer, placer_params=ctx.cfg.placer_params, timeout=ctx.cfg.timeout)
+    elif caps.uses_builtin_placer and ctx.cfg.placer_params:
+        opts.update(placer_params=ctx.cfg.placer_params)
     return {"method": ctx.cfg.method, "seed": ctx.seed, "device": ctx.device, "options": opts}
 
 
@@ -64,7 +67,7 @@ def by_method(ctx: SeedContext) -> str | None:
     """Why the legalize and place stages pass the sample through, or None when they run."""
     if not places_cells(ctx.method):
         return None
-    placer = f" by {ctx.placer}" if getattr(ctx.method, "uses_placer", False) else ""
+    placer = f" by {ctx.placer}" if capabilities(ctx.method).uses_placer else ""
     return (f"method {ctx.cfg.method!r} placed macros and cells together{placer} in its sample stage "
             f"(legalized and detail-placed there); not moved again")
 
@@ -253,7 +256,10 @@ def sample_code(ctx: SeedContext) -> tuple[str, ...]:
     placer it runs for a method that runs one (`dreamplace-mixed`)."""
     mod = type(ctx.method).__module__
     own = (mod,) if mod.startswith("flow.") else (mod.split(".")[0],)
-    return own + placer_code(ctx) if getattr(ctx.method, "uses_placer", False) else own
+    caps = capabilities(ctx.method)
+    if caps.uses_placer:
+        return own + placer_code(ctx)
+    return own + ("flow.placer",) if caps.uses_builtin_placer else own
 
 
 def legalize_code(ctx: SeedContext) -> tuple[str, ...]:

@@ -31,7 +31,7 @@ def test_cells_guidance_from_random_spreads_and_shortens(small_design):
     assert out.positions.abs().max() <= 1.0
     assert macro_hpwl(d, placed) < macro_hpwl(d, start)
     # the placer's stop rule held: clusters and macros spread to the density target
-    assert guide.placer.state["overflow"] <= guide.placer.params.stop_overflow
+    assert guide.placer.overflow <= guide.placer.params.stop_overflow
     assert len(out.path) == 5
 
 
@@ -48,7 +48,7 @@ def test_cells_guidance_legs_at_every_step(small_design, tiny_config):
     placed, out, g = sample_design(small_design, pipe, seed=0, num_inference_steps=6, guidance_factory=factory)
     gp = guides[0].placer
     assert gp.iterations > 5 * 5  # five legs of 5, then the last leg until the stop rule
-    assert gp.state["overflow"] <= gp.params.stop_overflow
+    assert gp.overflow <= gp.params.stop_overflow
     assert len(out.path) == 6
     assert "setup_s" in out.times
 
@@ -84,7 +84,7 @@ def test_cells_guidance_flat_netlist_places_every_cell_with_the_macros(small_des
     assert guide.placer.n_mov == int((d.cell_mask & d.movable).sum() + g["cell"].movable.sum())
     out = guide_from_random(g, guide, num_steps=4, generator=torch.Generator().manual_seed(0))
     assert macro_hpwl(d, placement_from_positions(d, g, out.positions)) < macro_hpwl(d, start)
-    assert guide.placer.state["overflow"] <= guide.placer.params.stop_overflow
+    assert guide.placer.overflow <= guide.placer.params.stop_overflow
 
 
 def test_model_weight_power_blends_x0_hat_with_the_placers_macros(small_design):

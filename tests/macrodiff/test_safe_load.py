@@ -6,9 +6,9 @@ import pickle
 
 import pytest
 
+from macrodiff.checkpoint import load_checkpoint
 from macrodiff.dataset import load_dataset
 from macrodiff.errors import CheckpointError, MacroDiffError
-from macrodiff.train import load_checkpoint
 
 
 class _Payload:

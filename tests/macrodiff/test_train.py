@@ -6,11 +6,11 @@ import torch
 from click.testing import CliRunner
 
 from flow.generate import generate_design, write_generated
+from macrodiff.checkpoint import load_checkpoint
 from macrodiff.cli import main
 from macrodiff.graph import build_graph, collate
 from macrodiff.model import MacroDiffModel
 from macrodiff.scheduler import DDIMScheduler
-from macrodiff.train import load_checkpoint
 
 
 def test_one_step_lowers_loss(small_design, other_design, tiny_config):

@@ -32,8 +32,8 @@ def _placer(**kw) -> GlobalPlacer:
 def test_density_weight_never_falls_below_its_start():
     # a tiny ref_hpwl: every HPWL rise cuts the weight by 0.95, so the rule alone would sink it
     gp = _placer(max_iterations=300, ref_hpwl=1.0)
-    lam0, seen = gp.state["lam"], []
-    gp.run(300, on_step=lambda opt, it: seen.append(gp.state["lam"]))
+    lam0, seen = gp.density_weight, []
+    gp.run(300, on_step=lambda step: seen.append(gp.density_weight))
     assert min(seen) == lam0 and max(seen) > lam0
     assert any(a > lam0 and b == lam0 for a, b in zip(seen, seen[1:], strict=False))  # back to the floor
 

@@ -1,0 +1,50 @@
+"""The one MacroDiff+ pipeline: from_pretrained, sample (best of K by its proxy, every candidate's CPU
+counted), and the model changes the result."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from macrodiff.errors import MacroDiffError
+from macrodiff.method import DEFAULT_CKPT, GuidanceOnlyMethod, MacroDiffMethod
+from macrodiff.sampler import MacroDiffPipeline, candidate_seed
+
+FAST = {"clusters": 32, "max_iterations": 60, "flat_max_iterations": 20}
+
+
+def test_candidate_zero_is_the_seed_itself():
+    assert candidate_seed(7, 0) == 7
+    assert len({candidate_seed(7, k) for k in range(5)}) == 5
+
+
+def test_best_of_k_keeps_the_lowest_score_and_counts_every_candidate(small_design):
+    pipe = MacroDiffPipeline.from_pretrained(DEFAULT_CKPT, "cpu")
+    res = pipe.sample(small_design, seed=0, guidance_options=FAST, steps=4, candidates=3, record_path=False)
+    rows = res.info["candidates"]
+    assert [r["candidate"] for r in rows] == [0, 1, 2]
+    scores = [r["score"] for r in rows]
+    assert res.info["chosen"] == int(np.argmin(scores))
+    assert res.info["cpu_seconds_all"] >= 0.9 * sum(r["cpu_s"] for r in rows)
+    assert all(r["legalization"]["displacement_max"] >= 0 for r in rows)
+    one = pipe.sample(small_design, seed=0, guidance_options=FAST, steps=4, candidates=1, record_path=False)
+    assert rows[0]["score"] == pytest.approx(one.info["candidates"][0]["score"])  # candidate 0 = the plain seed
+
+
+def test_the_model_changes_the_result(small_design):
+    """macrodiff and guidance-only differ only by the model: their macros must differ."""
+    opts = {"guidance_steps": None, "candidates": 1}
+    a = MacroDiffMethod().sample(small_design, seed=0, device="cpu", work_dir=".", options=opts)
+    b = GuidanceOnlyMethod().sample(small_design, seed=0, device="cpu", work_dir=".", options=opts)
+    m = small_design.macro_mask & small_design.movable
+    assert a.info["model"] and not b.info["model"]
+    assert np.abs(a.placement.x[m] - b.placement.x[m]).max() > 1.0
+
+
+def test_bad_requests_are_refused(small_design):
+    pipe = MacroDiffPipeline.from_pretrained(None, "cpu")
+    assert pipe.model is None
+    with pytest.raises(MacroDiffError, match="candidates"):
+        pipe.sample(small_design, candidates=0)
+    with pytest.raises(MacroDiffError, match="proxy"):
+        pipe.sample(small_design, proxy="magic")
