@@ -31,7 +31,8 @@ class MacroDiffMethod:
     needs_model = True
     uses_builtin_placer = True  # the cell-aware guidance runs the built-in placer's operators (hook API)
     default_ckpt = DEFAULT_CKPT
-    candidates = 1  # samples drawn per seed, the best by the pipeline's proxy kept
+    candidates = 2  # samples drawn per seed, the best by the pipeline's proxy kept (see benchmarks/results)
+    proxy = "place"
     guidance_defaults: dict = {}  # settings of this method's guidance (the user's options win)
 
     @property
@@ -52,7 +53,7 @@ class MacroDiffMethod:
         pp = opts.get("placer_params")
         res = pipe.sample(design, seed=int(seed), guidance=mode, guidance_options=settings,
                           steps=int(opts.get("steps", 20)), candidates=int(opts.get("candidates", self.candidates)),
-                          proxy=opts.get("proxy", "legal_macro_hpwl"),
+                          proxy=opts.get("proxy", self.proxy),
                           placer_params=PlacerParams.from_dict(dict(pp)) if pp else None,
                           record_path=bool(opts.get("gif")))
         placed = macros_only(design, res.placement)

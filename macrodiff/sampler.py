@@ -45,7 +45,7 @@ class DesignSample:
     info: dict
 
 
-PROXIES = ("legal_macro_hpwl", "cells", "none")
+PROXIES = ("place", "legal_macro_hpwl", "cells", "none")
 
 
 def candidate_seed(seed: int, k: int) -> int:
@@ -63,6 +63,19 @@ def legalize_candidate(design: Design, placed: Placement) -> tuple[Placement, di
     return lg.placement, {"macro_hpwl": macro_hpwl(design, lg.placement), "overlap_pct_before": overlap,
                           "displacement_total": float(lg.displacement_total),
                           "displacement_max": float(lg.displacement_max), "moved": int(lg.moved)}
+
+
+def placed_proxy(design: Design, legal: Placement, seed: int, placer_params, device) -> float:
+    """Exact HPWL once the built-in placer has placed and legalized the std cells around the legal
+    macros (global placement and legalization, no detailed placement): what the flow's place stage
+    will find, less its last few percent."""
+    from dataclasses import replace
+
+    from flow.placer.api import place
+    from flow.placer.params import PlacerParams
+
+    params = replace(placer_params or PlacerParams(), detailed=False)
+    return place(design, legal, seed=seed, device=str(device), params=params).hpwl
 
 
 def macro_overlap_pct(design: Design, placement: Placement) -> float:
@@ -105,11 +118,12 @@ class MacroDiffPipeline:
         return pipe
 
     def sample(self, design: Design, *, seed: int = 0, guidance: str = "cells", guidance_options: dict | None = None,
-               steps: int = 20, candidates: int = 1, proxy: str = "legal_macro_hpwl", placer_params=None,
+               steps: int = 20, candidates: int = 1, proxy: str = "place", placer_params=None,
                record_path: bool = True) -> DesignSample:
         """Macro positions of ``design``: ``candidates`` samples (model + guidance, or the guidance alone),
         each ranked by ``proxy`` (``legal_macro_hpwl``: the macro-level HPWL of its macros once legalized;
-        ``cells``: the HPWL of the clustered netlist placed around them, :meth:`CellGuidance.cells_proxy`;
+        ``place``: the exact HPWL once the built-in placer has placed and legalized the cells around them
+        (:func:`placed_proxy`); ``cells``: the HPWL of the clustered netlist placed around them;
         ``none``: the first), the best returned as sampled. Every candidate's CPU counts."""
         from macrodiff.guidance import make_guidance
 
@@ -145,6 +159,8 @@ class MacroDiffPipeline:
                 score = legal["macro_hpwl"]
                 if proxy == "cells":
                     score = row["cells_hpwl"] = guides[0].cells_proxy(legal_p)
+                elif proxy == "place":
+                    score = row["placed_hpwl"] = placed_proxy(design, legal_p, sk, placer_params, self.device)
             row.update(score=score, cpu_s=round(time.process_time() - ck0, 3))
             rows.append(row)
             if best is None or score < best[0]:
