@@ -67,14 +67,16 @@ def legalize_candidate(design: Design, placed: Placement) -> tuple[Placement, di
 
 def placed_proxy(design: Design, legal: Placement, seed: int, placer_params, device) -> float:
     """Exact HPWL once the built-in placer has placed and legalized the std cells around the legal
-    macros (global placement and legalization, no detailed placement): what the flow's place stage
-    will find, less its last few percent."""
+    macros (global placement to overflow 0.1 and one legalization order, no detailed placement): what
+    the flow's place stage will find, less its last few percent."""
     from dataclasses import replace
 
     from flow.placer.api import place
     from flow.placer.params import PlacerParams
 
-    params = replace(placer_params or PlacerParams(), detailed=False)
+    # cheaper than the flow's: one legalization order, global placement stopped at overflow 0.1
+    base = placer_params or PlacerParams()
+    params = replace(base, detailed=False, lg_order="center", stop_overflow=max(base.stop_overflow, 0.1))
     return place(design, legal, seed=seed, device=str(device), params=params).hpwl
 
 
