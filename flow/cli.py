@@ -42,19 +42,7 @@ class LazyGroup(click.Group):
         if target is None:
             return None
         module, attr = target.split(":")
-        try:
-            return getattr(importlib.import_module(module), attr)
-        except ModuleNotFoundError as exc:
-            if exc.name and exc.name.startswith("flow."):
-                return click.Command(name, help="(not available in this build)", callback=_unavailable(name))
-            raise
-
-
-def _unavailable(name: str):
-    def cb() -> None:
-        raise click.ClickException(f"command {name!r} is not available in this build")
-
-    return cb
+        return getattr(importlib.import_module(module), attr)
 
 
 @click.group(cls=LazyGroup)
@@ -70,7 +58,9 @@ def main() -> None:
     from flow.errors import FlowError
 
     try:
-        cli.main(standalone_mode=False)
+        rc = cli.main(standalone_mode=False)  # a command's click Exit(code) comes back as its code
+        if isinstance(rc, int) and rc:
+            sys.exit(rc)
     except click.exceptions.Abort:
         click.echo("aborted", err=True)
         sys.exit(130)

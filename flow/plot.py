@@ -65,12 +65,13 @@ def plot_placement(
     title: str | None = None,
     flylines: bool = False,
     hpwl: float | None = None,
-    legal: bool | None = None,
+    legal: bool | str | None = None,
     dpi: int = 150,
 ) -> Path:
     """Draw `placement` of `design` to `out_png` (written atomically); returns the path.
 
-    `hpwl` and `legal` go into the title; when None they are computed (exact HPWL, full legality check).
+    `hpwl` and `legal` go into the title; when None they are computed (exact HPWL, full legality check);
+    `legal="unchecked"` leaves legality out (a stage before finalize, which checks it once).
     """
     from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.figure import Figure
@@ -171,11 +172,15 @@ def plot_placement(
                              label=f"overlapping macros ({n_bad})"))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.0, -0.06), ncol=4, fontsize=7, frameon=False)
     head = title or d.name
-    status = "legal" if legal else "ILLEGAL"
+    status = "" if legal == "unchecked" else ("legal" if legal else "ILLEGAL")
     ax.set_title(f"{head}\nHPWL {hpwl:,.0f}   {status}   ({int(cells.sum())} cells, {len(macros)} macros)",
                  fontsize=10, color="black" if legal else "#b00020")
     fig.tight_layout()
+    return _save(fig, out_png, dpi)
 
+
+def _save(fig, out_png: str | Path, dpi: int) -> Path:
+    """Write the figure to `out_png` atomically (temporary file, then rename)."""
     out = Path(out_png)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
@@ -187,3 +192,40 @@ def plot_placement(
         Path(tmp).unlink(missing_ok=True)
         raise
     return out
+
+
+def plot_congestion(design: Design, placement: Placement | None, out_png: str | Path, title: str | None = None,
+                    gcells: int | None = None, tracks: float | None = None, dpi: int = 150) -> Path:
+    """The RUDY congestion map of a placement (flow.metrics.congestion; 1.0 = at routing capacity), the
+    macros outlined, ACE(10 %) and the peak in the title; written atomically."""
+    from matplotlib.collections import PolyCollection
+    from matplotlib.figure import Figure
+
+    from flow.metrics.congestion import DEFAULT_TRACKS, congestion_maps, congestion_metrics
+
+    d = design
+    p = d.placement if placement is None else placement
+    maps = congestion_maps(d, p, bins=gcells, tracks=tracks or DEFAULT_TRACKS)
+    m = congestion_metrics(maps)
+    xl, yl, xh, yh = maps.box
+    aspect = (yh - yl) / max(xh - xl, 1e-9)
+    fig = Figure(figsize=(7.0, min(max(0.85 * 6.0 * aspect, 3.0), 14.0) + 0.8), dpi=dpi)
+    ax = fig.add_subplot(1, 1, 1)
+    im = ax.imshow(maps.congestion.T, origin="lower", extent=(xl, xh, yl, yh), cmap="inferno", vmin=0.0,
+                   vmax=max(1.2, float(np.percentile(maps.congestion, 99.5))), interpolation="nearest")
+    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.02, label="RUDY congestion (demand / capacity)")
+    w, h = d.oriented_size(p.orient)
+    macros = np.flatnonzero(d.macro_mask)
+    if len(macros):
+        x, y = p.x[macros], p.y[macros]
+        quads = np.stack([np.stack([x, y], 1), np.stack([x + w[macros], y], 1),
+                          np.stack([x + w[macros], y + h[macros]], 1), np.stack([x, y + h[macros]], 1)], 1)
+        ax.add_collection(PolyCollection(quads, facecolors="none", edgecolors="#7fdbff", linewidths=0.5))
+    ax.set_xlim(xl, xh)
+    ax.set_ylim(yl, yh)
+    ax.set_aspect("equal")
+    grid = f"{m['gcells']}x{m['gcells']}, {m['tracks']:g} tracks"
+    ax.set_title(f"{title or d.name}\nACE(10%) {m['ace_10']:.3f}   peak {m['peak']:.3f}   "
+                 f"{m['overflow_gcells_pct']:.2g} % g-cells over   ({grid})", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, out_png, dpi)

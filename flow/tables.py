@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from flow.bookshelf.text import atomic_write_text
-from flow.stages.manifest import read_json
+from flow.stages.manifest import read_metrics
 from flow.stages.runner import RunConfig, SeedOutcome, resolve, run_tasks, seed_dir
 
 STAGE_NAMES = ("sample", "legalize", "place", "finalize", "evaluate")
@@ -39,8 +39,8 @@ def paper_table() -> pd.DataFrame:
 
 def is_complete(folder: Path, placer: str) -> bool:
     """A seed folder whose evaluate stage finished with status ok under the same placer."""
-    m = read_json(folder / "metrics.json")
-    return bool(m and m.get("status") == "ok" and m.get("placer") == placer
+    m = read_metrics(folder / "metrics.json")
+    return bool(m.get("status") == "ok" and m.get("placer") == placer
                 and (folder / "05-evaluate.manifest.json").exists())
 
 
@@ -68,15 +68,21 @@ def collect(runs: Path, designs: list[str], methods: list[str], seeds: list[int]
         for m in methods:
             for s in seeds:
                 folder = seed_dir(runs, d, m, s)
-                met = read_json(folder / "metrics.json") or {"status": "missing", "reason": "no metrics.json"}
+                met = read_metrics(folder / "metrics.json")
                 row = {"design": d, "method": m, "seed": s, "status": met.get("status"), "hpwl": met.get("hpwl"),
                        "hpwl_weighted": met.get("hpwl_weighted"), "macro_hpwl": met.get("macro_hpwl"),
                        "legal": met.get("legal"), "placer": met.get("placer"), "reason": met.get("reason", ""),
-                       "total_seconds": met.get("total_seconds"), **_repair_row(met)}
+                       "total_seconds": met.get("total_seconds"), **_repair_row(met), **_congestion_row(met)}
                 for st in STAGE_NAMES:
                     row[f"time_{st}"] = (met.get("stage_seconds") or {}).get(st)
                 rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _congestion_row(met: dict) -> dict:
+    """The seed's headline routability figures (top-10 % ACE and peak RUDY congestion), NaN when absent."""
+    c = met.get("congestion") or {}
+    return {"ace_10": c.get("ace_10", np.nan), "congestion_peak": c.get("peak", np.nan)}
 
 
 def _repair_row(met: dict) -> dict:
@@ -108,12 +114,17 @@ def summarize(per_seed: pd.DataFrame) -> pd.DataFrame:
                "best": h.min() if len(h) else np.nan, "worst": h.max() if len(h) else np.nan,
                "median": h.median() if len(h) else np.nan, "failures": int((g["status"] == "failed").sum()),
                "missing": int((g["status"] == "missing").sum()),
+               "corrupt": int((g["status"] == "corrupt").sum()),
                "placer": ",".join(sorted({str(p) for p in ok["placer"].dropna()})) or "-",
                "legal_all": bool(len(ok) and ok["legal"].eq(True).all()),
                **_repair_summary(ok)}
         for st in STAGE_NAMES:
             row[f"time_{st}_mean"] = pd.to_numeric(ok[f"time_{st}"], errors="coerce").mean()
         row["total_seconds_mean"] = pd.to_numeric(ok["total_seconds"], errors="coerce").mean()
+        for key in ("ace_10", "congestion_peak"):
+            v = pd.to_numeric(ok[key], errors="coerce").dropna() if key in ok else pd.Series(dtype=float)
+            row[f"{key}_mean"] = v.mean() if len(v) else np.nan
+            row[f"{key}_std"] = v.std(ddof=1) if len(v) > 1 else np.nan
         out.append(row)
     df = pd.DataFrame(out)
     if df.empty:
@@ -204,10 +215,32 @@ def table_context(summary: pd.DataFrame) -> dict:
     return _context(summary, latex=False)
 
 
-def render_markdown(summary: pd.DataFrame, notes: list[str] | None = None) -> str:
+METRICS = ("hpwl", "congestion")
+
+
+def render_markdown(summary: pd.DataFrame, notes: list[str] | None = None, metrics: tuple[str, ...] = ("hpwl",)
+                    ) -> str:
     from flow.stages.render import render
 
-    return render("table.md.j2", **_context(summary, latex=False), notes=list(notes or []))
+    text = render("table.md.j2", **_context(summary, latex=False), notes=list(notes or []))
+    return text + (congestion_markdown(summary) if "congestion" in metrics else "")
+
+
+def congestion_markdown(summary: pd.DataFrame) -> str:
+    """Top-10 % ACE (RUDY, flow.metrics.congestion) per design and method: mean ± std over the seeds."""
+    designs = list(dict.fromkeys(summary["design"]))
+    methods = list(dict.fromkeys(summary["method"]))
+    lines = ["", "## Congestion: top-10 % ACE (RUDY; mean ± std over the seeds; 1.0 = at routing capacity)", "",
+             "| Design | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)]
+    for d in designs:
+        s = summary[summary["design"] == d].set_index("method")
+        cells = []
+        for m in methods:
+            mean = s.loc[m, "ace_10_mean"] if m in s.index and "ace_10_mean" in s else np.nan
+            std = s.loc[m, "ace_10_std"] if m in s.index and "ace_10_std" in s else np.nan
+            cells.append("-" if pd.isna(mean) else f"{mean:.4f}" + ("" if pd.isna(std) else f" ± {std:.4f}"))
+        lines.append(f"| {d} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def render_latex(summary: pd.DataFrame) -> str:
@@ -217,34 +250,35 @@ def render_latex(summary: pd.DataFrame) -> str:
 
 
 def write_tables(summary: pd.DataFrame, per_seed: pd.DataFrame, out_csv: Path,
-                 notes: list[str] | None = None) -> dict[str, Path]:
+                 notes: list[str] | None = None, metrics: tuple[str, ...] = ("hpwl",)) -> dict[str, Path]:
     """table.csv (summary), table.seeds.csv (per seed), table.md (with `notes`), table.tex; all atomic."""
     out_csv = Path(out_csv)
     paths = {"csv": out_csv, "seeds": out_csv.with_suffix(".seeds.csv"), "md": out_csv.with_suffix(".md"),
              "tex": out_csv.with_suffix(".tex")}
     atomic_write_text(paths["csv"], summary.to_csv(index=False, float_format="%.6g"))
     atomic_write_text(paths["seeds"], per_seed.to_csv(index=False, float_format="%.6g"))
-    atomic_write_text(paths["md"], render_markdown(summary, notes))
+    atomic_write_text(paths["md"], render_markdown(summary, notes, metrics))
     atomic_write_text(paths["tex"], render_latex(summary))
     return paths
 
 
 def build_table(designs: list[str], methods: list[str], cfg: RunConfig, out_csv: Path, jobs: int = 1,
                 scheduler: str | None = None, *,
-                progress: bool = True, notes: list[str] | None = None,
+                progress: bool = True, notes: list[str] | None = None, metrics: tuple[str, ...] = ("hpwl",),
                 ) -> tuple[pd.DataFrame, pd.DataFrame, list[SeedOutcome], dict[str, Path]]:
     """Run what is missing, collect everything, write the tables (`notes` go into table.md)."""
     from flow.bookshelf.locate import find_aux
 
     ran = run_missing(designs, methods, cfg, jobs=jobs, progress=progress, scheduler=scheduler)
     names = [find_aux(d, cfg.benchmarks).stem for d in designs]
-    summary, per_seed, paths = table_of_runs(cfg.out, names, methods, cfg.seed_list(), out_csv, notes)
+    summary, per_seed, paths = table_of_runs(cfg.out, names, methods, cfg.seed_list(), out_csv, notes, metrics)
     return summary, per_seed, ran, paths
 
 
 def table_of_runs(runs: Path, designs: list[str], methods: list[str], seeds: list[int], out_csv: Path,
-                  notes: list[str] | None = None) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Path]]:
+                  notes: list[str] | None = None, metrics: tuple[str, ...] = ("hpwl",)
+                  ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Path]]:
     """Collect the finished seeds under ``runs`` (design names, method folder names) and write the tables."""
     per_seed = collect(runs, designs, methods, seeds)
     summary = summarize(per_seed)
-    return summary, per_seed, write_tables(summary, per_seed, out_csv, notes)
+    return summary, per_seed, write_tables(summary, per_seed, out_csv, notes, metrics)

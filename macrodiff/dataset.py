@@ -232,10 +232,35 @@ def load_dataset(root: Path) -> list[HeteroData]:
 def safe_load(path: Path, what: str):
     """``torch.load(..., weights_only=True)``: tensors and plain containers only, never code.
 
-    A file that needs more (a pickled object, a file from elsewhere that would run code) is refused
-    with an error naming the file."""
+    The zip archive's CRCs are checked first (torch itself does not): a corrupt file is a clear error,
+    not a model with garbage weights. A file that needs more than tensors (a pickled object, a file that
+    would run code) is refused with an error naming the file and what it is."""
+    check_archive(Path(path), what)
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # a truncated file, or one that is not plain tensors and containers
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise MacroDiffError(f"{path}: cannot read {what} safely (weights_only): {first}") from None
+        raise MacroDiffError(f"{path}: refused: not a {what} of plain tensors and values "
+                             f"({_first_reason(exc)}); it was not loaded, nothing in it ran") from None
+
+
+def check_archive(path: Path, what: str) -> None:
+    """A MacroDiffError naming ``path`` when it is not a zip archive whose members all match their CRC."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            bad = z.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError, NotImplementedError) as exc:
+        raise MacroDiffError(f"{path}: corrupt {what}: not a readable torch zip archive ({exc})") from None
+    except zlib.error as exc:
+        raise MacroDiffError(f"{path}: corrupt {what}: a member does not inflate ({exc})") from None
+    if bad is not None:
+        raise MacroDiffError(f"{path}: corrupt {what}: member {bad!r} fails its CRC check") from None
+
+
+def _first_reason(exc: Exception) -> str:
+    """The first line of ``exc``'s message, without torch's advice to load with weights_only=False
+    (which would defeat the very check that refused the file)."""
+    lines = [ln.strip() for ln in str(exc).strip().splitlines() if ln.strip()]
+    keep = [ln for ln in lines if "weights_only" not in ln and "WeightsUnpickler" not in ln]
+    return (keep or lines or [type(exc).__name__])[0][:300]

@@ -127,6 +127,11 @@ def _read_nodes(path: Path):
     if (width < 0).any() or (height < 0).any():
         bad = names[(width < 0) | (height < 0)][0]
         raise BookshelfError(path, f"node {bad} has a negative size", line_of_token(path, bad))
+    flat = ~terminal & ((width == 0) | (height == 0))  # a pin or pad may have no area; a cell or macro may not
+    if flat.any():
+        bad = names[flat][0]
+        raise BookshelfError(path, f"node {bad} is movable (not a terminal) but has zero width or height",
+                             line_of_token(path, bad))
     index = _check_unique(path, names, "node")
     return names, width, height, terminal, terminal_ni, index
 
@@ -616,8 +621,8 @@ def _fast_nodes(path: Path):
         raise Fallback
     if "NumTerminals" in counts and counts["NumTerminals"] != int(terminal.sum()):
         raise Fallback
-    if (width < 0).any() or (height < 0).any():
-        raise Fallback
+    if (width < 0).any() or (height < 0).any() or (~terminal & ((width == 0) | (height == 0))).any():
+        raise Fallback  # the reference parser names the node and its line
     table = NameTable.from_spans(tok, name_s, name_len)  # Fallback on a duplicate name
     return table.strings(tok, name_s, name_len), width, height, terminal, terminal_ni, table
 

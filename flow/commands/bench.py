@@ -252,6 +252,31 @@ def default_like() -> Path | None:
     return next((p for p in candidates if p.exists()), None)
 
 
+CONGESTION_LIMIT_S = 1.0  # RUDY at ISPD2005 scale (the adaptec1-like design, ~1M pins), one pass
+
+
+def run_congestion(work: Path, like: Path, repeat: int, seed: int) -> dict:
+    """RUDY maps + contest metrics on the adaptec1-like design (its generator's reference placement),
+    best of ``repeat`` wall times, in this process after one warm-up."""
+    import platform
+
+    from flow.bookshelf import read_design, read_placement
+    from flow.metrics.congestion import congestion
+
+    aux, _ = ensure_design(work, "adaptec1_like", {"like": like, "seed": seed, **ADAPTEC1})
+    d = read_design(aux)
+    ref = aux.with_name(f"{aux.stem}.ref.pl")
+    p = read_placement(ref, d) if ref.is_file() else d.placement
+    congestion(d, p)  # warm-up (imports, page faults)
+    times = [_timed(lambda: congestion(d, p)) for _ in range(repeat)]
+    best = min(times)
+    m = congestion(d, p)
+    return {"suite": "congestion", "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+            "limit_seconds": CONGESTION_LIMIT_S,
+            "results": [{"design": "adaptec1_like", "pins": int(d.num_pins), "nets": int(d.num_nets),
+                         "seconds": best[0], "cpu_seconds": best[1], **m}]}
+
+
 def run_placer(designs: list[str], mode: str, work: Path, seed: int, device: str) -> dict:
     """The placer suite: `flow.placer.bench.run_placer_bench` (one fresh 1-thread `flow place` process
     per design and placer: the built-in one, then DREAMPlace when installed, side by side)."""
@@ -295,7 +320,8 @@ def placer_table(result: dict) -> str:
 
 
 @click.command()
-@click.option("--suite", type=click.Choice(["io", "placer"]), default="io", show_default=True, help="Which benchmark.")
+@click.option("--suite", type=click.Choice(["io", "placer", "congestion"]), default="io", show_default=True,
+              help="Which benchmark.")
 @click.option("--large", is_flag=True, help="Also the bigblue4-scale design (~2.2M nodes, 8.9M pins; minutes, GBs).")
 @click.option("--no-adaptec1", is_flag=True, help="Skip the adaptec1-like design.")
 @click.option("--like", type=click.Path(dir_okay=False, exists=True), default=None,
@@ -319,6 +345,19 @@ def bench(suite, large, no_adaptec1, like, work, repeat, seed, mode, designs, de
     from flow.bookshelf.text import atomic_write_text
 
     work_dir = Path(work)
+    if suite == "congestion":
+        like_path = Path(like) if like else default_like()
+        if like_path is None:
+            raise click.ClickException("the congestion suite needs adaptec1 (give --like)")
+        result = run_congestion(work_dir, like_path, repeat, seed)
+        out = Path(json_path) if json_path else work_dir / "bench_congestion.json"
+        atomic_write_text(out, json.dumps(result, indent=2) + "\n")
+        r = result["results"][0]
+        click.echo(f"{r['design']}: {r['pins']:,} pins, {r['nets']:,} nets, {r['gcells']}x{r['gcells']} g-cells: "
+                   f"RUDY + metrics {r['seconds']:.3f} s wall (best of {repeat}), {r['cpu_seconds']:.3f} s CPU; "
+                   f"ACE(10%) {r['ace_10']:.4f}, peak {r['peak']:.4f}  (limit {CONGESTION_LIMIT_S:g} s)")
+        click.echo(f"json: {out}")
+        return
     if suite == "placer":
         names = split_list(designs)
         result = run_placer(names, mode, work_dir / "placer", seed, device)

@@ -8,6 +8,8 @@ import click
 
 from flow.commands.common import benchmarks_option
 
+ILLEGAL_EXIT = 2  # `flow eval`'s exit status for an illegal placement (scripts may rely on it)
+
 
 def _fmt(v) -> str:
     if isinstance(v, float):
@@ -58,6 +60,15 @@ def format_report(m: dict) -> str:
             f"macro displacement   total {_fmt(m['macro_displacement_total'])}, "
             f"max {_fmt(m['macro_displacement_max'])}"
         )
+    c = m.get("congestion")
+    if c:
+        lines += [
+            f"congestion (RUDY)    ACE(10%) {c['ace_10']:.4f}   peak {c['peak']:.4f}   overflow {c['overflow']:.4g} "
+            f"of the demand, {c['overflow_gcells_pct']:.3g} % of g-cells above capacity",
+            f"  ACE 0.5/1/2/5 %    {c['ace_0_5']:.4f} / {c['ace_1']:.4f} / {c['ace_2']:.4f} / {c['ace_5']:.4f}"
+            f"   ({c['gcells']}x{c['gcells']} g-cells, {c['tracks']:g} tracks per row height each way, macros "
+            f"block {100 * c['macro_blockage']:g} %); pin density peak {c['pin_density_peak']:.3g}x its mean",
+        ]
     return "\n".join(lines)
 
 
@@ -69,12 +80,17 @@ def format_report(m: dict) -> str:
               help="A .pl to measure displacement against (every node listed).")
 @click.option("--bins", type=click.IntRange(1, 8192), default=None,
               help="Bins per side of the density grid (default: from the design size, at most 512).")
+@click.option("--gcells", type=click.IntRange(4, 4096), default=None,
+              help="G-cells per side of the congestion grid (default: about 4 rows tall).")
+@click.option("--tracks", type=click.FloatRange(min=0, min_open=True), default=20.0, show_default=True,
+              help="Routing tracks per row height in each direction (Bookshelf has no layers: an assumption).")
+@click.option("--no-fail", is_flag=True, help="Exit 0 for an illegal placement too.")
 @benchmarks_option
-def eval_cmd(design: str, pl: str, as_json: bool, reference: str | None, bins: int | None,
-             benchmarks: str | None) -> None:
+def eval_cmd(design: str, pl: str, as_json: bool, reference: str | None, bins: int | None, gcells: int | None,
+             tracks: float, no_fail: bool, benchmarks: str | None) -> None:
     """Exact HPWL, legality, displacement and density overflow of placement PL of DESIGN.
 
-    Exits 0 whether or not the placement is legal (see `legal`); bad input exits 1.
+    Exits 0 for a legal placement, 2 for an illegal one (after the report; --no-fail: 0), 1 for bad input.
     """
     from flow.bookshelf import read_placement
     from flow.bookshelf.locate import load_design
@@ -83,9 +99,11 @@ def eval_cmd(design: str, pl: str, as_json: bool, reference: str | None, bins: i
     d = load_design(design, benchmarks)
     p = read_placement(pl, d, require_all=True)
     ref = read_placement(reference, d, require_all=True) if reference else None
-    m = evaluate(d, p, reference=ref, bins=bins)
+    m = evaluate(d, p, reference=ref, bins=bins, gcells=gcells, tracks=tracks)
     m["placement"] = str(pl)
     if as_json:
         click.echo(json.dumps(m, indent=2))
     else:
         click.echo(format_report(m))
+    if not m["legal"] and not no_fail:
+        raise click.exceptions.Exit(ILLEGAL_EXIT)

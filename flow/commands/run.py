@@ -40,7 +40,8 @@ def run_options(f=None, *, with_out: bool = True):
         return lambda g: run_options(g, with_out=with_out)
     opts = [
         click.option("--seeds", type=click.IntRange(min=1), default=1, show_default=True, help="Number of seeds."),
-        click.option("--seed-base", type=int, default=0, show_default=True, help="First seed."),
+        click.option("--seed-base", type=click.IntRange(min=0), default=0, show_default=True,
+                     help="First seed (>= 0)."),
         click.option("--placer", type=click.Choice(["auto", "dreamplace", "builtin"]), default="auto",
                      show_default=True, help="Cell placer (auto: DREAMPlace when installed, else built-in)."),
         click.option("--device", type=click.Choice(["cpu", "cuda"]), default=None,

@@ -41,9 +41,11 @@ def _preset(name: str, designs: str | None, methods: str | None, runs: str, out_
 @click.option("--out", "out_csv", type=click.Path(dir_okay=False), default="table.csv", show_default=True,
               help="CSV to write; table.md and table.tex go beside it.")
 @run_options(with_out=False)
+@click.option("--metrics", "metrics", default="hpwl", show_default=True,
+              help="Comma-separated: hpwl (always), congestion (RUDY top-10 % ACE, mean and std over the seeds).")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 def table(designs: str | None, methods: str | None, preset: str | None, runs: str, out_csv: str,
-          no_progress: bool, **kw) -> None:
+          metrics: str, no_progress: bool, **kw) -> None:
     """Run the missing seeds (in parallel with --jobs), collect metrics.json, write CSV / Markdown / LaTeX.
 
     --out names the CSV (table.md and table.tex beside it); the runs live in --runs (default runs/).
@@ -51,7 +53,12 @@ def table(designs: str | None, methods: str | None, preset: str | None, runs: st
     (`flow paper NAME`; --designs and --seeds make it smaller).
     """
     from flow.errors import FlowError
-    from flow.tables import build_table
+    from flow.tables import METRICS, build_table
+
+    wanted = tuple(dict.fromkeys(["hpwl", *split_list(metrics)]))
+    if set(wanted) - set(METRICS):
+        raise click.BadParameter(f"unknown {sorted(set(wanted) - set(METRICS))} (known: {', '.join(METRICS)})",
+                                 param_hint="--metrics")
 
     if preset:
         return _preset(preset, designs, methods, runs, out_csv, no_progress, kw)
@@ -66,7 +73,7 @@ def table(designs: str | None, methods: str | None, preset: str | None, runs: st
     names = [placed_design(d, kw, method_list) for d in split_list(designs)]
     summary, _, ran, paths = build_table(names, method_list, cfg, out_csv, jobs=kw["jobs"], scheduler=kw["scheduler"],
                                          progress=not no_progress,
-                                         notes=oracle_notes(names, method_list, kw["benchmarks"]))
+                                         notes=oracle_notes(names, method_list, kw["benchmarks"]), metrics=wanted)
     failed = [r for r in ran if r.status != "ok"]
     click.echo(f"ran {len(ran)} seeds ({len(failed)} failed); wrote {', '.join(str(p) for p in paths.values())}")
     for r in failed:

@@ -64,6 +64,8 @@ def import_pl(path: Path, design: Design, coords: str | None = "auto", pads: str
         raise FlowError(f"--coords must be one of centre, lower-left (got {coords!r})")
     if pads not in PAD_RULES:
         raise FlowError(f"--pads must be one of {', '.join(PAD_RULES)} (got {pads!r})")
+    if path.is_dir():
+        raise FlowError(f"{path}: a folder, not a placement file (pl:PATH names a .pl file)")
     if not path.is_file():
         raise FlowError(f"{path}: placement file not found")
     names, x, y, orient, _ = read_pl(path)
@@ -91,6 +93,7 @@ def import_pl(path: Path, design: Design, coords: str | None = "auto", pads: str
     is_pad = kind == PAD
     moved = (np.abs(llx - p.x[idx]) > 1e-9) | (np.abs(lly - p.y[idx]) > 1e-9)
     take = take_macro | (is_pad & (pads == "as-given"))
+    check_bounds(path, design, names[take], llx[take], lly[take])
     t = idx[take]
     p.x[t], p.y[t], p.orient[t] = llx[take], lly[take], o[take]
     want = design.macro_mask & design.movable
@@ -115,6 +118,25 @@ def import_pl(path: Path, design: Design, coords: str | None = "auto", pads: str
         "cells_ignored": int((kind == 0).sum()),
     }
     return p, info
+
+
+FAR = 1000.0  # a coordinate more than this many core spans from the core is not a placement
+
+
+def check_bounds(path: Path, design: Design, names: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
+    """A BookshelfError naming the node and its line when a position the method takes is not finite or
+    lies more than FAR core spans from the core (``m0 -1e308 1e308``)."""
+    from flow.bookshelf.text import line_of_token
+
+    xl, yl, xh, yh = design.core
+    span = max(xh - xl, yh - yl, 1.0)
+    far = ~np.isfinite(x) | ~np.isfinite(y) | (np.abs(x - 0.5 * (xl + xh)) > FAR * span) | (
+        np.abs(y - 0.5 * (yl + yh)) > FAR * span)
+    if far.any():
+        i = int(np.argmax(far))
+        raise BookshelfError(path, f"node {names[i]} at ({x[i]:.6g}, {y[i]:.6g}) is more than {FAR:g} core spans "
+                                   f"from the core ({xl:g} {yl:g} {xh:g} {yh:g}): not a placement",
+                             line_of_token(path, str(names[i])))
 
 
 def check_import(path: Path, design: Design, info: dict) -> list[str]:

@@ -7,17 +7,19 @@ import time
 import numpy as np
 
 from flow.design import Design, Placement
+from flow.metrics.congestion import DEFAULT_TRACKS, congestion
 from flow.metrics.density import default_bins, density_overflow
 from flow.metrics.hpwl import macro_hpwl, net_hpwl
 from flow.metrics.legality import check_legality
 
 
 def evaluate(design: Design, placement: Placement | None = None, reference: Placement | None = None,
-             bins: int | None = None) -> dict:
+             bins: int | None = None, gcells: int | None = None, tracks: float = DEFAULT_TRACKS) -> dict:
     """HPWL (unweighted, `.wts`-weighted, macro-level), legality, displacement and density overflow.
 
     ``macro_hpwl`` is the macro-level HPWL that MaskPlace and WireMask-BBO report (nets restricted to
-    macro and pad pins, >= 2 such pins); ``hpwl`` is the full-design HPWL (DREAMPlace, MacroDiff+ Table 1).
+    macro and pad pins, >= 2 such pins); ``hpwl`` is the full-design HPWL (DREAMPlace, MacroDiff+ Table 1);
+    ``congestion`` the RUDY routability figures (:mod:`flow.metrics.congestion`, ``gcells`` and ``tracks``).
     Bad input (wrong lengths, NaN / inf positions) raises PlacementError naming the node.
     """
     d = design
@@ -37,6 +39,8 @@ def evaluate(design: Design, placement: Placement | None = None, reference: Plac
     out["density_overflow"] = density_overflow(d, p, nb)
     out["density_bins"] = nb
     t3 = time.perf_counter()
+    out["congestion"] = congestion(d, p, bins=gcells, tracks=tracks)
+    t4 = time.perf_counter()
     r = rep.to_dict()
     out.update(
         legal=rep.legal,
@@ -64,7 +68,7 @@ def evaluate(design: Design, placement: Placement | None = None, reference: Plac
         num_movable_macros=int((d.macro_mask & d.movable).sum()),
         num_cells=int(d.cell_mask.sum()),
         num_pads=int(d.pad_mask.sum()),
-        seconds={"legality": t1 - t0, "hpwl": t2 - t1, "density": t3 - t2},
+        seconds={"legality": t1 - t0, "hpwl": t2 - t1, "density": t3 - t2, "congestion": t4 - t3},
     )
     for k, v in out.items():
         if isinstance(v, np.generic):

@@ -35,6 +35,7 @@ class PlaceResult:
     times: dict[str, float]
     iterations: int
     params: dict
+    gp_overflow: float = 0.0  # where the cells' global placement ended (its last leg)
 
 
 def pick_device(device: str | None) -> torch.device:
@@ -71,6 +72,7 @@ def place_cells(design: Design, placement: Placement, params: PlacerParams, *, s
                       init=start, lam_init=lam_init)
     out.x[gp.mov_idx], out.y[gp.mov_idx] = gp.x, gp.y
     times["global_cells" if init else "global"] = time.perf_counter() - t
+    times["gp_overflow"] = gp.overflow
     return finish_cells(d, out, params, seed=seed, logf=logf, progress=progress, times=times), gp.iterations
 
 
@@ -172,4 +174,4 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
 
             atomic_write_text(Path(log_path), logf.getvalue())
     log.info("placed %s: HPWL %.6g legal %s in %.1f s", d.name, h, rep.legal, times["total"])
-    return PlaceResult(out, h, bool(rep.legal), times, iterations, params.to_dict())
+    return PlaceResult(out, h, bool(rep.legal), times, iterations, params.to_dict(), times.pop("gp_overflow", 0.0))

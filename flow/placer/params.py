@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from flow.config import StrictConfig
+from flow.errors import FlowError
 
 
 @dataclass
@@ -24,6 +25,10 @@ class PlacerParams(StrictConfig):
     # 2.9 / 1.2 / 1.6 / 0.1 / 1.0 %)
     macro_halo: float = 0.25
     stop_overflow: float = 0.07
+    # a cell placement whose global placement ends above this overflow (and above twice stop_overflow) has
+    # not spread its cells: the flow retries it once from another start, then fails the seed (DREAMPlace's
+    # early stop on ICCAD04 ibm06 ended at 0.967; converged runs end at or near stop_overflow)
+    gp_fail_overflow: float = 0.25
     # a cells-only leg stops at stop_overflow long before this on ICCAD04 (500-600) and ISPD2005 scale (about
     # 800); a 1M-cell design needs about 1,400
     max_iterations: int = 2000
@@ -94,3 +99,41 @@ class PlacerParams(StrictConfig):
     mixed_macro_halo: float = 0.0
     dtype: str = "float32"
 
+    def __post_init__(self) -> None:
+        """Every number in its range, every choice one of its names; the error names the parameter."""
+        for name, (lo, hi, lo_open) in RANGES.items():
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or v != v:
+                raise FlowError(f"placer parameter {name}: expected a number, got {v!r}")
+            if (v <= lo if lo_open else v < lo) or v > hi:
+                left = "(" if lo_open else "["
+                raise FlowError(f"placer parameter {name} = {v!r} is outside {left}{lo}, {hi}]")
+        for name, allowed in CHOICES.items():
+            if getattr(self, name) not in allowed:
+                raise FlowError(f"placer parameter {name} = {getattr(self, name)!r}: expected one of {allowed}")
+        for name in ("enable_fillers", "detailed", "mixed_cells_restart"):
+            if not isinstance(getattr(self, name), bool):
+                raise FlowError(f"placer parameter {name}: expected true or false, got {getattr(self, name)!r}")
+
+
+INF = float("inf")
+# name -> (lowest, highest, lowest excluded)
+RANGES: dict[str, tuple[float, float, bool]] = {
+    "bins_x": (0, 8192, False), "bins_y": (0, 8192, False), "target_density": (0.0, 1.0, True),
+    "macro_halo": (0.0, 16.0, False), "stop_overflow": (0.0, 1.0, False),
+    "gp_fail_overflow": (0.0, 1.0, True), "max_iterations": (1, 10**6, False),
+    "stall_iterations": (0, 10**6, False), "min_iterations": (0, 10**6, False), "density_weight": (0.0, INF, True),
+    "gamma": (0.0, INF, True), "gamma_k": (-INF, INF, False), "gamma_b": (-INF, INF, False),
+    "mu_upper": (1.0, 10.0, False), "mu_lower": (0.0, 1.0, True), "ref_hpwl": (0.0, INF, True),
+    "ignore_net_degree": (2, 10**9, False), "init_noise": (0.0, 1.0, False), "max_backtracks": (0, 1000, False),
+    "lg_row_search": (1, 10**6, False), "lg_dy_weight": (0.0, INF, False), "dp_rounds": (0, 10**4, False),
+    "dp_ism_size": (2, 10**6, False), "dp_ism_passes": (0, 10**4, False), "dp_ism_min_share": (0.0, 1.0, False),
+    "dp_reorder_passes": (0, 10**4, False), "dp_reorder_window": (0, 8, False), "dp_shift_passes": (0, 10**4, False),
+    "dp_swap_passes": (0, 10**4, False), "mixed_max_iterations": (1, 10**6, False),
+    "mixed_density_weight_factor": (0.0, INF, True), "mixed_macro_halo": (0.0, 16.0, False),
+}
+CHOICES: dict[str, tuple[str, ...]] = {
+    "mu_rule": ("replace", "dreamplace"), "kernels": ("auto", "numba", "torch"),
+    "lg_cost": ("quadratic", "displacement"), "lg_order": ("best", "center", "left"),
+    "dtype": ("float32", "float64"),
+}

@@ -10,7 +10,7 @@ import pandas as pd
 from flow.presets.definitions import Preset
 from flow.presets.paper import paper_best
 from flow.presets.plan import Cell
-from flow.stages.manifest import read_json
+from flow.stages.manifest import read_json, read_metrics
 from flow.tables import STAGE_NAMES, collect, summarize
 
 STAGE_TAGS = {st: f"{i:02d}-{st}" for i, st in enumerate(STAGE_NAMES, start=1)}
@@ -45,7 +45,7 @@ def collect_cells(cells: list[Cell]) -> pd.DataFrame:
         extra = []
         for s in c.seeds():
             folder = c.folder(s)
-            met = read_json(folder / "metrics.json") or {}
+            met = read_metrics(folder / "metrics.json")
             extra.append({"column": c.variant.column, "folder": str(folder), "device": met.get("device"),
                           "displacement": met.get("macro_displacement_total"),
                           "sample_seconds": (met.get("stage_seconds") or {}).get("sample"),

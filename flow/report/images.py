@@ -54,3 +54,18 @@ class Images:
                                      title=title, dpi=100)
                 self._done[key] = self.add(png.read_bytes(), ".png", name)
         return self._done[key]
+
+    def draw_congestion(self, found: FoundDesign, pl: Path | None, title: str, name: str) -> str | None:
+        """The RUDY congestion map of a stage's `.pl`, once per file (None without the design or the file)."""
+        if found.design is None or pl is None or not pl.is_file():
+            return None
+        key = f"congestion:{Path(pl).resolve()}"
+        if key not in self._done:
+            from flow.bookshelf import read_placement
+            from flow.plot import plot_congestion
+
+            with tempfile.TemporaryDirectory(prefix="flow-report-") as tmp:
+                png = plot_congestion(found.design, read_placement(pl, found.design), Path(tmp) / "c.png",
+                                      title=title, dpi=100)
+                self._done[key] = self.add(png.read_bytes(), ".png", name)
+        return self._done[key]

@@ -38,7 +38,12 @@ def final_cards(seeds_by_method: dict[str, list[SeedView]], found: FoundDesign, 
             continue
         final = best.stage("finalize") or next((s for s in reversed(best.stages) if s.pl), None)
         src, drawn = _picture(best, final, found, images)
+        cong = images.draw_congestion(found, final.pl if final else None,
+                                      f"{best.design} {method} seed{best.seed}: congestion",
+                                      f"{best.design}-{best.folder.parent.name}-seed{best.seed}-congestion")
+        ace = (best.metrics.get("congestion") or {}).get("ace_10")
         cards.append({"method": method, "seed": best.seed, "img": src, "drawn": drawn, "hpwl": best.hpwl,
+                      "congestion_img": cong, "ace_10": ace,
                       "legal": best.metrics.get("legal"), "of": sum(s.hpwl is not None for s in seeds),
                       "why": None if src else f"no picture: {found.note}"})
     return cards

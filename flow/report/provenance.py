@@ -19,7 +19,7 @@ def failures(seeds: list[SeedView]) -> list[dict]:
         out.append({"design": s.design, "method": s.method, "seed": s.seed, "status": s.status,
                     "stage": s.metrics.get("stage") or (f"after {done[-1]}" if done else "-"),
                     "error": s.metrics.get("error", ""),
-                    "reason": s.metrics.get("reason") or (MISSING_REASON if s.status == "missing" else "-"),
+                    "reason": MISSING_REASON if s.status == "missing" else (s.metrics.get("reason") or "-"),
                     "log": s.log_tail(), "folder": str(s.folder)})
     return out
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from flow.stages.manifest import read_json
+from flow.stages.manifest import read_json, read_metrics
 
 
 @dataclass
@@ -70,6 +70,6 @@ def _stage(folder: Path, manifest: Path) -> StageView:
 
 def read_seed(folder: Path, design: str, method: str, seed: int) -> SeedView:
     """The seed as it is on disk (`missing` status when there is no metrics.json)."""
-    metrics = (read_json(folder / "metrics.json") or {}) if folder.is_dir() else {}
+    metrics = read_metrics(folder / "metrics.json") if folder.is_dir() else {"status": "missing"}
     stages = [_stage(folder, m) for m in sorted(folder.glob("[0-9][0-9]-*.manifest.json"))] if folder.is_dir() else []
     return SeedView(design, method, seed, folder, metrics, stages)

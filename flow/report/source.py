@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from flow.errors import FlowError
-from flow.stages.manifest import read_json
+from flow.stages.manifest import read_json, read_metrics
 
 SEED_DIR = re.compile(r"seed(\d+)$")
 
@@ -49,10 +49,23 @@ def scan_runs(runs: Path, only_design: str | None = None) -> list[tuple[str, str
             continue
         for m in sorted(p for p in d.iterdir() if _visible(p)):
             seeds = seed_folders(m)
-            names = [(read_json(f / "metrics.json") or {}).get("method") for _, f in seeds]
+            names = [read_metrics(f / "metrics.json").get("method") for _, f in seeds]
             name = next((n for n in names if n), m.name)
             rows += [(d.name, name, s) for s, _ in seeds]
     return rows
+
+
+def read_table_csv(path: Path, need: tuple[str, ...] = ("design", "method")) -> pd.DataFrame:
+    """A CSV that `flow table` wrote; a FlowError naming the file when it is not one."""
+    try:
+        df = pd.read_csv(path, dtype={"design": str, "method": str})
+    except (OSError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
+        raise FlowError(f"{path} is not a table written by flow table ({type(exc).__name__}: {exc})"[:300]) from None
+    missing = [c for c in need if c not in df.columns]
+    if missing or df[list(need)].isna().any().any():
+        raise FlowError(f"{path} is not a table written by flow table (no {', '.join(missing) or 'complete'} "
+                        f"{'column' if missing else 'design and method on every row'})")
+    return df
 
 
 def _table_rows(table_csv: Path, runs: Path) -> list[tuple[str, str, int]]:
@@ -60,11 +73,14 @@ def _table_rows(table_csv: Path, runs: Path) -> list[tuple[str, str, int]]:
     seeds found in the runs folder."""
     seeds_csv = table_csv.with_suffix(".seeds.csv")
     if seeds_csv.is_file():
-        df = pd.read_csv(seeds_csv, dtype={"design": str, "method": str})
-        return [(r.design, r.method, int(r.seed)) for r in df.itertuples()]
+        df = read_table_csv(seeds_csv, ("design", "method", "seed"))
+        seeds = pd.to_numeric(df["seed"], errors="coerce")
+        if seeds.isna().any() or (seeds < 0).any() or (seeds % 1 != 0).any():
+            raise FlowError(f"{seeds_csv} is not a table written by flow table (a seed that is not a whole number)")
+        return [(r.design, r.method, int(s)) for r, s in zip(df.itertuples(), seeds, strict=True)]
     from flow.methods.registry import method_slug
 
-    df = pd.read_csv(table_csv, dtype={"design": str, "method": str})
+    df = read_table_csv(table_csv)
     rows = []
     for r in df.itertuples():
         folder = runs / r.design / method_slug(r.method)
@@ -94,7 +110,7 @@ def _runs_of_table(table_csv: Path, runs: Path | None, preset: dict | None) -> P
         if not is_runs_folder(runs):
             raise FlowError(f"{runs}: not a runs folder (no <design>/<method>/seed<k>/ inside)")
         return runs
-    designs = set(pd.read_csv(table_csv, dtype={"design": str})["design"])
+    designs = set(read_table_csv(table_csv)["design"])
     tried = []
     for cand in (*recorded_runs(table_csv, preset), table_csv.parent / "runs", table_csv.parent.parent / "runs",
                  Path.cwd() / "runs"):

@@ -52,7 +52,11 @@ def grid_client(jobs: int, scheduler: str | None = None) -> Iterator:
 def _remote_client(scheduler: str) -> Iterator:
     from distributed import Client
 
-    kw = {"scheduler_file": scheduler} if scheduler.endswith(".json") else {"address": scheduler}
+    is_file = "://" not in scheduler
+    if is_file and not Path(scheduler).is_file():  # Dask would wait for the file to appear, silently
+        raise FlowError(f"--scheduler {scheduler}: no such scheduler file (give a file Dask's scheduler wrote, "
+                        "or an address tcp://host:port)")
+    kw = {"scheduler_file": scheduler} if is_file else {"address": scheduler}
     try:
         client = Client(**kw, timeout="30s")
     except (OSError, TimeoutError, ValueError) as exc:

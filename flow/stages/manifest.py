@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from pathlib import Path
 
 from flow.bookshelf.text import atomic_write_text
@@ -45,7 +46,19 @@ def _default(o):
 
 
 def dumps(obj) -> str:
-    return json.dumps(obj, indent=2, sort_keys=True, default=_default) + "\n"
+    """Strict JSON (a NaN or infinity is written as null, never as a bare word other readers refuse)."""
+    return json.dumps(finite(jsonable(obj)), indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+
+def finite(obj):
+    """``obj`` with every non-finite float replaced by None."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [finite(v) for v in obj]
+    return obj
 
 
 def write_json(path: Path, obj) -> None:
@@ -53,10 +66,44 @@ def write_json(path: Path, obj) -> None:
 
 
 def read_json(path: Path) -> dict | None:
+    """The JSON object in ``path``; None when it is absent, unreadable or not an object."""
     try:
-        return json.loads(Path(path).read_text())
+        obj = json.loads(Path(path).read_text())
     except (OSError, ValueError):
         return None
+    return obj if isinstance(obj, dict) else None
+
+
+# metrics.json fields a reader relies on, and the types they must have (None allowed for all but status)
+METRIC_TYPES: dict[str, tuple[type, ...]] = {
+    "status": (str,), "hpwl": (int, float), "hpwl_weighted": (int, float), "macro_hpwl": (int, float),
+    "legal": (bool,), "placer": (str,), "method": (str,), "reason": (str,), "total_seconds": (int, float),
+    "stage_seconds": (dict,), "repair": (dict,), "repaired_in_finalize": (bool,), "versions": (dict,),
+    "input_hashes": (dict,), "evaluation": (dict,), "method_info": (dict,), "place_info": (dict,),
+    "stage": (str,), "error": (str,), "device": (str,), "congestion": (dict,),
+}
+
+
+def read_metrics(path: Path) -> dict:
+    """A seed's metrics.json as every reader sees it: the dict when it is sound; ``{"status": "missing"}``
+    when there is none; ``{"status": "corrupt", "reason": ...}`` naming the file when it is truncated, not
+    a JSON object, or has a field of the wrong type (a number that is a string, a bool that is not)."""
+    path = Path(path)
+    if not path.exists():
+        return {"status": "missing", "reason": "no metrics.json"}
+    try:
+        obj = json.loads(path.read_text())
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        return {"status": "corrupt", "reason": f"corrupt metrics.json {path}: {type(exc).__name__}: {exc}"[:400]}
+    if not isinstance(obj, dict):
+        return {"status": "corrupt", "reason": f"corrupt metrics.json {path}: not a JSON object"}
+    for key, types in METRIC_TYPES.items():
+        v = obj.get(key)
+        bad = (v is None and key == "status") or (v is not None and (not isinstance(v, types) or (
+            bool not in types and isinstance(v, bool)) or (isinstance(v, float) and not math.isfinite(v))))
+        if bad:
+            return {"status": "corrupt", "reason": f"corrupt metrics.json {path}: field {key!r} is {v!r}"[:400]}
+    return obj
 
 
 def _diff(old: dict, new: dict, prefix: str = "") -> str | None:

@@ -18,25 +18,22 @@ PlaceFn = Callable[..., tuple[Placement, dict, dict]]
 
 
 def dreamplace_root() -> Path | None:
-    try:
-        from flow.dreamplace import find_dreamplace
-    except ImportError:
-        return None
+    from flow.dreamplace import find_dreamplace
+
     return find_dreamplace()
 
 
 def _builtin(design: Design, placement: Placement, *, mixed: bool, seed: int, device: str, work_dir: Path,
              placer_params: dict, timeout: float) -> tuple[Placement, dict, dict]:
-    try:
-        from flow.placer import PlacerParams, place
-    except ImportError as exc:
-        raise FlowError(f"the built-in placer is not available in this build ({exc})") from exc
+    from flow.placer import PlacerParams, place
+
     params = PlacerParams.from_dict(dict(placer_params)) if placer_params else PlacerParams()
     work_dir.mkdir(parents=True, exist_ok=True)
     res = place(design, placement, mixed=mixed, seed=seed, device=device, params=params,
                 log_path=work_dir / ("placer-mixed.log" if mixed else "placer.log"))
     info = {"placer_hpwl": float(res.hpwl), "placer_legal": bool(res.legal), "placer_times": dict(res.times),
-            "iterations": int(res.iterations)}
+            "iterations": int(res.iterations), "gp_overflow": float(res.gp_overflow),
+            "gp_overflow_limit": gp_limit(params.stop_overflow, params.gp_fail_overflow)}
     return res.placement, dict(res.params), info
 
 
@@ -61,6 +58,12 @@ def _dreamplace(design: Design, placement: Placement, *, mixed: bool, seed: int,
         pass
     info = {"dreamplace_whpwl": float(res.whpwl), "dreamplace_log": str(res.log_path),
             "dreamplace_seconds": float(res.seconds), "dreamplace_version": str(res.version)}
+    if res.report.overflow is not None:  # the last global-placement iteration line of its log
+        from flow.placer.params import PlacerParams
+
+        info["gp_overflow"] = float(res.report.overflow)
+        info["gp_overflow_limit"] = gp_limit(float(res.params.get("stop_overflow", 0.1)),
+                                             PlacerParams().gp_fail_overflow)
     if res.illegal:
         info["dreamplace_illegal"] = list(res.illegal)
         info["warnings"] = [f"DREAMPlace reported its mixed-size result illegal ({res.illegal[0]}; log: "
@@ -106,9 +109,46 @@ def _call(placer: str, design: Design, placement: Placement, mixed: bool, **kw) 
     return pl, params, info
 
 
+def gp_limit(stop_overflow: float, fail_overflow: float) -> float:
+    """The overflow above which a cell placement's global placement has not converged."""
+    return max(fail_overflow, 2.0 * stop_overflow)
+
+
+RETRY_SEED = 7919  # the retry of an unconverged global placement starts from seed + this
+
+
 def place_cells(design: Design, placement: Placement, *, placer: str, **kw) -> tuple[Placement, dict, dict]:
-    """Std cells placed around the macros and pads of `placement` (those stay put)."""
-    return _call(placer, design, placement, False, **kw)
+    """Std cells placed around the macros and pads of `placement` (those stay put). A global placement
+    that ends far above its stop overflow (the placer gave up: cells never spread) is retried once from
+    another start (seed + RETRY_SEED), with a warning; a second such run fails the seed with the reason."""
+    pl, params, info = _call(placer, design, placement, False, **kw)
+    first = unconverged(placer, info)
+    if first is None:
+        return pl, params, {**info, "gp_converged": "gp_overflow" in info or None}
+    import logging
+
+    logging.getLogger("flow.stages").warning("%s: %s; retrying once from seed %d", design.name, first,
+                                             kw["seed"] + RETRY_SEED)
+    work = Path(kw["work_dir"])
+    pl, params, info = _call(placer, design, placement, False, **{**kw, "seed": kw["seed"] + RETRY_SEED,
+                                                                   "work_dir": work.with_name(work.name + "-retry")})
+    second = unconverged(placer, info)
+    if second is not None:
+        from flow.errors import PlacementError
+
+        raise PlacementError(f"{first}; the retry from seed {kw['seed'] + RETRY_SEED} too: {second}")
+    warn = f"{first}; retried from seed {kw['seed'] + RETRY_SEED}, which converged (overflow {info['gp_overflow']:.3g})"
+    return pl, params, {**info, "gp_converged": True, "gp_retried": first,
+                        "warnings": [*info.get("warnings", []), warn]}
+
+
+def unconverged(placer: str, info: dict) -> str | None:
+    """Why a cell placement's global placement did not converge, or None."""
+    ov, limit = info.get("gp_overflow"), info.get("gp_overflow_limit")
+    if ov is None or limit is None or ov <= limit:
+        return None
+    return (f"{placer} global placement ended at overflow {ov:.3g}, far above its stop overflow (limit "
+            f"{limit:.3g}): its cells were never spread")
 
 
 def place_mixed(design: Design, placement: Placement, *, placer: str, **kw) -> tuple[Placement, dict, dict]:

@@ -15,7 +15,6 @@ import os
 import sys
 import time
 import traceback
-import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import replace
@@ -25,7 +24,7 @@ from flow.bookshelf import read_placement, write_pl
 from flow.design import Design, Placement
 from flow.errors import FlowError
 from flow.stages.context import RunConfig, SeedContext, SeedOutcome, Stage
-from flow.stages.manifest import jsonable, read_json, sha256_file, why_rerun, write_json
+from flow.stages.manifest import jsonable, read_json, read_metrics, sha256_file, why_rerun, write_json
 from flow.stages.render import render_json
 from flow.stages.steps import default_stages
 
@@ -38,10 +37,37 @@ def default_device() -> str:
     return resolve_device(None).type
 
 
+def safe_name(name: str, what: str) -> str:
+    """``name`` if it can be one folder name; a FlowError otherwise (a design, method or variant name
+    becomes a folder and is never a path)."""
+    bad = not name or name in (".", "..") or any(c in name for c in "/\\\0") or name != name.strip()
+    if bad:
+        raise FlowError(f"{what} name {name!r} cannot be a folder name (no path separators, '.', '..', NUL "
+                        "or surrounding spaces)")
+    return name
+
+
 def seed_dir(out: Path, design: str, method: str, seed: int) -> Path:
+    """``out/<design>/<method>/seed<k>``; every part a plain folder name, and the result inside ``out``."""
     from flow.methods.registry import method_slug
 
-    return Path(out) / design / method_slug(method) / f"seed{seed}"
+    folder = Path(out) / safe_name(design, "design") / safe_name(method_slug(method), "method") / f"seed{seed}"
+    if not folder.resolve().is_relative_to(Path(out).resolve()):
+        raise FlowError(f"run folder {folder} would lie outside --out {out}")
+    return folder
+
+
+def check_writable(out: Path) -> None:
+    """A one-line error naming ``out`` when it cannot be made or written, before any work."""
+    import tempfile
+
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-check.", suffix=".tmp"):
+            pass
+    except OSError as exc:
+        raise FlowError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
 
 
 def _seed_logger(folder: Path, key: str) -> tuple[logging.Logger, logging.Handler]:
@@ -55,25 +81,17 @@ def _seed_logger(folder: Path, key: str) -> tuple[logging.Logger, logging.Handle
     return log, handler
 
 
-_plot_warned = False
+def _plot(ctx: SeedContext, stage: Stage, placement: Placement, legal: bool | None = None) -> None:
+    """The stage's picture; legality as the stage found it (finalize checks it once), never recomputed."""
+    from flow.plot import plot_placement
 
-
-def _plot(ctx: SeedContext, stage: Stage, placement: Placement) -> None:
-    global _plot_warned
-    try:
-        from flow.plot import plot_placement
-    except ImportError:
-        if not _plot_warned:
-            warnings.warn("flow.plot.plot_placement not available: no pictures (use --no-plots)", stacklevel=2)
-            _plot_warned = True
-        ctx.log.warning("%s: flow.plot not available, no picture", stage.name)
-        return
     final = ctx.folder / f"{stage.tag}.png"
     title = f"{ctx.design.name} {ctx.cfg.method} seed{ctx.seed}: {stage.name}"
     try:
         from flow.metrics import hpwl
 
-        plot_placement(ctx.design, placement, final, title=title, hpwl=hpwl(ctx.design, placement))  # atomic
+        plot_placement(ctx.design, placement, final, title=title, hpwl=hpwl(ctx.design, placement),
+                       legal="unchecked" if legal is None else bool(legal))  # atomic
     except Exception as exc:  # a picture never fails a seed
         ctx.log.warning("%s: picture failed: %s", stage.name, exc)
 
@@ -93,13 +111,51 @@ def _read_back(design: Design, path: Path) -> Placement:
 
 def run_seed(design: Design, cfg: RunConfig, seed: int, *, echo: Echo | None = None, stages=None) -> SeedOutcome:
     """Run (or resume) every stage of one seed; a FlowError fails the seed, recorded in metrics.json."""
-    from flow.methods.registry import get_method
 
     stages = stages or default_stages()
     folder = seed_dir(cfg.out, design.name, cfg.method, seed)
+    say = echo or (lambda s: None)
+    with seed_lock(folder) as holder:
+        if holder:  # another run writes this seed folder: touch nothing
+            reason = f"seed folder {folder} is being written by {holder}; wait for it, or use another --out"
+            say(f"seed{seed}: BUSY ({reason})")
+            return SeedOutcome(design.name, cfg.method, seed, folder, "busy", {"status": "busy", "reason": reason},
+                               reason=reason)
+        return _run_locked(design, cfg, seed, folder, stages, say)
+
+
+@contextmanager
+def seed_lock(folder: Path) -> Iterator[str | None]:
+    """An exclusive lock on a seed folder for as long as a run writes it (``folder/.lock``, flock):
+    yields None when this process holds it, else who holds it (pid, host, since when)."""
+    import fcntl
+    import socket
+
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / ".lock", "a+") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            yield f.read().strip() or "another process"
+            return
+        f.seek(0)
+        f.truncate()
+        f.write(f"pid {os.getpid()} on {socket.gethostname()} since {time.strftime('%Y-%m-%dT%H:%M:%S')}\n")
+        f.flush()
+        try:
+            yield None
+        finally:
+            f.truncate(0)
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _run_locked(design: Design, cfg: RunConfig, seed: int, folder: Path, stages, say: Echo) -> SeedOutcome:
+    """run_seed once this process holds the seed folder's lock."""
+    from flow.methods.registry import get_method
+
     log, handler = _seed_logger(folder, f"{design.name}.{folder.parent.name}.seed{seed}")
     _clear_temps(folder, log)
-    say = echo or (lambda s: None)
     out = SeedOutcome(design.name, cfg.method, seed, folder, "ok", {})
     try:
         log.info("=== %s method=%s seed=%d placer=%s (%s) device=%s", design.name, cfg.method, seed, cfg.placer,
@@ -112,7 +168,7 @@ def run_seed(design: Design, cfg: RunConfig, seed: int, *, echo: Echo | None = N
             out.stage = st.name
             placement = _run_stage(ctx, st, prev, placement, out, say)
             prev = folder / st.output
-        out.metrics = read_json(folder / "metrics.json") or {}
+        out.metrics = read_metrics(folder / "metrics.json")
     except Exception as exc:  # a failed seed does not stop the others
         kind = "error" if isinstance(exc, FlowError) else "internal error"
         out.status, out.reason = "failed", f"{kind} in {out.stage}: {exc}"
@@ -180,7 +236,7 @@ def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placem
     atomic_write_text(params_file, text)
     outputs[params_file.name] = sha256_file(params_file)
     if ctx.cfg.plots and res.placement is not None:
-        _plot(ctx, st, res.placement)
+        _plot(ctx, st, res.placement, res.info.get("legal"))
     write_json(man_path, {"stage": st.name, "status": "done", "inputs": inputs, "params": request,
                           "outputs": outputs, "seconds": seconds, "info": jsonable(res.info),
                           "cpu_seconds": cpu, **machine_load(),
@@ -253,6 +309,10 @@ def resolve(cfg: RunConfig) -> RunConfig:
         raise FlowError(f"{cfg.method[3:]}: placement file not found (method {cfg.method})")
     get_method(cfg.method)  # fail fast on an unknown or unimportable method
     placer, why = resolve_placer(cfg.placer) if not cfg.placer_reason else (cfg.placer, cfg.placer_reason)
+    if placer == "builtin" and cfg.placer_params:
+        from flow.placer.params import PlacerParams
+
+        PlacerParams.from_dict(dict(cfg.placer_params))  # every key known, every value in range, before any work
     return replace(cfg, device=cfg.device or default_device(), placer=placer, placer_reason=why)
 
 
@@ -260,6 +320,8 @@ def run_tasks(tasks: list[tuple[str, RunConfig, int]], jobs: int = 1, echo: Echo
               progress: bool = False, scheduler: str | None = None) -> list[SeedOutcome]:
     """Run (design_ref, resolved cfg, seed) tasks: here, one after the other, when jobs is 1 and there is
     no scheduler; else on Dask, one task per seed (flow.stages.grid)."""
+    for out in sorted({str(cfg.out) for _, cfg, _ in tasks}):
+        check_writable(Path(out))
     if jobs > 1 or scheduler:
         from flow.stages.grid import run_grid
 
@@ -280,11 +342,8 @@ def run_tasks(tasks: list[tuple[str, RunConfig, int]], jobs: int = 1, echo: Echo
 def one_torch_thread() -> Iterator[None]:
     """Seeds run on one torch thread, here as on a Dask worker: torch's reductions change with the thread
     count, so a seed's numbers would otherwise depend on --jobs and on the machine's cores."""
-    try:
-        import torch
-    except ImportError:
-        yield
-        return
+    import torch
+
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     try:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import logging
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from flow.design import Placement
-from flow.errors import FlowError, PlacementError
+from flow.errors import PlacementError
 from flow.methods.base import capabilities, places_cells
 from flow.stages.repair import outside_core
 
@@ -96,10 +94,8 @@ def legalize_request(ctx: SeedContext) -> dict:
 
 
 def run_legalize(ctx: SeedContext, placement: Placement) -> StageOut:
-    try:
-        from flow.macrolegal import legalize_macros
-    except ImportError as exc:
-        raise FlowError(f"the macro legalizer is not available in this build ({exc})") from exc
+    from flow.macrolegal import legalize_macros
+
     res = legalize_macros(ctx.design, placement)
     info = {"displacement_total": float(res.displacement_total), "displacement_max": float(res.displacement_max),
             "moved": int(res.moved), "seconds": float(res.seconds)}
@@ -151,12 +147,8 @@ def run_finalize(ctx: SeedContext, placement: Placement) -> StageOut:
     pads = _moved(placement, d.placement, d.pad_mask)
     if pads.any():
         raise PlacementError(f"{int(pads.sum())} pads moved, e.g. {d.node_names[np.flatnonzero(pads)[0]]!r}")
-    try:
-        from flow.metrics import check_legality
-    except ImportError:
-        warnings.warn("flow.metrics.check_legality not available: legality not checked", stacklevel=2)
-        ctx.log.warning("finalize: flow.metrics.check_legality not available, legality NOT checked")
-        return StageOut(placement, {}, {"legal": None, "repaired": False})
+    from flow.metrics import check_legality
+
     rep = check_legality(d, placement)
     if rep.legal:
         return StageOut(placement, {}, {"legal": True, "repaired": False})
@@ -186,14 +178,8 @@ def _macro_moves(report: dict) -> str:
 
 # ----- evaluate ----------------------------------------------------------------------------------
 def _evaluate(design, placement) -> dict:
-    try:
-        from flow.metrics import evaluate
-    except ImportError:
-        from flow.metrics import hpwl, macro_hpwl
+    from flow.metrics import evaluate
 
-        logging.getLogger(__name__).warning("flow.metrics.evaluate not available: HPWL only")
-        return {"hpwl": hpwl(design, placement), "hpwl_weighted": hpwl(design, placement, weighted=True),
-                "macro_hpwl": macro_hpwl(design, placement), "legal": None}
     return dict(evaluate(design, placement))
 
 
@@ -221,6 +207,9 @@ def run_evaluate(ctx: SeedContext, placement: Placement) -> StageOut:
         "macros_moved_by_legalizer": leg.get("moved"),
         "repaired_in_finalize": fin.get("repaired"),
         "placed_by": "sample" if place.get("passed_through") else "place",
+        "congestion": ev.get("congestion"),
+        "gp_converged": place.get("gp_converged"),
+        "gp_overflow": place.get("gp_overflow"),
         "stage_seconds": dict(ctx.stage_seconds),
         "total_seconds": float(sum(ctx.stage_seconds.values())),
         "versions": ctx.versions(),

@@ -337,3 +337,23 @@ def test_read_back_rejects_broken_results(tmp_path):
     wild.write_text("\n".join([*lines[:2], f"{d.node_names[0]} -2147483648 -2147483648 : N", *lines[3:]]) + "\n")
     with pytest.raises(ExternalToolError, match="outside the rows.*-2147483648"):
         _read_back(d, d.placement, fixed, wild, wild, "")
+
+
+@pytest.mark.parametrize("mode,ok", [("early_stop_seed0", True), ("early_stop", False)])
+def test_an_unconverged_global_placement_is_retried_then_fails(standin, monkeypatch, tmp_path, mode, ok):
+    """DREAMPlace's silent early stop (ibm06: overflow 0.967 at iteration 116): the flow reads the last
+    overflow, warns, retries once from another seed, and fails the seed when the retry stops too."""
+    from flow.errors import PlacementError
+    from flow.stages.placers import RETRY_SEED, place_cells
+
+    monkeypatch.setenv("DREAMPLACE_STANDIN_MODE", mode)
+    d = tiny_design(tmp_path)
+    kw = {"seed": 0, "device": "cpu", "work_dir": tmp_path / "place", "placer_params": {}, "timeout": 60.0}
+    if ok:
+        _, _, info = place_cells(d, d.placement, placer="dreamplace", **kw)
+        assert info["gp_converged"] is True and "0.967" in info["gp_retried"]
+        assert any(f"retried from seed {RETRY_SEED}" in w for w in info["warnings"])
+        assert info["gp_overflow"] < 0.2
+    else:
+        with pytest.raises(PlacementError, match=r"ended at overflow 0.967, far above .* the retry from seed"):
+            place_cells(d, d.placement, placer="dreamplace", **kw)

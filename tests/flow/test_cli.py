@@ -34,11 +34,7 @@ def test_run_bad_input_is_a_clear_error(gen_aux, tmp_path):
 
 
 def test_table_runs_missing_and_collects(gen_aux, tmp_path):
-    try:
-        from flow.placer import place  # noqa: F401
-    except ImportError:
-        pytest.skip("built-in placer not available")
-    fast = json.dumps({"max_iterations": 30, "min_iterations": 10, "detailed": False})
+    fast = json.dumps({"max_iterations": 30, "min_iterations": 10, "detailed": False, "gp_fail_overflow": 1.0})
     args = ["table", "--designs", str(gen_aux), "--methods", "initial,random,dreamplace-mixed", "--seeds", "1",
             "--placer", "builtin", "--device", "cpu", "--no-plots", "--runs", "runs", "--out", "t/table.csv",
             "--jobs", "2", "--no-progress", "--placer-params", fast]
@@ -57,14 +53,10 @@ def test_table_runs_missing_and_collects(gen_aux, tmp_path):
 
 
 def test_killed_run_resumes_from_last_finished_stage(gen_aux, tmp_path):
-    try:
-        from flow.placer import place  # noqa: F401
-    except ImportError:
-        pytest.skip("built-in placer not available")
     import signal
     import time
 
-    params = json.dumps({"max_iterations": 40, "min_iterations": 10, "detailed": False})
+    params = json.dumps({"max_iterations": 40, "min_iterations": 10, "detailed": False, "gp_fail_overflow": 1.0})
     args = [sys.executable, "-m", "flow.cli", "run", str(gen_aux), "--method", "random", "--placer", "builtin",
             "--device", "cpu", "--no-plots", "--out", "runs", "--placer-params", params]
     folder = tmp_path / "runs" / "tiny" / "random" / "seed0"

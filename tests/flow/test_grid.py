@@ -28,7 +28,7 @@ from flow.stages.grid_worker import seed_task  # noqa: E402
 from flow.stages.runner import RunConfig, resolve, run_tasks, seed_dir  # noqa: E402
 from flow.tables import run_missing  # noqa: E402
 
-FAST = '{"max_iterations": 40, "min_iterations": 10, "detailed": false}'
+FAST = '{"max_iterations": 40, "min_iterations": 10, "detailed": false, "gp_fail_overflow": 1.0}'
 STAGES = ["01-sample", "02-legalize", "03-place", "04-finalize", "05-evaluate"]
 
 

@@ -14,9 +14,8 @@ from flow.bookshelf import read_design, read_placement, write_design
 from flow.metrics import check_legality
 from flow.stages.runner import RunConfig, resolve, run_seed
 
-pytest.importorskip("flow.placer", reason="built-in placer not in this build")
 STANDIN = Path(__file__).resolve().parents[1] / "dreamplace_standin"
-FAST = {"max_iterations": 40, "min_iterations": 10, "dp_rounds": 1}
+FAST = {"max_iterations": 40, "min_iterations": 10, "dp_rounds": 1, "gp_fail_overflow": 1.0}
 
 
 def _cfg(tmp_path, method, placer="builtin", params=None):

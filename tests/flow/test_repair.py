@@ -13,8 +13,6 @@ from flow.errors import PlacementError
 from flow.metrics import check_legality, hpwl
 from flow.stages.repair import REPAIRABLE, repair
 
-pytest.importorskip("flow.placer.legalize")
-
 
 @pytest.fixture
 def legal(gen_design, ref_pl):

@@ -24,7 +24,8 @@ from flow.stages.manifest import sha256_file
 from flow.stages.runner import RunConfig, resolve, run_tasks
 from flow.tables import build_table
 
-FAST = {"max_iterations": 30, "min_iterations": 10, "detailed": False}  # machinery, not quality
+# machinery, not quality (a GP cut this short has not converged: gp_fail_overflow 1 keeps the seed)
+FAST = {"max_iterations": 30, "min_iterations": 10, "detailed": False, "gp_fail_overflow": 1.0}
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 NO_CHROMIUM = "no Chromium binary on PATH (Debian: apt-get install -y chromium; README, section Report)"
 # injected into a copy of the report: records script errors and pictures that did not decode into the DOM

@@ -9,17 +9,11 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 from tests.conftest import BENCH, bench_aux
 
-pytest.importorskip("flow.placer", reason="built-in placer not in this build")
-try:
-    from flow.placer import place as _place  # noqa: F401
-except ImportError:  # pragma: no cover - before the placer lands
-    pytest.skip("flow.placer.place not available", allow_module_level=True)
-
-FAST = {"max_iterations": 30, "min_iterations": 10, "detailed": False}  # machinery, not quality
+# machinery, not quality (a GP cut this short has not converged: gp_fail_overflow 1 keeps the seed)
+FAST = {"max_iterations": 30, "min_iterations": 10, "detailed": False, "gp_fail_overflow": 1.0}
 
 
 def flow_cmd(*args, cwd, timeout=300):

@@ -10,7 +10,6 @@ import pytest
 from tests.flow.test_cli import flow_cmd
 
 STANDIN = Path(__file__).resolve().parents[1] / "dreamplace_standin"
-pytest.importorskip("flow.dreamplace", reason="DREAMPlace adapter not in this build")
 if not (STANDIN / "dreamplace" / "Placer.py").exists():
     pytest.skip("DREAMPlace stand-in not available", allow_module_level=True)
 

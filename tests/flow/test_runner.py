@@ -89,7 +89,6 @@ def test_failed_seed_does_not_stop_others(gen_aux, cfg):
 
 
 def test_finalize_repairs_an_illegal_place(gen_design, cfg):
-    pytest.importorskip("flow.placer.legalize")
     from flow.metrics import check_legality
 
     jit = replace(cfg, placer_params={"jitter": 0.5})  # every cell off the site grid

@@ -79,7 +79,8 @@ def test_shuffle_on_real_adaptec1_is_legal_and_not_encoded():
 def test_table_of_a_like_design_notes_the_oracle(orig_aux, tmp_path):
     aux, _, _ = _generate(orig_aux, tmp_path / "gen")
     env = {**os.environ, "FLOW_BENCHMARKS": str(BENCH), "OMP_NUM_THREADS": "1",
-           "FLOW_PLACER_PARAMS": json.dumps({"max_iterations": 30, "min_iterations": 10, "detailed": False})}
+           "FLOW_PLACER_PARAMS": json.dumps({"max_iterations": 30, "min_iterations": 10, "detailed": False,
+                                             "gp_fail_overflow": 1.0})}
     r = subprocess.run([sys.executable, "-m", "flow.cli", "table", "--designs", str(aux), "--methods", "initial",
                         "--seeds", "1", "--placer", "builtin", "--device", "cpu", "--no-plots", "--no-progress",
                         "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "t.csv")],

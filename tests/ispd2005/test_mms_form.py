@@ -20,7 +20,7 @@ from flow.ispd2005.select import placed_form
 from tests.conftest import BENCH, bench_aux
 from tests.ispd2005.original import write_original
 
-FAST = {"max_iterations": 30, "min_iterations": 10, "detailed": False}
+FAST = {"max_iterations": 30, "min_iterations": 10, "detailed": False, "gp_fail_overflow": 1.0}
 
 
 @pytest.fixture(scope="module")

@@ -7,9 +7,9 @@ import torch
 
 from flow.generate import generate_design, write_generated
 from macrodiff.bench import BenchConfig, run_bench
+from macrodiff.checkpoint import FORMAT
 from macrodiff.model import MacroDiffModel
 from macrodiff.scheduler import DDIMScheduler
-from macrodiff.train import FORMAT
 
 
 def test_bench_columns_and_resume(tmp_path, tiny_config):
@@ -32,5 +32,10 @@ def test_bench_columns_and_resume(tmp_path, tiny_config):
     assert out.with_suffix(".md").read_text().startswith("| design | column | method |")
     seeds = pd.read_csv(out.with_suffix(".seeds.csv"))
     assert len(seeds) == 5
+    manifests = sorted((tmp_path / "runs").rglob("*.manifest.json"))
+    stamps = {p: (p.stat().st_mtime_ns, p.read_text()) for p in manifests}
     again = run_bench(cfg, out, log=lambda *_: None)  # finished seeds are not run again
     pd.testing.assert_series_equal(again.final_hpwl, summary.final_hpwl)
+    assert manifests and {p: (p.stat().st_mtime_ns, p.read_text()) for p in manifests} == stamps  # none rewritten
+    logs = "".join(p.read_text() for p in (tmp_path / "runs").rglob("run.log"))
+    assert "skipped" in logs or "up to date" in logs

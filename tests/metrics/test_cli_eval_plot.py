@@ -37,12 +37,16 @@ def test_eval_json_ibm01(ibm01_aux):
     assert m["macro_hpwl"] < m["hpwl"]
 
 
-def test_eval_text_illegal_exits_zero():
-    bench_aux("iccad04/ibm06/ibm06.aux")
+def test_eval_text_illegal_exits_two_unless_no_fail():
+    aux = bench_aux("iccad04/ibm06/ibm06.aux")
     r = _run("eval", "ibm06", _pl("ibm06"))
-    assert r.exit_code == 0, r.output
+    assert r.exit_code == 2, r.output  # illegal: the report, then a non-zero exit scripts can rely on
     assert "legal                NO" in r.output and "macro_macro_overlaps 2" in r.output
     assert "a4398" in r.output
+    assert _run("eval", "ibm06", _pl("ibm06"), "--no-fail").exit_code == 0
+    proc = subprocess.run([sys.executable, "-m", "flow.cli", "eval", str(aux), str(_pl("ibm06"))],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "legal                NO" in proc.stdout
 
 
 def test_eval_bad_input(ibm01_aux, tmp_path):

@@ -19,7 +19,7 @@ DEFAULTS = {"aux_input": "", "def_input": "", "gpu": 1, "result_dir": "results",
             "detailed_place_flag": 0, "global_place_flag": 1, "num_bins_x": 0, "num_bins_y": 0,
             "global_place_stages": None}
 MODES = ("illegal", "abacus_fallback", "macro_overlap", "macro_recovered", "legal0", "ism_overlap", "diverge", "nan",
-         "crash", "hang", "nooutput", "write_fail", "abort")
+         "crash", "hang", "nooutput", "write_fail", "abort", "early_stop", "early_stop_seed0")
 
 
 class CppOut:
@@ -152,7 +152,10 @@ def place_flow(params, mode):
         dw = 8e-5 * (1.05**it)
         if mode == "nan" and it >= n_iter - 5:
             hp = overflow = float("nan")
-        logging.info(iteration_line(it, it, hp * 1.05, dw, hp, overflow, 40.0 * (1 + overflow)))
+        early = mode == "early_stop" or (mode == "early_stop_seed0" and int(params["random_seed"]) == 1000)
+        if early and it > 10:  # DREAMPlace's own early stop (NonLinearPlace.py): no message, overflow still high
+            break
+        logging.info(iteration_line(it, it, hp * 1.05, dw, hp, 0.967 if early else overflow, 40.0 * (1 + overflow)))
         if mode == "diverge" and it == n_iter - 3:
             logging.warning("Divergence detected: overflow plateau (0.0004 < 0.0010)")
             logging.error("possible DIVERGENCE detected, roll back to the best position recorded")
