@@ -17,8 +17,11 @@ import numpy as np
 import pandas as pd
 
 from flow.bookshelf.text import atomic_write_text
+from flow.stages.dispatch import run_tasks
+from flow.stages.folders import METRICS as METRICS_JSON
+from flow.stages.folders import stage_file
 from flow.stages.manifest import read_metrics
-from flow.stages.runner import RunConfig, SeedOutcome, resolve, run_tasks, seed_dir
+from flow.stages.runner import RunConfig, SeedOutcome, resolve, seed_dir
 
 STAGE_NAMES = ("sample", "legalize", "place", "finalize", "evaluate")
 SUMMARY_COLUMNS = ["design", "method", "n", "mean", "std", "std_ddof", "best", "worst", "median", "failures",
@@ -39,9 +42,9 @@ def paper_table() -> pd.DataFrame:
 
 def is_complete(folder: Path, placer: str) -> bool:
     """A seed folder whose evaluate stage finished with status ok under the same placer."""
-    m = read_metrics(folder / "metrics.json")
+    m = read_metrics(folder / METRICS_JSON)
     return bool(m.get("status") == "ok" and m.get("placer") == placer
-                and (folder / "05-evaluate.manifest.json").exists())
+                and stage_file(folder, "evaluate", "manifest").exists())
 
 
 def run_missing(designs: list[str], methods: list[str], cfg: RunConfig, jobs: int = 1,
@@ -68,7 +71,7 @@ def collect(runs: Path, designs: list[str], methods: list[str], seeds: list[int]
         for m in methods:
             for s in seeds:
                 folder = seed_dir(runs, d, m, s)
-                met = read_metrics(folder / "metrics.json")
+                met = read_metrics(folder / METRICS_JSON)
                 row = {"design": d, "method": m, "seed": s, "status": met.get("status"), "hpwl": met.get("hpwl"),
                        "hpwl_weighted": met.get("hpwl_weighted"), "macro_hpwl": met.get("macro_hpwl"),
                        "legal": met.get("legal"), "placer": met.get("placer"), "reason": met.get("reason", ""),

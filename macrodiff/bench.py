@@ -26,6 +26,7 @@ import torch
 
 from flow.design import Design
 from flow.metrics import macro_hpwl
+from flow.stages.folders import stage_file
 from macrodiff.sampler import macro_overlap_pct
 
 CHIPDIFFUSION_DIR = "baselines/chipdiffusion-iccad04"
@@ -68,7 +69,8 @@ def flow_method(column: str, design: str, cfg: BenchConfig) -> str | None:
 
 def run_flow(cfg: BenchConfig, log=print) -> list:
     """The flow runs of every column (finished seeds are skipped by the flow's own resume)."""
-    from flow.stages.runner import RunConfig, resolve, run_tasks
+    from flow.stages.dispatch import run_tasks
+    from flow.stages.runner import RunConfig, resolve
 
     tasks = []
     for d in cfg.designs:
@@ -136,17 +138,17 @@ def flow_rows(design: Design, outcomes: list) -> list[dict]:
         row = {"design": design.name, "column": FLOW_COLUMNS.get(col, "?"), "method": col, "seed": r.seed,
                "macro_hpwl": np.nan, "overlap_pct": np.nan, "final_hpwl": np.nan, "legal": None,
                "sample_wall_s": np.nan, "sample_cpu_s": np.nan, "status": r.status}
-        sample = Path(r.folder) / "01-sample.pl"
+        sample = stage_file(r.folder, "sample")
         if sample.exists():
             p = read_placement(sample, design)
             row["macro_hpwl"] = macro_hpwl(design, p)
             row["overlap_pct"] = macro_overlap_pct(design, p)
-        metrics = Path(r.folder) / "metrics.json"
+        metrics = stage_file(r.folder, "evaluate")
         if metrics.exists():
             m = json.loads(metrics.read_text())
             row["final_hpwl"] = m.get("hpwl", np.nan) if m.get("status", "ok") == "ok" else np.nan
             row["legal"] = m.get("legal")
-        man = Path(r.folder) / "01-sample.manifest.json"
+        man = stage_file(r.folder, "sample", "manifest")
         if man.exists():
             info = json.loads(man.read_text()).get("info", {})
             row["sample_wall_s"] = info.get("seconds", np.nan)

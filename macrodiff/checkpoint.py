@@ -1,6 +1,6 @@
 """Checkpoint files: load one (model and scheduler rebuilt from its config, weights checked) and
 export a small inference copy. A checkpoint holds only tensors and plain values and is read with
-``torch.load(weights_only=True)`` (:func:`macrodiff.dataset.safe_load`)."""
+``torch.load(weights_only=True)`` (:func:`macrodiff.files.safe_load`)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from pathlib import Path
 
 import torch
 
-from macrodiff.dataset import atomic_save, safe_load
 from macrodiff.errors import CheckpointError, MacroDiffError
+from macrodiff.files import atomic_save, safe_load
 from macrodiff.model import MacroDiffModel
 from macrodiff.scheduler import DDIMScheduler
 
@@ -47,3 +47,14 @@ def export_checkpoint(src: Path, dst: Path, half: bool = True) -> Path:
            "model": None, "step": ck["step"], "losses": ck["losses"], "info": ck.get("info", {})}
     atomic_save(out, Path(dst))
     return Path(dst)
+
+
+def default_device(device: str | None = None) -> torch.device:
+    """The device to load onto (:func:`flow.device.resolve_device`), its error a MacroDiffError."""
+    from flow.device import resolve_device
+    from flow.errors import FlowError
+
+    try:
+        return resolve_device(device)
+    except FlowError as exc:
+        raise MacroDiffError(str(exc)) from None

@@ -108,8 +108,7 @@ class MacroDiffPipeline:
                         ) -> MacroDiffPipeline:
         """The pipeline of a checkpoint file (None: no model, the guidance alone) on ``device``
         (default: CUDA when available)."""
-        from macrodiff.checkpoint import load_checkpoint
-        from macrodiff.train import default_device
+        from macrodiff.checkpoint import default_device, load_checkpoint
 
         dev = default_device(None if device is None else str(device))
         if ckpt is None:

@@ -18,9 +18,10 @@ import numpy as np
 import torch
 from torch_geometric.data import HeteroData
 
-from macrodiff.checkpoint import FORMAT, load_checkpoint
-from macrodiff.dataset import atomic_save, load_dataset
+from macrodiff.checkpoint import FORMAT, default_device, load_checkpoint
+from macrodiff.dataset import load_dataset
 from macrodiff.errors import MacroDiffError
+from macrodiff.files import atomic_save
 from macrodiff.graph import C2N, N2C, collate, graph_index
 from macrodiff.model import MacroDiffModel, ModelConfig
 from macrodiff.scheduler import DDIMScheduler, SchedulerConfig
@@ -42,17 +43,6 @@ class TrainConfig:
     holdout: str | None = None  # a design (name or .aux) sampled every eval_every steps, never trained on
     eval_every: int = 500
     benchmarks: str | None = None
-
-
-def default_device(device: str | None = None) -> torch.device:
-    """The training / sampling device (:func:`flow.device.resolve_device`), its error a MacroDiffError."""
-    from flow.device import resolve_device
-    from flow.errors import FlowError
-
-    try:
-        return resolve_device(device)
-    except FlowError as exc:
-        raise MacroDiffError(str(exc)) from None
 
 
 def flip(g: HeteroData, fx: bool, fy: bool) -> HeteroData:

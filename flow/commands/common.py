@@ -15,3 +15,26 @@ benchmarks_option = click.option(
 def split_list(text: str | None) -> list[str]:
     """A comma-separated option as its non-empty, stripped items (`"a, b,"` -> `["a", "b"]`)."""
     return [t.strip() for t in (text or "").split(",") if t.strip()]
+
+
+def parse_method_options(pairs: tuple[str, ...]) -> dict:
+    """KEY=VALUE pairs; a VALUE that reads as JSON (5, 0.1, true) is that value, else a string."""
+    import json
+
+    from flow.errors import FlowError
+
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise FlowError(f"--method-option {pair!r}: expected KEY=VALUE")
+        try:
+            out[key.strip()] = json.loads(value)
+        except ValueError:
+            out[key.strip()] = value
+    return out
+
+
+method_option = click.option(
+    "--method-option", "method_option", multiple=True, metavar="KEY=VALUE",
+    help="A method option (repeatable), e.g. candidates=4 or guidance_steps=10 for macrodiff; JSON values.")

@@ -48,7 +48,8 @@ def demo(out: str, cells: int, macros: int, pads: int, seed: int, methods: str, 
               timeout=3600.0)
     cfg = make_config("initial", kw)
     names = split_list(methods)
-    summary, _, ran, paths = build_table([str(aux)], names, cfg, root / "table.csv", jobs=jobs, progress=True)
+    summary, _, ran, paths = build_table([str(aux)], names, cfg, root / "table.csv", jobs=jobs, progress=True,
+                                         metrics=("hpwl", "congestion"))
     failed = [r for r in ran if r.status != "ok"]
     click.echo(paths["md"].read_text())
     click.echo(f"wrote {', '.join(str(p) for p in paths.values())}; per-seed folders under {root / 'runs'}")

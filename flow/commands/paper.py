@@ -3,31 +3,14 @@ ablation-guidance, runtime) run and tabulated beside the paper's figures; `flow 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
 from click.core import ParameterSource
 
-from flow.commands.common import split_list
+from flow.commands.common import parse_method_options, split_list
 from flow.commands.run import make_config, placed_design, run_options
 from flow.presets.definitions import PRESETS
-
-
-def parse_method_options(pairs: tuple[str, ...]) -> dict:
-    """KEY=VALUE pairs; a VALUE that reads as JSON (5, 0.1, true) is that value, else a string."""
-    from flow.errors import FlowError
-
-    out = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep or not key.strip():
-            raise FlowError(f"--method-option {pair!r}: expected KEY=VALUE")
-        try:
-            out[key.strip()] = json.loads(value)
-        except ValueError:
-            out[key.strip()] = value
-    return out
 
 
 def describe(name: str) -> str:

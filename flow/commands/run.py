@@ -9,7 +9,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from flow.commands.common import benchmarks_option
+from flow.commands.common import benchmarks_option, method_option, parse_method_options
 
 
 def _placer_params(text: str | None) -> dict:
@@ -83,7 +83,7 @@ def make_config(method: str, kw: dict):
         method=method, seeds=kw["seeds"], seed_base=kw["seed_base"], placer=kw["placer"], device=kw["device"],
         out=Path(kw["out"]), force=kw["force"], coords=kw["coords"], pads=kw["pads"], ckpt=kw["ckpt"],
         placer_params=_placer_params(kw["placer_params"]), plots=not kw["no_plots"], benchmarks=kw["benchmarks"],
-        timeout=kw["timeout"],
+        timeout=kw["timeout"], options=parse_method_options(tuple(kw.get("method_option") or ())),
     )
 
 
@@ -119,13 +119,15 @@ def _fmt(v, spec: str = ".6g") -> str:
 @click.option("--method", "-m", default="macrodiff", show_default=True,
               help="Method name (see `flow methods`) or pl:PATH; the default is the product's method, MacroDiff+.")
 @run_options
+@method_option
 @click.option("--quiet", "-q", is_flag=True, help="Only the summary.")
 def run(design: str, method: str, quiet: bool, **kw) -> None:
     """Run sample -> legalize -> place -> finalize -> evaluate per seed (resumable).
 
     The method defaults to macrodiff (MacroDiff+ with cell-aware guidance). An original-format ISPD2005
     design is placed in its MMS form (converted once, cached in <out>/_mms/) unless --as-given."""
-    from flow.stages.runner import resolve, run_tasks
+    from flow.stages.dispatch import run_tasks
+    from flow.stages.runner import resolve
 
     cfg = resolve(make_config(method, kw))
     design = placed_design(design, kw, [method])

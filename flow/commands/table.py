@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from flow.commands.common import split_list
+from flow.commands.common import method_option, split_list
 from flow.commands.run import make_config, oracle_notes, placed_design, run_options
 from flow.presets.definitions import PRESETS
 
@@ -41,6 +41,7 @@ def _preset(name: str, designs: str | None, methods: str | None, runs: str, out_
 @click.option("--out", "out_csv", type=click.Path(dir_okay=False), default="table.csv", show_default=True,
               help="CSV to write; table.md and table.tex go beside it.")
 @run_options(with_out=False)
+@method_option
 @click.option("--metrics", "metrics", default="hpwl", show_default=True,
               help="Comma-separated: hpwl (always), congestion (RUDY top-10 % ACE, mean and std over the seeds).")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")

@@ -10,6 +10,7 @@ import pandas as pd
 from flow.presets.definitions import Preset
 from flow.presets.paper import paper_best
 from flow.presets.plan import Cell
+from flow.stages.folders import METRICS, stage_file
 from flow.stages.manifest import read_json, read_metrics
 from flow.tables import STAGE_NAMES, collect, summarize
 
@@ -29,7 +30,8 @@ def _stage_columns(folder) -> dict:
 
 def placer_threads(folder) -> int | None:
     """The external placer's thread count as its stage recorded it (place, or the sample of a mixed method)."""
-    for name, key in (("03-place.json", "placer_params"), ("01-sample.json", "method_params")):
+    for name, key in ((stage_file(folder, "place", "json").name, "placer_params"),
+                      (stage_file(folder, "sample", "json").name, "method_params")):
         params = (read_json(folder / name) or {}).get(key) or {}
         if params.get("num_threads") is not None:
             return int(params["num_threads"])
@@ -45,7 +47,7 @@ def collect_cells(cells: list[Cell]) -> pd.DataFrame:
         extra = []
         for s in c.seeds():
             folder = c.folder(s)
-            met = read_metrics(folder / "metrics.json")
+            met = read_metrics(folder / METRICS)
             extra.append({"column": c.variant.column, "folder": str(folder), "device": met.get("device"),
                           "displacement": met.get("macro_displacement_total"),
                           "sample_seconds": (met.get("stage_seconds") or {}).get("sample"),

@@ -18,7 +18,8 @@ from flow.presets.paper import paper_figures
 from flow.presets.plan import Cell, PresetChoice, missing_tasks, plan_cells
 from flow.presets.render import render_preset
 from flow.presets.results import collect_cells, summarize_cells
-from flow.stages.runner import RunConfig, SeedOutcome, run_tasks
+from flow.stages.dispatch import run_tasks
+from flow.stages.runner import RunConfig, SeedOutcome
 
 
 @dataclass

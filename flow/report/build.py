@@ -84,9 +84,10 @@ def _header(source: Source, seeds: list[SeedView], summary: pd.DataFrame, method
 
 
 def _finished(seed: SeedView) -> str | None:
+    from flow.stages.folders import stage_file
     from flow.stages.manifest import read_json
 
-    m = read_json(seed.folder / "05-evaluate.manifest.json") if seed.status == "ok" else None
+    m = read_json(stage_file(seed.folder, "evaluate", "manifest")) if seed.status == "ok" else None
     return (m or {}).get("finished", "").replace("T", " ") or None
 
 

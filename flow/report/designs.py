@@ -38,10 +38,12 @@ def _candidates(name: str, runs: Path, hints: list[Path], benchmarks: str | None
 
 def run_hashes(seeds: list[SeedView]) -> dict[str, str]:
     """The design files' sha256 a run recorded (metrics.json, else the sample stage's manifest)."""
+    from flow.stages.folders import stage_file
     from flow.stages.manifest import read_json
 
     for s in seeds:
-        hashes = s.metrics.get("input_hashes") or (read_json(s.folder / "01-sample.manifest.json") or {}).get("inputs")
+        manifest = read_json(stage_file(s.folder, "sample", "manifest")) or {}
+        hashes = s.metrics.get("input_hashes") or manifest.get("inputs")
         if hashes:
             return {k: v for k, v in hashes.items() if k.startswith("design.")}
     return {}

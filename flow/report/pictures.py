@@ -34,7 +34,7 @@ def final_cards(seeds_by_method: dict[str, list[SeedView]], found: FoundDesign, 
         best = best_seed(seeds)
         if best is None:
             cards.append({"method": method, "seed": None, "img": None, "drawn": False, "hpwl": None, "legal": None,
-                          "why": f"no successful seed (of {len(seeds)})"})
+                          "congestion_img": None, "ace_10": None, "why": f"no successful seed (of {len(seeds)})"})
             continue
         final = best.stage("finalize") or next((s for s in reversed(best.stages) if s.pl), None)
         src, drawn = _picture(best, final, found, images)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from flow.stages.folders import METRICS
 from flow.stages.manifest import read_json, read_metrics
 
 
@@ -70,6 +71,6 @@ def _stage(folder: Path, manifest: Path) -> StageView:
 
 def read_seed(folder: Path, design: str, method: str, seed: int) -> SeedView:
     """The seed as it is on disk (`missing` status when there is no metrics.json)."""
-    metrics = read_metrics(folder / "metrics.json") if folder.is_dir() else {"status": "missing"}
+    metrics = read_metrics(folder / METRICS) if folder.is_dir() else {"status": "missing"}
     stages = [_stage(folder, m) for m in sorted(folder.glob("[0-9][0-9]-*.manifest.json"))] if folder.is_dir() else []
     return SeedView(design, method, seed, folder, metrics, stages)

@@ -10,6 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from flow.errors import FlowError
+from flow.stages.folders import METRICS
 from flow.stages.manifest import read_json, read_metrics
 
 SEED_DIR = re.compile(r"seed(\d+)$")
@@ -49,7 +50,7 @@ def scan_runs(runs: Path, only_design: str | None = None) -> list[tuple[str, str
             continue
         for m in sorted(p for p in d.iterdir() if _visible(p)):
             seeds = seed_folders(m)
-            names = [read_metrics(f / "metrics.json").get("method") for _, f in seeds]
+            names = [read_metrics(f / METRICS).get("method") for _, f in seeds]
             name = next((n for n in names if n), m.name)
             rows += [(d.name, name, s) for s, _ in seeds]
     return rows

@@ -12,7 +12,6 @@ before each seed (flow.stages.grid_worker).
 from __future__ import annotations
 
 import logging
-import sys
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -21,10 +20,9 @@ from pathlib import Path
 
 from flow.errors import FlowError
 from flow.stages.context import RunConfig, SeedOutcome
+from flow.stages.folders import failed_outcome, seed_dir
 from flow.stages.grid_worker import missing_paths, seed_task, visibility_error
-from flow.stages.manifest import write_json
 from flow.stages.progress import GridProgress
-from flow.stages.runner import seed_dir
 
 Task = tuple[str, RunConfig, int]
 Echo = Callable[[str], None]
@@ -205,12 +203,5 @@ def _errored(fut, ref: str, cfg: RunConfig, seed: int) -> SeedOutcome:
     exc = fut.exception() if fut.status == "error" else None
     reason = f"Dask task {fut.status}: {type(exc).__name__}: {exc}" if exc else f"Dask task {fut.status}"
     name = Path(ref).stem
-    folder = seed_dir(cfg.out, name, cfg.method, seed)
-    metrics = {"status": "failed", "reason": reason, "stage": "grid", "error": type(exc).__name__ if exc else "",
-               "design": name, "method": cfg.method, "seed": seed, "placer": cfg.placer}
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        write_json(folder / "metrics.json", metrics)
-    except OSError as err:
-        print(f"warning: {folder}: cannot record the failure ({err})", file=sys.stderr)
-    return SeedOutcome(name, cfg.method, seed, folder, "failed", metrics, reason=reason)
+    return failed_outcome(seed_dir(cfg.out, name, cfg.method, seed), name, cfg, seed, reason, stage="grid",
+                          error=type(exc).__name__ if exc else "")

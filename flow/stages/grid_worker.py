@@ -12,9 +12,9 @@ import os
 import socket
 from pathlib import Path
 
-from flow.errors import FlowError
 from flow.stages.context import RunConfig, SeedOutcome
-from flow.stages.runner import load_cached, one_torch_thread, run_seed, seed_dir
+from flow.stages.folders import failed_outcome, seed_dir
+from flow.stages.runner import one_torch_thread, run_task
 
 SHARED_FS = ("the grid needs the design, method and runs files at the same paths on every worker "
              "(a shared filesystem; see README 'The grid on Dask')")
@@ -56,14 +56,8 @@ def seed_task(ref: str, cfg: RunConfig, seed: int, paths: list[str]) -> SeedOutc
 
 def _seed_task(ref: str, cfg: RunConfig, seed: int, paths: list[str]) -> SeedOutcome:
     problems = missing_paths(paths, [str(cfg.out)])
-    if problems:
-        reason = visibility_error(problems, where())
-        return SeedOutcome(Path(ref).stem, cfg.method, seed, seed_dir(cfg.out, Path(ref).stem, cfg.method, seed),
-                           "failed", {"status": "failed", "reason": reason}, reason=reason)
-    try:
-        design = load_cached(ref, cfg.benchmarks)
-    except FlowError as exc:
-        reason = f"{where()}: {exc}"
-        return SeedOutcome(Path(ref).stem, cfg.method, seed, Path(), "failed", {"status": "failed",
-                           "reason": reason}, reason=reason)
-    return run_seed(design, cfg, seed)
+    if problems:  # this worker cannot see the files (or write the runs folder): the seed fails, recorded
+        name = Path(ref).stem
+        return failed_outcome(seed_dir(cfg.out, name, cfg.method, seed), name, cfg, seed,
+                              visibility_error(problems, where()), stage="grid")
+    return run_task(ref, cfg, seed)

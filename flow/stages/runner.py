@@ -24,6 +24,7 @@ from flow.bookshelf import read_placement, write_pl
 from flow.design import Design, Placement
 from flow.errors import FlowError
 from flow.stages.context import RunConfig, SeedContext, SeedOutcome, Stage
+from flow.stages.folders import METRICS, check_writable, failed_outcome, safe_name, seed_dir  # noqa: F401
 from flow.stages.manifest import jsonable, read_json, read_metrics, sha256_file, why_rerun, write_json
 from flow.stages.render import render_json
 from flow.stages.steps import default_stages
@@ -35,39 +36,6 @@ def default_device() -> str:
     from flow.device import resolve_device
 
     return resolve_device(None).type
-
-
-def safe_name(name: str, what: str) -> str:
-    """``name`` if it can be one folder name; a FlowError otherwise (a design, method or variant name
-    becomes a folder and is never a path)."""
-    bad = not name or name in (".", "..") or any(c in name for c in "/\\\0") or name != name.strip()
-    if bad:
-        raise FlowError(f"{what} name {name!r} cannot be a folder name (no path separators, '.', '..', NUL "
-                        "or surrounding spaces)")
-    return name
-
-
-def seed_dir(out: Path, design: str, method: str, seed: int) -> Path:
-    """``out/<design>/<method>/seed<k>``; every part a plain folder name, and the result inside ``out``."""
-    from flow.methods.registry import method_slug
-
-    folder = Path(out) / safe_name(design, "design") / safe_name(method_slug(method), "method") / f"seed{seed}"
-    if not folder.resolve().is_relative_to(Path(out).resolve()):
-        raise FlowError(f"run folder {folder} would lie outside --out {out}")
-    return folder
-
-
-def check_writable(out: Path) -> None:
-    """A one-line error naming ``out`` when it cannot be made or written, before any work."""
-    import tempfile
-
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-check.", suffix=".tmp"):
-            pass
-    except OSError as exc:
-        raise FlowError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
 
 
 def _seed_logger(folder: Path, key: str) -> tuple[logging.Logger, logging.Handler]:
@@ -168,15 +136,13 @@ def _run_locked(design: Design, cfg: RunConfig, seed: int, folder: Path, stages,
             out.stage = st.name
             placement = _run_stage(ctx, st, prev, placement, out, say)
             prev = folder / st.output
-        out.metrics = read_metrics(folder / "metrics.json")
+        out.metrics = read_metrics(folder / METRICS)
     except Exception as exc:  # a failed seed does not stop the others
         kind = "error" if isinstance(exc, FlowError) else "internal error"
-        out.status, out.reason = "failed", f"{kind} in {out.stage}: {exc}"
-        log.error("seed failed: %s\n%s", out.reason, traceback.format_exc())
-        out.metrics = {"status": "failed", "reason": out.reason, "stage": out.stage, "error": type(exc).__name__,
-                       "design": design.name, "method": cfg.method, "seed": seed, "placer": cfg.placer}
-        write_json(folder / "metrics.json", out.metrics)
-        say(f"seed{seed}: FAILED ({out.reason})")
+        reason = f"{kind} in {out.stage}: {exc}"
+        log.error("seed failed: %s\n%s", reason, traceback.format_exc())
+        out = failed_outcome(folder, design.name, cfg, seed, reason, stage=out.stage, error=type(exc).__name__)
+        say(f"seed{seed}: FAILED ({reason})")
     finally:
         log.removeHandler(handler)
         handler.close()
@@ -300,6 +266,21 @@ def load_cached(design_ref: str, benchmarks: str | None) -> Design:
     return _DESIGNS[key]
 
 
+def run_task(design_ref: str, cfg: RunConfig, seed: int, *, echo: Echo | None = None) -> SeedOutcome:
+    """THE way a seed runs, in-process or on a Dask worker: load the design (cached), then
+    :func:`run_seed`; a design that fails to load fails this seed only, with its metrics.json."""
+    try:
+        design = load_cached(design_ref, cfg.benchmarks)
+    except FlowError as exc:
+        name = Path(str(design_ref)).stem
+        reason = f"error in setup: {exc}"
+        if echo:
+            echo(f"seed{seed}: FAILED ({reason})")
+        return failed_outcome(seed_dir(cfg.out, name, cfg.method, seed), name, cfg, seed, reason, stage="setup",
+                              error=type(exc).__name__)
+    return run_seed(design, cfg, seed, echo=echo)
+
+
 def resolve(cfg: RunConfig) -> RunConfig:
     """Fill in the device and the placer (auto -> dreamplace or builtin, with the reason)."""
     from flow.methods.registry import get_method
@@ -316,28 +297,6 @@ def resolve(cfg: RunConfig) -> RunConfig:
     return replace(cfg, device=cfg.device or default_device(), placer=placer, placer_reason=why)
 
 
-def run_tasks(tasks: list[tuple[str, RunConfig, int]], jobs: int = 1, echo: Echo | None = None,
-              progress: bool = False, scheduler: str | None = None) -> list[SeedOutcome]:
-    """Run (design_ref, resolved cfg, seed) tasks: here, one after the other, when jobs is 1 and there is
-    no scheduler; else on Dask, one task per seed (flow.stages.grid)."""
-    for out in sorted({str(cfg.out) for _, cfg, _ in tasks}):
-        check_writable(Path(out))
-    if jobs > 1 or scheduler:
-        from flow.stages.grid import run_grid
-
-        return run_grid(tasks, jobs=jobs, scheduler=scheduler, echo=echo, progress=progress)
-    from flow.stages.progress import GridProgress
-
-    results: list[SeedOutcome] = []
-    with GridProgress(len(tasks), progress) as view, one_torch_thread():
-        for ref, cfg, seed in tasks:
-            view.set_running(1)
-            design = load_cached(ref, cfg.benchmarks)
-            results.append(run_seed(design, cfg, seed, echo=echo))
-            view.finished(results[-1].status == "ok")
-    return sorted(results, key=lambda r: (r.design, r.method, r.seed))
-
-
 @contextmanager
 def one_torch_thread() -> Iterator[None]:
     """Seeds run on one torch thread, here as on a Dask worker: torch's reductions change with the thread
@@ -350,9 +309,3 @@ def one_torch_thread() -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(before)
-
-
-def run_seeds(design_ref: str, cfg: RunConfig, jobs: int = 1, echo: Echo | None = None,
-              scheduler: str | None = None) -> list[SeedOutcome]:
-    cfg = resolve(cfg)
-    return run_tasks([(design_ref, cfg, s) for s in cfg.seed_list()], jobs=jobs, echo=echo, scheduler=scheduler)

@@ -14,8 +14,9 @@ from click.testing import CliRunner
 
 from flow.cli import cli
 from flow.errors import FlowError
+from flow.stages.dispatch import run_tasks
 from flow.stages.manifest import read_metrics
-from flow.stages.runner import RunConfig, resolve, run_tasks
+from flow.stages.runner import RunConfig, resolve
 
 FAST = {"max_iterations": 30, "min_iterations": 10, "detailed": False, "gp_fail_overflow": 1.0}
 

@@ -23,9 +23,10 @@ from flow.bookshelf import read_design  # noqa: E402
 from flow.cli import cli  # noqa: E402
 from flow.errors import FlowError  # noqa: E402
 from flow.generate import generate_design, write_generated  # noqa: E402
+from flow.stages.dispatch import run_tasks
 from flow.stages.grid import grid_client, preflight  # noqa: E402
 from flow.stages.grid_worker import seed_task  # noqa: E402
-from flow.stages.runner import RunConfig, resolve, run_tasks, seed_dir  # noqa: E402
+from flow.stages.runner import RunConfig, resolve, seed_dir  # noqa: E402
 from flow.tables import run_missing  # noqa: E402
 
 FAST = '{"max_iterations": 40, "min_iterations": 10, "detailed": false, "gp_fail_overflow": 1.0}'

@@ -136,7 +136,8 @@ def test_pl_coordinates_beyond_any_core_are_an_error(gen_aux, tmp_path):
 
 def test_a_second_writer_of_a_seed_folder_is_refused(gen_aux, tmp_path):
     """Two runs of the same seed folder at once: the second touches nothing and names the holder."""
-    from flow.stages.runner import RunConfig, resolve, run_tasks, seed_dir, seed_lock
+    from flow.stages.dispatch import run_tasks
+    from flow.stages.runner import RunConfig, resolve, seed_dir, seed_lock
 
     cfg = resolve(RunConfig(method="random", seeds=1, placer="builtin", device="cpu", out=tmp_path / "runs",
                             plots=False,
@@ -159,7 +160,8 @@ def test_builtin_placement_stopped_early_on_purpose_fails_the_seed(gen_aux, tmp_
     the seed fails with the reason; metrics.json says why. Converged runs record gp_converged."""
     import json
 
-    from flow.stages.runner import RunConfig, resolve, run_tasks
+    from flow.stages.dispatch import run_tasks
+    from flow.stages.runner import RunConfig, resolve
 
     cfg = resolve(RunConfig(method="random", seeds=1, placer="builtin", device="cpu", out=tmp_path / "runs",
                             plots=False, placer_params={"max_iterations": 15, "min_iterations": 5,

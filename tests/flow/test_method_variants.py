@@ -9,7 +9,8 @@ import pytest
 
 from flow.errors import FlowError
 from flow.methods.registry import get_method, method_slug, register, split_variant
-from flow.stages.runner import RunConfig, resolve, run_tasks, seed_dir
+from flow.stages.dispatch import run_tasks
+from flow.stages.runner import RunConfig, resolve, seed_dir
 
 
 def test_split_variant():

@@ -20,8 +20,9 @@ from flow.generate import generate_design, write_generated
 from flow.methods.registry import register
 from flow.metrics import hpwl
 from flow.report import build_report
+from flow.stages.dispatch import run_tasks
 from flow.stages.manifest import sha256_file
-from flow.stages.runner import RunConfig, resolve, run_tasks
+from flow.stages.runner import RunConfig, resolve
 from flow.tables import build_table
 
 # machinery, not quality (a GP cut this short has not converged: gp_fail_overflow 1 keeps the seed)

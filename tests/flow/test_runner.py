@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from flow.bookshelf import read_placement
-from flow.stages.runner import RunConfig, resolve, run_seed, run_tasks, seed_dir
+from flow.stages.dispatch import run_tasks
+from flow.stages.runner import RunConfig, resolve, run_seed, seed_dir
 
 STAGE_FILES = ["01-sample.pl", "02-legalize.pl", "03-place.pl", "04-final.pl", "metrics.json"]
 

@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pandas as pd
 
-from flow.stages.runner import RunConfig, resolve, run_tasks
+from flow.stages.dispatch import run_tasks
+from flow.stages.runner import RunConfig, resolve
 from flow.tables import collect, paper_table, render_markdown, summarize, table_exponent, write_tables
 
 
