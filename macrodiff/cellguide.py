@@ -1,21 +1,27 @@
-"""Cell-aware guidance (beyond the paper): the std cells take part as clusters.
+"""Cell-aware guidance (beyond the paper): the std cells take part, flat or as clusters.
 
-The movable std cells are folded into METIS clusters (:mod:`macrodiff.clusters`); clusters and the
-movable macros form one mixed-size global-placement problem solved by the flow's own placer
-operators (:class:`flow.placer.global_place.GlobalPlacer`: WA wirelength over the whole clustered
-netlist, electrostatic density with fillers, Nesterov).
+The std cells (flat, or folded into METIS clusters, :mod:`macrodiff.clusters`) and the movable macros
+form one mixed-size global-placement problem solved by the flow's own placer through its hook API
+(:class:`flow.placer.global_place.GlobalPlacer`: WA wirelength, electrostatic density with fillers,
+Nesterov).
 
-Default (``iterations_per_step`` 0, ``start`` centre, ``anchor`` > 0): the DDIM steps before the last
-leave the model's x0-hat as it is; at the last step the placer runs once, uninterrupted, from the core
-centre (every cluster and macro, as a mixed-size placer starts), and after each of its first
-``anchor_iterations`` iterations every macro is pulled the fraction ``anchor * (1 - i / anchor_iterations)``
-of the way toward the model's sample, and the big macros (``edge_macro_area``) ``edge_pull`` of the way
-to their nearest core edge. The sample decides where the macros go while the cells spread; the placer
-decides the rest. Trial figures (5 seeds, final HPWL x1e6 after the flow) are in
-``benchmarks/results/README.md``: interrupting the placer at every DDIM step (a fresh Nesterov each leg,
-macros reset to x0-hat) was the main loss of the former default.
+Default (``clusters`` -1, ``start`` x0, ``anchor`` 1, ``anchor_iterations`` 150): a real warm start. The
+DDIM steps before the last leave the model's x0-hat as it is; at the last step one mixed-size global
+placement of the flat netlist (every std cell and movable macro, the flow's own mixed-size first leg) runs
+once, uninterrupted: the cells start at the core centre, the macros where the model put them, pinned there
+at first and released linearly over 150 iterations (after iteration i they move the fraction
+``1 - i / 150`` of the way back to the sample), so the model's arrangement survives while the cells spread.
+The macros come back in orientation N, the orientation the flat placement optimised their pins in (keeping
+the design's own orientation there cost ibm01 7 %: 2.38 / 2.43e6 against 2.23 / 2.23e6 in N), at the
+least-overflow iterate when the stop rule never held (as the flow's mixed-size first leg). Without a model
+(``guidance-only``) the same placement starts at the core centre, no pull.
 
-``iterations_per_step`` > 0 with ``start`` x0 is that former scheme: at every DDIM step the placer's
+The former default (``clusters`` 0, ``start`` centre, ``anchor`` 0.05 over 300 iterations, ``edge_pull``
+0.01): std cells folded into METIS clusters, the placer from the core centre, the macros pulled 5 % toward
+the sample for 300 iterations and the big ones (``edge_macro_area``) toward their nearest core edge, then
+the flat finish below. Trial figures of both are in ``benchmarks/results/README.md``.
+
+``iterations_per_step`` > 0 with ``start`` x0 is an older scheme still: at every DDIM step the placer's
 macros are set to x0-hat (or moved toward it by the weight ((i + 1) / n) ** ``model_weight_power`` at
 step i of n, when that is > 0) and the placer runs one leg (clusters, density weight and gamma carry
 over). Either way the last step runs until the stop rule (overflow <= stop_overflow) or
@@ -50,18 +56,24 @@ class CellGuidanceConfig(StrictConfig):
     what = "cell guidance key"  # class attributes (no annotation): not fields
     error_type = MacroDiffError
 
-    clusters: int = 0  # 0: about 5 cells a cluster, 64..4,000; -1: no clusters, the flat netlist throughout
+    # -1 (the default): no clusters, the flat netlist throughout, as the flow's mixed-size first leg places
+    # it (macros in orientation N); 0: about 5 cells a cluster, 64..4,000 (the former default); > 0: that many
+    clusters: int = -1
     iterations_per_step: int = 0  # placer iterations at each DDIM step before the last (0: none)
     max_iterations: int = 1000
-    start: str = "centre"  # centre: the placer starts collapsed at the core centre; x0: macros reset to x0-hat
-    anchor: float = 0.05  # pull toward the model's sample after each early iteration (0: none)
-    anchor_iterations: int = 300
+    # x0 (the default): the macros start where the model put them (the warm start); centre: the placer starts
+    # collapsed at the core centre, as a mixed-size placer does (guidance-only's start)
+    start: str = "x0"
+    # pull toward the model's sample after iteration i < anchor_iterations: anchor * (1 - i / anchor_iterations)
+    # of the way (1.0: pinned at the start, released linearly over 150 iterations; 0: none)
+    anchor: float = 1.0
+    anchor_iterations: int = 150
     # big macros (area >= edge_macro_area x the core's) pulled this fraction of the way to their nearest
     # core edge after every iteration of the clustered leg (0: no pull). Why: every outlier seed of the
     # trials (final HPWL 20 % above the others) had a giant macro left inside the cell region, an empty
     # pocket behind it that the flow's cells, started at the core centre, never reach (trial figures in
     # benchmarks/results/README.md)
-    edge_pull: float = 0.01
+    edge_pull: float = 0.0  # the former default 0.01 (with clusters)
     edge_macro_area: float = 0.05
     target_density: float = 1.0  # the clustered leg's density target
     flat_target_density: float = 1.0  # the flat leg's
@@ -80,6 +92,9 @@ class CellGuidanceConfig(StrictConfig):
     # 4.68, ibm06 6.13 / 6.11; 1: 4.78 / 4.73, 6.25; 2: 5.02 / 5.28, 5.92 / 5.94. The held-out ibm06
     # gains from trusting the model less, the trained-on ibm02 loses more: 0 is the default.
     model_weight_power: float = 0.0
+    # the flat mode (clusters -1) returns the least-overflow iterate when the stop rule never held, as the
+    # flow's mixed-size first leg does (flow.placer.global_place.GlobalPlacer.result)
+    least_overflow: bool = True
 
 
 class CellGuidance:
@@ -113,6 +128,8 @@ class CellGuidance:
             movable[cd.cluster_nodes] = True
             movable[c_nodes] = True
         self.placer = GlobalPlacer(c, start, movable, params, seed=seed, device=torch.device(device))
+        # the flat netlist throughout places the macros in orientation N (their pins as N): keep N
+        self.macros_in_n = cfg.clusters < 0
         self.macros: Selection = self.placer.select(c_nodes)
         self.scale = core_scale(design)
         self.macro_nodes = macro_nodes
@@ -148,6 +165,8 @@ class CellGuidance:
         c = gp.positions(self.macros)
         info = {"steps": ran, "iterations": gp.iterations, "overflow": round(gp.overflow, 4),
                 "clusters": self.clustered.num_clusters if self.clustered else 0}
+        if last and self.clustered is None and cfg.least_overflow:  # as the flow's mixed-size first leg returns
+            c = self.least_overflow_centres()
         if last and cfg.flat_finish and self.clustered is not None:
             t0 = time.process_time()
             cx, cy, flat_its = self.finish_flat(c[0], c[1])
@@ -158,6 +177,13 @@ class CellGuidance:
         if last:
             self.summary = {**info, "cpu": {k: round(v, 3) for k, v in self.cpu.items()}}
         return self.from_core(c[0], c[1], x0), info
+
+    def least_overflow_centres(self) -> np.ndarray:
+        """The macros' centres at the placer's least-overflow iterate (GlobalPlacer.result's rule)."""
+        res = self.placer.result()
+        idx = np.searchsorted(res.mov_idx, self.macro_nodes)
+        size = self.placer.sizes(self.macros)
+        return np.stack([res.x[idx] + 0.5 * size[0], res.y[idx] + 0.5 * size[1]])
 
     def pulls(self, tx: np.ndarray, ty: np.ndarray):
         """The placer's ``on_step``: after iteration i < ``anchor_iterations`` the macros move the

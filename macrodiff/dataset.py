@@ -97,6 +97,11 @@ def guided_reference(design: Design, seed: int, steps: int = 400) -> Placement:
     return placement_from_positions(design, g, x)
 
 
+# the guidance settings the shipped checkpoint's `clustered` references were made with (the cell guidance's
+# defaults of then): a clustered placement from the core centre
+CLUSTERED_REFERENCE = {"clusters": 0, "start": "centre", "anchor": 0.05, "anchor_iterations": 300, "edge_pull": 0.01}
+
+
 def clustered_reference(design: Design, seed: int) -> Placement:
     """Mixed-size placement of the clustered netlist from random macro centres, macros legalized."""
     from flow.macrolegal import legalize_macros
@@ -104,7 +109,7 @@ def clustered_reference(design: Design, seed: int) -> Placement:
     from macrodiff.sampler import guide_from_random
 
     g = build_graph(design)
-    out = guide_from_random(g, make_guidance(design, g, "cells", seed=seed), num_steps=1,
+    out = guide_from_random(g, make_guidance(design, g, "cells", seed=seed, **CLUSTERED_REFERENCE), num_steps=1,
                             generator=torch.Generator().manual_seed(seed), record_path=False)
     placed = placement_from_positions(design, g, out.positions)
     return legalize_macros(design, placed, movable=design.macro_mask & design.movable).placement

@@ -150,12 +150,15 @@ def movable_sizes(batch: HeteroData) -> torch.Tensor:
 
 
 def placement_from_positions(design: Design, data: HeteroData, pos: np.ndarray | torch.Tensor,
-                             placement: Placement | None = None) -> Placement:
-    """A copy of ``placement`` (default: the design's) with the movable macros at normalized centres ``pos``."""
+                             placement: Placement | None = None, orient_n: bool = False) -> Placement:
+    """A copy of ``placement`` (default: the design's) with the movable macros at normalized centres ``pos``
+    (with ``orient_n`` in orientation N, the orientation a flat mixed-size placement optimised them in)."""
     p = (design.placement if placement is None else placement).copy()
     pos = pos.detach().cpu().numpy() if isinstance(pos, torch.Tensor) else np.asarray(pos)
     mov = data["cell"].movable.numpy()
     nodes = data["cell"].node.numpy()[mov]
+    if orient_n:
+        p.orient[nodes] = 0
     if pos.shape != (len(nodes), 2):
         raise MacroDiffError(f"{design.name}: expected positions of shape {(len(nodes), 2)}, got {pos.shape}")
     if not np.isfinite(pos).all():

@@ -21,7 +21,8 @@ from flow.methods.base import MethodResult, macros_only
 
 DEFAULT_CKPT = Path(__file__).parent / "checkpoints" / "default.pt"
 PAPER_CKPT = Path(__file__).parent / "checkpoints" / "paper.pt"  # the paper's architecture (see checkpoints/README)
-KNOWN = {"ckpt", "guidance", "guidance_steps", "guidance_lr", "steps", "gif", "candidates", "proxy", "placer_params"}
+KNOWN = {"ckpt", "guidance", "guidance_steps", "guidance_lr", "steps", "gif", "candidates", "centre_candidates",
+         "proxy", "placer_params"}
 
 
 class MacroDiffMethod:
@@ -32,6 +33,7 @@ class MacroDiffMethod:
     uses_builtin_placer = True  # the cell-aware guidance runs the built-in placer's operators (hook API)
     default_ckpt = DEFAULT_CKPT
     candidates = 2  # samples drawn per seed, the best by the pipeline's proxy kept (see benchmarks/results)
+    centre_candidates = 1  # of them, started at the core centre without the model (the hedge)
     proxy = "place"
     guidance_defaults: dict = {}  # settings of this method's guidance (the user's options win)
 
@@ -51,8 +53,10 @@ class MacroDiffMethod:
         mode = opts.get("guidance", self.guidance)
         settings = {**(self.guidance_defaults if mode == "cells" else {}), **guidance_overrides(mode, opts)}
         pp = opts.get("placer_params")
+        k = int(opts.get("candidates", self.candidates))
+        centre = int(opts.get("centre_candidates", min(self.centre_candidates, k - 1)))  # one candidate: the model's
         res = pipe.sample(design, seed=int(seed), guidance=mode, guidance_options=settings,
-                          steps=int(opts.get("steps", 20)), candidates=int(opts.get("candidates", self.candidates)),
+                          steps=int(opts.get("steps", 20)), candidates=k, centre_candidates=centre,
                           proxy=opts.get("proxy", self.proxy),
                           placer_params=PlacerParams.from_dict(dict(pp)) if pp else None,
                           record_path=bool(opts.get("gif")))
@@ -81,6 +85,9 @@ def guidance_overrides(mode: str, opts: dict) -> dict:
 class MacroDiffPaperMethod(MacroDiffMethod):
     name = "macrodiff-paper"
     guidance = "full"
+    candidates = 1  # the paper's protocol: one sample a seed
+    centre_candidates = 0
+    proxy = "legal_macro_hpwl"
     uses_builtin_placer = False  # the paper's guidance is macro-level Adam, no placer
     default_ckpt = PAPER_CKPT
 
@@ -89,3 +96,4 @@ class GuidanceOnlyMethod(MacroDiffMethod):
     name = "guidance-only"
     use_model = False
     needs_model = False
+    centre_candidates = 0  # every candidate starts at the centre anyway: no model

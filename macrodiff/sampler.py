@@ -120,21 +120,26 @@ class MacroDiffPipeline:
 
     def sample(self, design: Design, *, seed: int = 0, guidance: str = "cells", guidance_options: dict | None = None,
                steps: int = 20, candidates: int = 1, proxy: str = "place", placer_params=None,
-               record_path: bool = True) -> DesignSample:
+               centre_candidates: int = 0, record_path: bool = True) -> DesignSample:
         """Macro positions of ``design``: ``candidates`` samples (model + guidance, or the guidance alone),
         each ranked by ``proxy`` (``legal_macro_hpwl``: the macro-level HPWL of its macros once legalized;
         ``place``: the exact HPWL once the built-in placer has placed and legalized the cells around them
         (:func:`placed_proxy`); ``cells``: the HPWL of the clustered netlist placed around them;
-        ``none``: the first), the best returned as sampled. Every candidate's CPU counts."""
+        ``none``: the first), the best returned as sampled. Every candidate's CPU counts. The last
+        ``centre_candidates`` of them start at the core centre without the model (cell guidance's
+        ``start`` centre, no pull): a hedge for the designs where the model's start is the worse one."""
         from macrodiff.guidance import make_guidance
 
         if candidates < 1:
             raise MacroDiffError(f"candidates must be >= 1, got {candidates}")
         if proxy not in PROXIES:
             raise MacroDiffError(f"proxy must be one of {PROXIES}, got {proxy!r}")
+        if not 0 <= centre_candidates <= candidates:
+            raise MacroDiffError(f"centre_candidates must be in [0, candidates], got {centre_candidates}")
         options = {k: v for k, v in (guidance_options or {}).items() if v is not None}
+        centre = {**options, "anchor": 0.0, "start": "centre"}  # no sample to start at or pull toward
         if self.model is None and guidance == "cells":
-            options.setdefault("anchor", 0.0)  # no model, no sample to pull the macros toward
+            options = {"anchor": 0.0, "start": "centre", **options}
         c0 = time.process_time()
         best, rows = None, []
         for k in range(candidates):
@@ -142,17 +147,19 @@ class MacroDiffPipeline:
             sk = candidate_seed(seed, k)
             torch.manual_seed(sk)
             guides = []
+            from_centre = guidance == "cells" and k >= candidates - centre_candidates
 
-            def factory(graph, sk=sk, guides=guides):
+            def factory(graph, sk=sk, guides=guides, opts=centre if from_centre else options):
                 g = make_guidance(design, graph, guidance, seed=sk, device=str(self.device),
-                                  placer_params=placer_params, **options)
+                                  placer_params=placer_params, **opts)
                 guides.append(g)
                 return g
 
-            placed, out, graph = sample_design(design, self if self.model is not None else None, seed=sk,
+            use_model = self.model is not None and not from_centre
+            placed, out, graph = sample_design(design, self if use_model else None, seed=sk,
                                                num_inference_steps=steps, guidance_factory=factory,
                                                record_path=record_path)
-            row = {"candidate": k, "seed": sk, **getattr(guides[0], "summary", {})}
+            row = {"candidate": k, "seed": sk, "model": use_model, **getattr(guides[0], "summary", {})}
             score = float(k)
             if proxy != "none":  # scored legalized; returned as sampled (the flow legalizes it)
                 legal_p, legal = legalize_candidate(design, placed)
@@ -168,6 +175,7 @@ class MacroDiffPipeline:
                 best = (score, placed, out, graph, guides[0], k)
         score, placed, out, graph, guide, k = best
         params = {"seed": int(seed), "ddim_steps": steps, "guidance_mode": guidance, "candidates": candidates,
+                  "centre_candidates": centre_candidates,
                   "proxy": proxy, "guidance": guide.config.to_dict(), "model": self.model_config(),
                   "ckpt": str(self.ckpt_path) if self.ckpt_path else None, "device": str(self.device)}
         info = {"chosen": k, "candidates": rows, "cpu_seconds_all": round(time.process_time() - c0, 3),
@@ -262,7 +270,8 @@ def sample_design(design: Design, pipeline: MacroDiffPipeline | None, *, seed: i
         out = pipeline(graph, num_inference_steps=num_inference_steps, generator=gen, guidance=guidance,
                        record_path=record_path)
     out.times["setup_s"] = round(time.perf_counter() - t0 - sum(out.times.values()), 3)
-    placed = placement_from_positions(design, graph, out.positions, placement)
+    orient_n = bool(getattr(guidance, "macros_in_n", False))  # a flat placement optimised them in N
+    placed = placement_from_positions(design, graph, out.positions, placement, orient_n=orient_n)
     out.times["total_s"] = time.perf_counter() - t0
     return placed, out, graph
 
