@@ -52,6 +52,8 @@ class MacroDiffMethod:
         pipe = MacroDiffPipeline.from_pretrained(ckpt, device)
         mode = opts.get("guidance", self.guidance)
         settings = {**(self.guidance_defaults if mode == "cells" else {}), **guidance_overrides(mode, opts)}
+        if mode == "cells":  # any cell-guidance key given as a method option (clusters=0, anchor=0.05, ...)
+            settings.update({k: v for k, v in opts.items() if k in cell_guidance_keys()})
         pp = opts.get("placer_params")
         k = int(opts.get("candidates", self.candidates))
         centre = int(opts.get("centre_candidates", min(self.centre_candidates, k - 1)))  # one candidate: the model's
@@ -62,12 +64,18 @@ class MacroDiffMethod:
                           record_path=bool(opts.get("gif")))
         placed = macros_only(design, res.placement)
         info = {"macros": int(res.graph["cell"].movable.sum()), **res.info,
-                "ignored_options": sorted(set(opts) - KNOWN)}
+                "ignored_options": sorted(set(opts) - KNOWN - cell_guidance_keys())}
         if opts.get("gif"):
             info["gif"] = str(save_gif(res.graph, res.output.path, Path(work_dir) / "macrodiff_path.gif"))
         info["seconds"] = round(time.perf_counter() - t0, 3)
         info["cpu_seconds"] = round(time.process_time() - c0, 3)
         return MethodResult(placed, res.params, info)
+
+
+def cell_guidance_keys() -> set[str]:
+    from macrodiff.cellguide import CellGuidanceConfig
+
+    return set(CellGuidanceConfig.__dataclass_fields__)
 
 
 def guidance_overrides(mode: str, opts: dict) -> dict:
