@@ -467,10 +467,22 @@ def read_design(aux: str | Path, allow_missing: bool = False) -> Design:
     files = read_aux(aux)
     for ext in ("nodes", "scl", "nets", "pl"):
         if files.get(ext) is None and not (allow_missing and ext in ("nets", "pl")):
-            raise BookshelfError(aux, f"the .{ext} file it names is missing: {files.get(ext + ':name')}", 1)
+            raise BookshelfError(aux, f"the .{ext} file it names is missing: {files.get(ext + ':name')}"
+                                      f"{_missing_hint(aux, ext)}", 1)
     size = _total_size(files)
     with scan.page_size_for(size), scan.design_bytes(size):
         return _read_files(aux, files)
+
+
+ISPD2005 = {"adaptec1", "adaptec2", "adaptec3", "adaptec4", "bigblue1", "bigblue2", "bigblue3", "bigblue4"}
+
+
+def _missing_hint(aux: Path, ext: str) -> str:
+    """What to do about a missing file of a partial ISPD2005 copy (the shared copies come without .nets)."""
+    if Path(aux).stem.lower() not in ISPD2005:
+        return ""
+    return (" (a partial ISPD2005 copy: `flow fetch ispd2005` downloads the whole benchmarks, or use the ICCAD04 "
+            "designs at hand, e.g. `--designs ibm01,ibm02,ibm03,ibm04,ibm06` for `flow paper` / `flow table`)")
 
 
 def _total_size(files: dict) -> int:

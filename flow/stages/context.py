@@ -26,6 +26,8 @@ class Stage:
     run: Callable
     request: Callable
     code: Callable | None = None  # ctx -> modules whose source is an input (a code change reruns the stage)
+    method_inputs: bool = False  # the method's own input files (a checkpoint, a pl: file) are its inputs
+    after_manifests: bool = False  # every earlier stage's manifest is an input (the evaluate stage)
 
     @property
     def tag(self) -> str:

@@ -134,7 +134,7 @@ def _run_locked(design: Design, cfg: RunConfig, seed: int, folder: Path, stages,
         prev: Path | None = None
         for st in stages:
             out.stage = st.name
-            placement = _run_stage(ctx, st, prev, placement, out, say)
+            placement = _run_stage(ctx, st, prev, placement, out, say, tuple(stages[: stages.index(st)]))
             prev = folder / st.output
         out.metrics = read_metrics(folder / METRICS)
     except Exception as exc:  # a failed seed does not stop the others
@@ -150,19 +150,20 @@ def _run_locked(design: Design, cfg: RunConfig, seed: int, folder: Path, stages,
 
 
 def _run_stage(ctx: SeedContext, st: Stage, prev: Path | None, placement: Placement | None, out: SeedOutcome,
-               say: Echo) -> Placement | None:
+               say: Echo, earlier: tuple[Stage, ...] = ()) -> Placement | None:
     """Run or skip one stage; returns its placement (None when skipped: read back lazily)."""
     folder, design = ctx.folder, ctx.design
-    inputs = {k: v for k, v in ctx.input_hashes().items() if k.startswith("design.") or st.name == "sample"}
+    inputs = {k: v for k, v in ctx.input_hashes().items() if k.startswith("design.") or st.method_inputs}
     if prev is not None:
         inputs[prev.name] = sha256_file(prev)
     for mod in st.code(ctx) if st.code else ():
         digest = code_hash(mod)
         if digest:
             inputs[f"code:{mod}"] = digest
-    if st.name == "evaluate":
-        for m in sorted(folder.glob("0[1-4]-*.manifest.json")):
-            inputs[m.name] = sha256_file(m)
+    if st.after_manifests:
+        for m in (folder / f"{e.tag}.manifest.json" for e in earlier):
+            if m.is_file():
+                inputs[m.name] = sha256_file(m)
     request = jsonable(st.request(ctx))
     man_path = folder / f"{st.tag}.manifest.json"
     reason = why_rerun(man_path, inputs, request, folder, ctx.cfg.force)

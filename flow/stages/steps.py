@@ -260,14 +260,14 @@ def default_stages():
     from flow.stages.folders import STAGE_OUTPUTS
 
     return (
-        Stage(1, "sample", STAGE_OUTPUTS["sample"], run_sample, sample_request, sample_code),
+        Stage(1, "sample", STAGE_OUTPUTS["sample"], run_sample, sample_request, sample_code, method_inputs=True),
         Stage(2, "legalize", STAGE_OUTPUTS["legalize"], *unless_placed("legalizer", run_legalize, legalize_request,
                                                                legalize_code)),
         Stage(3, "place", STAGE_OUTPUTS["place"], *unless_placed("placer", run_place, place_request, placer_code)),
         Stage(4, "finalize", STAGE_OUTPUTS["finalize"], run_finalize, lambda ctx: {"repair": repair_method()},
               lambda ctx: ("flow.metrics", "flow.placer", "flow.stages.repair")),
         Stage(5, "evaluate", STAGE_OUTPUTS["evaluate"], run_evaluate,
-              lambda ctx: {"evaluator": "flow.metrics.evaluate"}, lambda ctx: ("flow.metrics",)),
+              lambda ctx: {"evaluator": "flow.metrics.evaluate"}, lambda ctx: ("flow.metrics",), after_manifests=True),
     )
 
 

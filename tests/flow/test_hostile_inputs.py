@@ -174,3 +174,14 @@ def test_builtin_placement_stopped_early_on_purpose_fails_the_seed(gen_aux, tmp_
                              plots=False, placer_params={"detailed": False}))
     (ok,) = run_tasks([(str(gen_aux), good, 0)])
     assert ok.status == "ok" and ok.metrics["gp_converged"] is True and ok.metrics["gp_overflow"] <= 0.14
+
+
+def test_partial_ispd2005_names_what_to_do(tmp_path):
+    """The shared ISPD2005 copies have no .nets: the error says `flow fetch ispd2005` or the ICCAD04 designs."""
+    from tests.conftest import bench_aux
+
+    aux = bench_aux("ispd2005-partial/adaptec1/adaptec1.aux")
+    r = _invoke("run", aux, "--method", "initial", "--out", tmp_path / "runs", "--no-plots")
+    assert isinstance(r.exception, FlowError)
+    assert ".nets file it names is missing" in str(r.exception) and "flow fetch ispd2005" in str(r.exception)
+    assert "--designs ibm01" in str(r.exception)
