@@ -34,7 +34,8 @@ def seed_rows(runs: Path, designs: list[str], benchmarks: str | None) -> list[di
                 if met.get("status") != "ok" or not final.is_file():
                     continue
                 c = congestion(design, read_placement(final, design))
-                rows.append({"design": name, "method": method_dir.name, "seed": int(seed_dir.name[4:]),
+                method = "chipdiffusion" if method_dir.name == f"pl-{name}.macros" else method_dir.name
+                rows.append({"design": name, "method": method, "seed": int(seed_dir.name[4:]),
                              "hpwl": met["hpwl"], "legal": met.get("legal"), **{k: c[k] for k in KEYS}})
     return rows
 

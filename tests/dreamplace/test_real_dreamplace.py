@@ -166,3 +166,22 @@ def test_placer_bench_side_by_side_on_ibm01(tmp_path):
     assert row["dreamplace_hpwl"] == pytest.approx(_reference("ibm01", "fixed_macros"), rel=0.01)
     assert row["hpwl_ratio"] == pytest.approx(row["hpwl"] / row["dreamplace_hpwl"], rel=1e-3)
     assert row["dreamplace_peak_mb"] > 50 and row["cpu_ratio"] > 0
+
+
+def test_the_ibm06_early_stop_case_is_caught(tmp_path):
+    """../shared/cases/ibm06-dreamplace-early-stop.pl: DREAMPlace's global placement stops at overflow 0.967
+    (1 thread). The flow reads the last overflow from its log, warns, retries from another seed; the seed ends
+    either converged after the retry (gp_retried recorded) or failed with the reason, never ok at 6.2e7."""
+    from tests.conftest import BENCH
+
+    case = BENCH.parent / "cases" / "ibm06-dreamplace-early-stop.pl"
+    if not case.is_file():
+        pytest.skip(f"{case} not available")
+    r = flow_cmd("run", "ibm06", "--method", f"pl:{case}", "--placer", "dreamplace", "--benchmarks", str(BENCH),
+                 "--no-plots", "--device", "cpu", "--out", "runs", "-q", "--placer-params", '{"num_threads": 1}',
+                 cwd=tmp_path, timeout=1800)
+    m = _metrics(tmp_path / "runs")
+    if m["status"] == "ok":
+        assert m["gp_converged"] is True and m["place_info"].get("gp_retried") and m["hpwl"] < 1.5e7
+    else:
+        assert r.returncode != 0 and "far above its stop overflow" in m["reason"]
