@@ -1,14 +1,16 @@
 """The flow's MacroDiff+ methods: sample macros with a checkpoint (default: the shipped one).
 
-``macrodiff`` is the product's configuration (cell-aware guidance, ``cells``, checkpoint
-``checkpoints/default.pt``); ``macrodiff-paper`` the paper-faithful one (the paper's guidance ``full``
-and the paper's architecture, ``checkpoints/paper.pt``); ``guidance-only`` the default guidance alone,
-no model and so no sample to pull the macros toward (``anchor`` 0): the clustered mixed-size placement
-from the core centre, so the model's own share is visible.
+``macrodiff`` is the product's configuration: the cell-aware guidance (``cells``: one mixed-size placement
+of the flat netlist warm-started at the model's sample), best of ``candidates`` (2) by the ``place`` proxy,
+the last candidate a hedge from the core centre without the model (``centre_candidates`` 1), checkpoint
+``checkpoints/default.pt``; ``macrodiff-paper`` the paper-faithful one (the paper's guidance ``full`` and
+architecture, ``checkpoints/paper.pt``, one candidate); ``guidance-only`` the same placement from the core
+centre with no model, best of 2 at the same CPU, so the model's own share is visible.
 Options: ``ckpt`` (path), ``guidance`` (cells|macro|full|overlap|none), ``guidance_steps`` (K),
-``guidance_lr`` (eta), ``steps`` (DDIM steps, 20), ``gif`` (true: write ``macrodiff_path.gif`` in
-the work folder). Other keys the flow passes (e.g. ``coords``, ``pads``) are ignored and listed in
-``info``.
+``guidance_lr`` (eta), ``steps`` (DDIM steps, 20), ``candidates``, ``centre_candidates``, ``proxy``,
+``gif`` (true: write ``macrodiff_path.gif`` in the work folder), and any cell-guidance key
+(:class:`macrodiff.cellguide.CellGuidanceConfig`). Other keys the flow passes (e.g. ``coords``, ``pads``)
+are ignored and listed in ``info``.
 """
 
 from __future__ import annotations

@@ -23,11 +23,12 @@ BUILTIN: dict[str, tuple[str, str]] = {
         "the macros of a mixed-size placement run; the flow legalizes them and places the cells again",
     ),
     "macrodiff": ("macrodiff.method:MacroDiffMethod",
-                  "MacroDiff+ diffusion sampling with cell-aware guidance (the product's default; options: ckpt)"),
+                  "MacroDiff+ sampling, then a mixed-size placement warm-started at the sample; best of 2 (options: "
+                  "ckpt, candidates, ...)"),
     "macrodiff-paper": ("macrodiff.method:MacroDiffPaperMethod",
                         "MacroDiff+ with the paper's guidance (HPWL + overlap of the macros only)"),
     "guidance-only": ("macrodiff.method:GuidanceOnlyMethod",
-                      "macrodiff's default guidance alone, no model (clustered mixed-size placement from the centre)"),
+                      "macrodiff's placement alone from the core centre, no model, best of 2 (the model's control)"),
 }
 VARIANT_SEP = "@"  # `macrodiff-paper@overlap`: a variant of a method, with its own runs folder
 PL_DESCRIPTION = "pl:PATH  macros from a placement file (Bookshelf lower-left or MaskPlace/WireMask 'name x y' centres)"
