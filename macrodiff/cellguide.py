@@ -162,11 +162,10 @@ class CellGuidance:
         t0 = time.process_time()
         ran = gp.run(max(budget, 1), on_step=pull)  # a leg here has budget > 0 unless it is the last
         self.cpu["clustered_s"] = self.cpu.get("clustered_s", 0.0) + time.process_time() - t0
-        c = gp.positions(self.macros)
+        flat_result = last and self.clustered is None and cfg.least_overflow  # as the flow's mixed-size first leg
+        c = self.least_overflow_centres() if flat_result else gp.positions(self.macros)
         info = {"steps": ran, "iterations": gp.iterations, "overflow": round(gp.overflow, 4),
                 "clusters": self.clustered.num_clusters if self.clustered else 0}
-        if last and self.clustered is None and cfg.least_overflow:  # as the flow's mixed-size first leg returns
-            c = self.least_overflow_centres()
         if last and cfg.flat_finish and self.clustered is not None:
             t0 = time.process_time()
             cx, cy, flat_its = self.finish_flat(c[0], c[1])

@@ -32,6 +32,7 @@ import numpy as np
 from scipy import sparse
 
 from flow.design import Design, Placement
+from flow.errors import FlowError
 from flow.metrics.hpwl import pin_positions
 
 TOLERANCE = 1e-6
@@ -106,8 +107,8 @@ def congestion_maps(design: Design, placement: Placement | None = None, *, bins:
     """RUDY utilization maps of a placement (see the module docstring for the model and its assumptions)."""
     from flow.metrics.density import bin_area_map
 
-    if tracks <= 0 or not 0.0 <= macro_blockage <= 1.0:
-        raise ValueError(f"tracks must be > 0 and macro_blockage in [0, 1] (got {tracks}, {macro_blockage})")
+    if not tracks > 0 or not 0.0 <= macro_blockage <= 1.0:
+        raise FlowError(f"congestion: tracks must be > 0 and macro_blockage in [0, 1] (got {tracks}, {macro_blockage})")
     d = design
     p = d.placement if placement is None else placement
     nb = int(bins) if bins else default_gcells(d)

@@ -57,23 +57,24 @@ def _check_input(design: Design, p: Placement) -> None:
 
 def place_cells(design: Design, placement: Placement, params: PlacerParams, *, seed: int, device: torch.device,
                 logf, progress: bool, times: dict, init: bool = False,
-                lam_init: float | None = None) -> tuple[Placement, int]:
+                lam_init: float | None = None) -> tuple[Placement, int, float]:
     """GP + LG + DP of the movable std cells; every other node stays where `placement` has it. With
-    `init` the GP starts from the cells' positions in `placement` (at density weight `lam_init`)."""
+    `init` the GP starts from the cells' positions in `placement` (at density weight `lam_init`).
+    Returns the placement, the GP iterations and the overflow the GP ended at."""
     d = design
     cells_mask = d.cell_mask & d.movable
     out = placement.copy()
     out.orient[cells_mask] = 0
     if not cells_mask.any():
-        return out, 0
+        return out, 0, 0.0
     t = time.perf_counter()
     start = (out.x[cells_mask], out.y[cells_mask]) if init else None
     gp = global_place(d, out, cells_mask, params, seed=seed, device=device, logf=logf, progress=progress,
                       init=start, lam_init=lam_init)
     out.x[gp.mov_idx], out.y[gp.mov_idx] = gp.x, gp.y
     times["global_cells" if init else "global"] = time.perf_counter() - t
-    times["gp_overflow"] = gp.overflow
-    return finish_cells(d, out, params, seed=seed, logf=logf, progress=progress, times=times), gp.iterations
+    out = finish_cells(d, out, params, seed=seed, logf=logf, progress=progress, times=times)
+    return out, gp.iterations, gp.overflow
 
 
 def finish_cells(design: Design, placement: Placement, params: PlacerParams, *, seed: int, logf, progress: bool,
@@ -150,12 +151,12 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
             # macros (without it, Abacus alone from the first GP's positions: ibm06 9.60e6 vs 5.73e6)
             lam2 = None if params.mixed_cells_restart else lam * params.mixed_density_weight_factor
             cells_leg = dataclasses.replace(params, macro_halo=params.mixed_macro_halo)
-            out, it2 = place_cells(d, p1, cells_leg, seed=seed, device=dev, logf=logf, progress=progress, times=times,
-                                   init=True, lam_init=lam2)
+            out, it2, gp_overflow = place_cells(d, p1, cells_leg, seed=seed, device=dev, logf=logf, progress=progress,
+                                                times=times, init=True, lam_init=lam2)
             iterations = it1 + it2
         else:
-            out, iterations = place_cells(d, p0, params, seed=seed, device=dev, logf=logf, progress=progress,
-                                          times=times)
+            out, iterations, gp_overflow = place_cells(d, p0, params, seed=seed, device=dev, logf=logf,
+                                                       progress=progress, times=times)
         t = time.perf_counter()
         rep = check_legality(d, out)
         times["check"] = time.perf_counter() - t
@@ -174,4 +175,4 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
 
             atomic_write_text(Path(log_path), logf.getvalue())
     log.info("placed %s: HPWL %.6g legal %s in %.1f s", d.name, h, rep.legal, times["total"])
-    return PlaceResult(out, h, bool(rep.legal), times, iterations, params.to_dict(), times.pop("gp_overflow", 0.0))
+    return PlaceResult(out, h, bool(rep.legal), times, iterations, params.to_dict(), gp_overflow)

@@ -42,30 +42,25 @@ class Images:
 
     def draw(self, found: FoundDesign, pl: Path | None, title: str, name: str) -> str | None:
         """A placement picture drawn from a stage's `.pl`, once per file (None without the design or the file)."""
-        if found.design is None or pl is None or not pl.is_file():
-            return None
-        key = f"drawn:{Path(pl).resolve()}"
-        if key not in self._done:
-            from flow.bookshelf import read_placement
-            from flow.plot import plot_placement
+        from flow.plot import plot_placement
 
-            with tempfile.TemporaryDirectory(prefix="flow-report-") as tmp:
-                png = plot_placement(found.design, read_placement(pl, found.design), Path(tmp) / "p.png",
-                                     title=title, dpi=100)
-                self._done[key] = self.add(png.read_bytes(), ".png", name)
-        return self._done[key]
+        return self._drawn("drawn", plot_placement, found, pl, title, name)
 
     def draw_congestion(self, found: FoundDesign, pl: Path | None, title: str, name: str) -> str | None:
         """The RUDY congestion map of a stage's `.pl`, once per file (None without the design or the file)."""
+        from flow.plot import plot_congestion
+
+        return self._drawn("congestion", plot_congestion, found, pl, title, name)
+
+    def _drawn(self, kind: str, plot, found: FoundDesign, pl: Path | None, title: str, name: str) -> str | None:
+        """`plot(design, placement, png, title=, dpi=)` of a stage's `.pl`, drawn once per (kind, file)."""
         if found.design is None or pl is None or not pl.is_file():
             return None
-        key = f"congestion:{Path(pl).resolve()}"
+        key = f"{kind}:{Path(pl).resolve()}"
         if key not in self._done:
             from flow.bookshelf import read_placement
-            from flow.plot import plot_congestion
 
             with tempfile.TemporaryDirectory(prefix="flow-report-") as tmp:
-                png = plot_congestion(found.design, read_placement(pl, found.design), Path(tmp) / "c.png",
-                                      title=title, dpi=100)
+                png = plot(found.design, read_placement(pl, found.design), Path(tmp) / "p.png", title=title, dpi=100)
                 self._done[key] = self.add(png.read_bytes(), ".png", name)
         return self._done[key]

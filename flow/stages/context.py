@@ -31,7 +31,12 @@ class Stage:
 
     @property
     def tag(self) -> str:
-        return f"{self.index:02d}-{self.name}"
+        return stage_tag(self.index, self.name)
+
+
+def stage_tag(index: int, name: str) -> str:
+    """``01-sample`` ... ``05-evaluate``: the prefix of a stage's json, png and manifest files."""
+    return f"{index:02d}-{name}"
 
 
 @dataclass

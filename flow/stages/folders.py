@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from flow.errors import FlowError
-from flow.stages.context import RunConfig, SeedOutcome
+from flow.stages.context import RunConfig, SeedOutcome, stage_tag
 from flow.stages.manifest import write_json
 
 METRICS = "metrics.json"
@@ -21,17 +21,13 @@ STAGE_OUTPUTS = {"sample": "01-sample.pl", "legalize": "02-legalize.pl", "place"
                  "finalize": "04-final.pl", "evaluate": METRICS}
 
 
-def stage_tag(stage: str) -> str:
-    """``01-sample`` ... ``05-evaluate``: the prefix of a stage's json, png and manifest."""
-    return f"{list(STAGE_OUTPUTS).index(stage) + 1:02d}-{stage}"
-
-
 def stage_file(folder: Path, stage: str, kind: str = "output") -> Path:
     """A stage's file: ``output`` (its placement, or metrics.json), ``json`` (effective parameters), ``png``
     (picture) or ``manifest``. ``stage_file(f, "finalize")`` is ``f/04-final.pl``."""
     if kind == "output":
         return Path(folder) / STAGE_OUTPUTS[stage]
-    return Path(folder) / (f"{stage_tag(stage)}.manifest.json" if kind == "manifest" else f"{stage_tag(stage)}.{kind}")
+    tag = stage_tag(list(STAGE_OUTPUTS).index(stage) + 1, stage)
+    return Path(folder) / (f"{tag}.manifest.json" if kind == "manifest" else f"{tag}.{kind}")
 
 
 def safe_name(name: str, what: str) -> str:

@@ -47,16 +47,20 @@ def _default(o):
 
 def dumps(obj) -> str:
     """Strict JSON (a NaN or infinity is written as null, never as a bare word other readers refuse)."""
-    return json.dumps(finite(jsonable(obj)), indent=2, sort_keys=True, allow_nan=False) + "\n"
+    return json.dumps(finite(obj), indent=2, sort_keys=True, default=_default, allow_nan=False) + "\n"
 
 
 def finite(obj):
-    """``obj`` with every non-finite float replaced by None."""
+    """``obj`` with numpy values as plain ones and every non-finite float replaced by None."""
+    import numpy as np
+
+    if isinstance(obj, np.generic | np.ndarray):
+        obj = obj.tolist()
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
         return {k: finite(v) for k, v in obj.items()}
-    if isinstance(obj, list):
+    if isinstance(obj, list | tuple):
         return [finite(v) for v in obj]
     return obj
 
