@@ -10,8 +10,8 @@ by SWAR arithmetic into a dense table, or a hash to search, then an exact word-b
 Only the names a design keeps (node and net names) ever become Python strings, through one
 compact text and one split.
 
-Anything outside what this path handles (non-ASCII bytes, control characters, an error of any
-kind) raises :class:`Fallback`: the reference reader then reads the file and locates the error.
+Anything outside what this path handles (non-ASCII bytes, control characters, an input error of
+any kind) raises :class:`Fallback`: the reference parser then reads the file and locates the error.
 
 In a design of KERNELS_FROM bytes or more the hot passes (tokenizing, the records of a regular
 layout, the dense name table) are compiled loops instead (:mod:`flow.bookshelf.kernels`, numba;
@@ -25,13 +25,17 @@ import contextlib
 import gzip
 import os
 import re
+import zlib
 from pathlib import Path
 
 import numpy as np
 
 
 class Fallback(Exception):
-    """The fast path declines this file: use the reference (str.split) reader."""
+    """The fast path declines this file, for the reason given (``str(exc)``): a layout or an input
+    error it leaves to the reference parser (:mod:`flow.bookshelf.reader` reads the file with
+    that). Raised only where the fast path knows it does not handle the input; anything else it
+    raises is a bug and is not caught."""
 
 
 # byte classes: 0 whitespace that str.split() and splitlines() agree on, 1 token byte,
@@ -88,16 +92,23 @@ def read_bytes(path: Path) -> bytes:
     """The file's bytes, plain or gzip (as ``read_text``, without decoding); Fallback on any error."""
     try:
         raw = Path(path).read_bytes()
-        if raw[:2] == b"\x1f\x8b":
-            raw = gzip.decompress(raw)
-    except (OSError, EOFError):
-        raise Fallback from None
-    return raw
+    except OSError as exc:
+        raise Fallback(f"cannot read it ({type(exc).__name__}: {exc})") from None
+    return _gunzip(raw) if raw[:2] == b"\x1f\x8b" else raw
+
+
+def _gunzip(data: bytes) -> bytes:
+    """The inflated gzip `data`; Fallback when it is corrupt or truncated."""
+    try:
+        return gzip.decompress(data)
+    except (OSError, EOFError, zlib.error) as exc:
+        raise Fallback(f"cannot read it ({type(exc).__name__}: {exc})") from None
 
 
 def _read_raw(path: Path) -> tuple[bytearray, int] | None:
-    """A plain file read straight into the tokenizer's layout (see Tokens); None when it is gzip,
-    holds a comment or changed while read (Tokens(read_bytes(path)) then handles it)."""
+    """The file in the tokenizer's layout (see Tokens), read once: a plain file without comments
+    straight into it, one with comments or gzip through a copy of its bytes; None when it changed
+    while read (Tokens(read_bytes(path)) then handles it)."""
     try:
         with open(path, "rb") as fh:
             size = os.fstat(fh.fileno()).st_size
@@ -105,10 +116,12 @@ def _read_raw(path: Path) -> tuple[bytearray, int] | None:
             got = fh.readinto(memoryview(raw)[1 : size + 1])
             if got != size or fh.read(1):
                 return None
-    except OSError:
-        raise Fallback from None
-    if raw[1:3] == b"\x1f\x8b" or raw.find(b"#", 1, size + 1) >= 0:
-        return None
+    except OSError as exc:
+        raise Fallback(f"cannot read it ({type(exc).__name__}: {exc})") from None
+    if raw[1:3] == b"\x1f\x8b":
+        return _layout(_gunzip(bytes(memoryview(raw)[1 : size + 1])))
+    if raw.find(b"#", 1, size + 1) >= 0:
+        return _layout(bytes(memoryview(raw)[1 : size + 1]))
     raw[0] = raw[size + 1] = 10
     return raw, size
 
@@ -207,7 +220,7 @@ class Tokens:
         """(start, length), each (len(sel), k), of the k tokens from each of `sel`: one gather of
         2k edges per item (through an overlapping view of fixed-size records: a memcpy each)."""
         if len(sel) and (int(sel.max()) + k > len(self) or int(sel.min()) < 0):
-            raise Fallback
+            raise Fallback("a record runs past the last token")
         e = self.edges
         rec = np.ndarray(shape=(max(len(self) - k + 1, 0),), dtype=f"V{2 * k * e.itemsize}", buffer=e,
                          offset=0, strides=(2 * e.itemsize,))
@@ -348,7 +361,7 @@ class Tokens:
         li = np.flatnonzero(~short)
         val[li] = self._floats_ragged(s[li], length[li])
         if not np.isfinite(val).all():
-            raise Fallback
+            raise Fallback("a non-finite number")
         return val
 
     def _floats_jit(self, s: np.ndarray, length: np.ndarray, val: np.ndarray) -> np.ndarray:
@@ -358,7 +371,7 @@ class Tokens:
             for i in np.flatnonzero(np.isnan(val)).tolist():
                 val[i] = _float(self.text(int(s[i]), int(s[i] + length[i])))
             if not np.isfinite(val).all():
-                raise Fallback
+                raise Fallback("a non-finite number")
         return val
 
     def _floats_ragged(self, s: np.ndarray, length: np.ndarray) -> np.ndarray:
@@ -405,7 +418,7 @@ class Tokens:
     def _words_at(self, s: np.ndarray, length: np.ndarray, nw: int) -> np.ndarray:
         """words() of the tokens starting at `s` with lengths `length`."""
         if nw * 8 + 8 > _PAD:
-            raise Fallback
+            raise Fallback("a name too long for the padded words")
         if nw == 1:
             return (self.u64[s] & _MASK[np.minimum(length, 8)])[:, None]
         out = np.empty((len(s), nw), dtype=np.uint64)
@@ -430,7 +443,7 @@ def _tokenize(raw: bytearray, n: int, marks: tuple[str, ...] = ()) -> tuple[np.n
         b = raw.find(b"\n", min(a + _CHUNK, n + 1), n + 2)  # raw[n + 1] is one
         cls = raw[a : b + 1].translate(_CLASS)
         if b"\x02" in cls:
-            raise Fallback
+            raise Fallback("a control byte or a non-ASCII byte")
         c = np.frombuffer(cls, dtype=np.int8)
         j = np.flatnonzero(c[1:] != c[:-1])  # a change between raw[a + j] and raw[a + j + 1]:
         e = edges[k : k + len(j)]  # a token starting or ending at data offset a + j
@@ -458,7 +471,7 @@ def _tokenize_jit(jit, raw: bytearray, n: int, marks: tuple[str, ...]) -> tuple[
     lead[[w[0] for w in words]] = True
     k = jit.tokenize(np.frombuffer(raw, dtype=np.uint8), n, lead, edges, mark, mark_len, hits, nhits)
     if k < 0:
-        raise Fallback
+        raise Fallback("a control byte or a non-ASCII byte")
     return edges[:k], {m: hits[i, : nhits[i]].copy() for i, m in enumerate(marks)}
 
 
@@ -523,7 +536,7 @@ def names_from_text(parts: list[bytes], n: int) -> np.ndarray:
 def _object_array(parts: list[str], n: int) -> np.ndarray:
     """An object array of the n str in `parts` (Fallback when there are not n)."""
     if len(parts) != n:
-        raise Fallback
+        raise Fallback("a name that splits into another number of names")
     out = np.empty(n, dtype=object)
     out[:] = parts
     return out
@@ -541,7 +554,7 @@ def _float(t) -> float:
     try:
         return float(t)
     except ValueError:
-        raise Fallback from None
+        raise Fallback(f"a non-number {t!r}") from None
 
 
 def _short_floats(keys: np.ndarray) -> np.ndarray:
@@ -551,7 +564,7 @@ def _short_floats(keys: np.ndarray) -> np.ndarray:
     codes, uniq = pd.factorize(keys, sort=False)
     val = _parse_keys(np.asarray(uniq, dtype=np.uint64))
     if not np.isfinite(val).all():
-        raise Fallback
+        raise Fallback("a non-finite number")
     return val[codes]
 
 
@@ -636,7 +649,7 @@ def _dense_table(keys: np.ndarray, length: np.ndarray):
     slot_index = np.full(1 + int((size[used] + 1).sum()), -1, dtype=np.int32 if len(keys) < 2**31 else np.int64)
     slot_index[base[letter] + num] = np.arange(len(keys), dtype=np.int64)
     if np.count_nonzero(slot_index >= 0) != len(keys):
-        raise Fallback  # a duplicate name: the reference reports it
+        raise Fallback("a duplicate name")
     return base.astype(np.uint64), size.astype(np.uint64), slot_index
 
 
@@ -651,7 +664,7 @@ def _dense_table_jit(jit, buf: np.ndarray, s: np.ndarray, length: np.ndarray):
     base[used] = 1 + np.cumsum(size[used] + 1) - (size[used] + 1)
     slot_index = np.full(1 + int((size[used] + 1).sum()), -1, dtype=np.int32 if len(s) < 2**31 else np.int64)
     if not jit.dense_fill(buf, s, num, base, slot_index):
-        raise Fallback  # a duplicate name: the reference reports it
+        raise Fallback("a duplicate name")
     return base.astype(np.uint64), size.astype(np.uint64), slot_index
 
 
@@ -699,7 +712,7 @@ class NameTable:
                 return
         self.index = pd.Index(word_hash(self.words))
         if not self.index.is_unique:
-            raise Fallback  # a duplicate name (an error the reference reports) or a hash collision
+            raise Fallback("a duplicate name or a hash collision")
 
     def __len__(self) -> int:
         return len(self.words)
@@ -717,12 +730,12 @@ class NameTable:
         try:
             data = "\n".join(names.tolist()).encode("ascii")
         except (UnicodeEncodeError, TypeError):
-            raise Fallback from None
+            raise Fallback("a name that is not ASCII text") from None
         if b"#" in data:
-            raise Fallback
+            raise Fallback("a name holding '#'")
         tok = Tokens(data)
         if len(tok) != len(names):
-            raise Fallback
+            raise Fallback("a name holding whitespace")
         return cls(tok, np.arange(len(tok)))
 
     def lookup(self, tok: Tokens, sel: np.ndarray) -> np.ndarray:

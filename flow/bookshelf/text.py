@@ -1,4 +1,4 @@
-"""Low-level helpers shared by the Bookshelf reader and writer: file access, tokens, numbers."""
+"""Low-level helpers shared by the Bookshelf parsers and writer: file access, tokens, numbers."""
 
 from __future__ import annotations
 
@@ -6,13 +6,18 @@ import gzip
 import os
 import re
 import tempfile
+import zlib
 from pathlib import Path
 
 import numpy as np
 
+from flow.design import Placement
 from flow.errors import BookshelfError
 
 _COMMENT = re.compile(r"#[^\n]*")
+TERMINAL_TOKENS = ("terminal", "terminal_NI")  # a .nodes line's flags
+FIXED_TOKENS = ("/FIXED", "/FIXED_NI")  # a .pl line's flags
+EXTENSIONS = ("nodes", "nets", "wts", "pl", "scl")  # the files an .aux names
 
 
 def read_text(path: Path) -> str:
@@ -27,7 +32,7 @@ def read_text(path: Path) -> str:
     if raw[:2] == b"\x1f\x8b":
         try:
             raw = gzip.decompress(raw)
-        except (OSError, EOFError) as exc:
+        except (OSError, EOFError, zlib.error) as exc:
             raise BookshelfError(path, f"corrupt gzip: {exc}") from None
     return raw.decode("utf-8", errors="replace")
 
@@ -124,6 +129,18 @@ def _is_number(v: object) -> bool:
         return True
     except (ValueError, TypeError):
         return False
+
+
+def scatter_placement(p: Placement, n: int, idx: np.ndarray, values: tuple[np.ndarray, ...]) -> Placement:
+    """The n nodes' placement `p` (zeros where it has not n entries) with nodes `idx` set to
+    `values` (x, y, orient, fixed)."""
+    px = p.x.copy() if len(p.x) == n else np.zeros(n)
+    py = p.y.copy() if len(p.y) == n else np.zeros(n)
+    po = p.orient.copy() if len(p.orient) == n else np.zeros(n, np.int8)
+    pf = p.fixed_flag.copy() if len(p.fixed_flag) == n else np.zeros(n, bool)
+    x, y, orient, fixed = values
+    px[idx], py[idx], po[idx], pf[idx] = x, y, orient, fixed
+    return Placement(px, py, po, pf)
 
 
 def fmt_numbers(values: np.ndarray) -> np.ndarray:

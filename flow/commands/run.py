@@ -95,6 +95,10 @@ def placed_design(design: str, kw: dict, methods: list[str]) -> str:
     from flow.ispd2005.select import placed_form
 
     choice = placed_form(find_aux(design, kw["benchmarks"]), Path(kw["out"]), kw["as_given"], kw["mms_dir"])
+    if choice.design is not None and kw.get("jobs", 1) == 1 and not kw.get("scheduler"):  # seeds run here
+        from flow.stages.runner import keep_loaded
+
+        keep_loaded(design, kw["benchmarks"], choice.aux, choice.design)  # the check's read, not a second one
     for line in choice.lines:
         click.echo(line, err=True)
     for w in choice.warnings:

@@ -5,25 +5,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from flow.bookshelf.reader import read_aux, read_nodes, read_placement, read_scl
-from flow.design import Design, Placement
+from flow.bookshelf.reader import read_aux, read_design
+from flow.design import Design
 from flow.ispd2005.mms import rule_macros
 
 
 def read_geometry(aux: Path) -> Design | None:
-    """The design's nodes, rows and placement with an empty netlist; None without a `.pl`."""
+    """The design as read_design reads it but without its netlist (the `.nets` and `.wts` are left for
+    flow.bookshelf.reader.read_netlist); None without a `.pl`."""
     files = read_aux(Path(aux))
     if files.get("pl") is None or files.get("nodes") is None or files.get("scl") is None:
         return None
-    names, width, height, terminal, terminal_ni = read_nodes(files["nodes"])  # type: ignore[arg-type]
-    rows = read_scl(files["scl"])  # type: ignore[arg-type]
-    n = len(names)
-    empty = Placement(np.zeros(n), np.zeros(n), np.zeros(n, np.int8), np.zeros(n, bool))
-    design = Design.without_nets(Path(aux).stem, names, width, height, terminal, terminal_ni, rows, empty)
-    design.placement = read_placement(files["pl"], design)  # type: ignore[arg-type]
-    return design
+    return read_design(aux, allow_missing=True, netlist=False)
 
 
 def original_ispd2005(design: Design) -> str | None:

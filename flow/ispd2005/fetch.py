@@ -65,7 +65,7 @@ def read_sums(path: Path) -> dict[str, str]:
 
 def _bookshelf(design: str, files: list[Path], archive: str) -> Path:
     """The design's `.aux` among the unpacked files, with every file it names present."""
-    from flow.bookshelf.reader import read_aux, read_nodes
+    from flow.bookshelf.reader import read_aux
 
     auxes = [f for f in files if f.name == f"{design}.aux"]
     if not auxes:
@@ -76,16 +76,21 @@ def _bookshelf(design: str, files: list[Path], archive: str) -> Path:
     missing = [Path(str(named.get(f"{e}:name", f"{design}.{e}"))).name for e in BOOKSHELF if named.get(e) is None]
     if missing:
         raise FlowError(f"{archive}: {aux.name} names files the archive lacks: {', '.join(missing)}")
-    want = expected_terminals(design)
-    terminal = read_nodes(named["nodes"])[3]  # type: ignore[arg-type]
-    if want is not None and int(terminal.sum()) != want:
-        raise FlowError(f"{archive}: {design}.nodes has {int(terminal.sum())} terminals; the contest's {design} "
-                        f"has {want} (macros + pads, flow/data/paper_benchmark_stats.csv): not the contest file")
     return aux
 
 
+def _check_terminals(design: str, terminal: int, archive: str) -> None:
+    """A FlowError when the design has another number of terminals than the contest's."""
+    want = expected_terminals(design)
+    if want is not None and terminal != want:
+        raise FlowError(f"{archive}: {design}.nodes has {terminal} terminals; the contest's {design} "
+                        f"has {want} (macros + pads, flow/data/paper_benchmark_stats.csv): not the contest file")
+
+
 def _unpack_convert(design: str, archive: Path, url: str, work: Path, say: Say) -> tuple[Path, dict]:
-    """Unpack into `work/unpacked`, move the design's folder to `work/<design>`, add its MMS form."""
+    """Unpack into `work/unpacked`, move the design's folder to `work/<design>`, add its MMS form (the
+    design read once: its terminals checked, then converted)."""
+    from flow.bookshelf.reader import read_design
     from flow.ispd2005.select import BESIDE, cache_key, convert_into
 
     unpacked = work / "unpacked"
@@ -94,7 +99,10 @@ def _unpack_convert(design: str, archive: Path, url: str, work: Path, say: Say) 
     staged = work / design
     aux.parent.rename(staged)
     aux = staged / aux.name
-    rec = convert_into(aux, staged / BESIDE, cache_key(aux), design)
+    whole = read_design(aux)
+    _check_terminals(design, int(whole.terminal.sum()), url)
+    key, stats = cache_key(aux)
+    rec = convert_into(aux, staged / BESIDE, key, design, design=whole, stats=stats)
     for w in rec["warnings"]:
         say(f"warning: {w}")
     return staged, rec

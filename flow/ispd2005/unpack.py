@@ -1,4 +1,4 @@
-"""Safe unpacking of a `.tar.gz`: only regular files and folders whose paths stay inside the target.
+"""Safe unpacking of a `.tar.gz`, inflated once: only regular files and folders whose paths stay inside the target.
 
 A member with an absolute path, a `..` component, a symlink or hardlink, a device or a FIFO is refused
 (the whole archive is); a corrupt or truncated archive is a FlowError. Files are written by us, not by
@@ -35,44 +35,65 @@ def _check_member(archive: str, m: tarfile.TarInfo) -> PurePosixPath:
     return path
 
 
-def check_gzip(archive: Path, label: str | None = None) -> None:
-    """Read the whole gzip stream (tar stops at its end marker and may never reach the CRC)."""
-    try:
-        with gzip.open(archive, "rb") as fh:
-            while fh.read(1 << 22):
-                pass
-    except BROKEN as exc:
-        raise FlowError(f"{label or archive}: corrupt or truncated archive ({type(exc).__name__}: {exc})") from None
+def _drain(fh: gzip.GzipFile) -> None:
+    """Read a gzip stream to its end (its CRC and length are checked there)."""
+    while fh.read(1 << 22):
+        pass
 
 
 def safe_unpack(archive: Path, dest: Path, label: str | None = None) -> list[Path]:
-    """Check, then unpack `archive` into the existing folder `dest`; returns the files written.
+    """Unpack `archive` into the existing folder `dest`, inflating it once: each member is checked as
+    the stream reaches it, then the rest of the gzip stream is read to its CRC. Returns the files
+    written; on a refused member or a corrupt archive, a FlowError and nothing written is left.
     Errors name the archive as `label` (e.g. its URL) when given."""
     archive, dest = Path(archive), Path(dest)
-    check_gzip(archive, label)
     name = label or str(archive)
-    root = dest.resolve()
-    written = []
+    written: list[Path] = []
+    made: list[Path] = []
     try:
-        with tarfile.open(archive, "r:gz") as tf:
-            for m in tf:
-                rel = _check_member(name, m)
-                target = dest.joinpath(*rel.parts) if rel.parts else dest
-                if not target.resolve().is_relative_to(root):
-                    raise FlowError(f"{name}: refused member {m.name!r}: it would land outside the destination")
-                if m.isdir():
-                    target.mkdir(parents=True, exist_ok=True)
-                    continue
-                target.parent.mkdir(parents=True, exist_ok=True)
-                src = tf.extractfile(m)
-                with target.open("wb") as out:
-                    shutil.copyfileobj(src, out, 1 << 20)
-                written.append(target)
-    except FlowError:
+        with gzip.open(archive, "rb") as gz:
+            with tarfile.open(fileobj=gz, mode="r|") as tf:
+                for m in tf:
+                    _unpack_member(name, tf, m, dest, written, made)
+            _drain(gz)
+    except BaseException as exc:
+        _remove(written, made)
+        if isinstance(exc, BROKEN) and not isinstance(exc, FlowError):
+            raise FlowError(f"{name}: corrupt or truncated archive ({type(exc).__name__}: {exc})") from None
         raise
-    except BROKEN as exc:
-        raise FlowError(f"{name}: corrupt or truncated archive ({type(exc).__name__}: {exc})") from None
     return written
+
+
+def _unpack_member(name: str, tf: tarfile.TarFile, m: tarfile.TarInfo, dest: Path, written: list[Path],
+                   made: list[Path]) -> None:
+    """Write the member `m` (the stream's current one) under `dest`, or refuse it (FlowError); the files
+    and folders made go into `written` and `made`."""
+    rel = _check_member(name, m)
+    target = dest.joinpath(*rel.parts) if rel.parts else dest
+    if not target.resolve().is_relative_to(dest.resolve()):
+        raise FlowError(f"{name}: refused member {m.name!r}: it would land outside the destination")
+    folder = target if m.isdir() else target.parent
+    for p in reversed([folder, *folder.parents]):
+        if not p.exists() and p.is_relative_to(dest):
+            p.mkdir()
+            made.append(p)
+    if m.isdir():
+        return
+    src = tf.extractfile(m)
+    written.append(target)
+    with target.open("wb") as out:
+        shutil.copyfileobj(src, out, 1 << 20)
+
+
+def _remove(written: list[Path], made: list[Path]) -> None:
+    """Remove the files and then the folders an unpacking made (best effort)."""
+    for f in written:
+        f.unlink(missing_ok=True)
+    for d in reversed(made):
+        try:
+            d.rmdir()
+        except OSError:
+            pass
 
 
 def gunzip_members(files: list[Path], archive: str) -> list[Path]:

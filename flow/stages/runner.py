@@ -267,6 +267,18 @@ def load_cached(design_ref: str, benchmarks: str | None) -> Design:
     return _DESIGNS[key]
 
 
+def keep_loaded(design_ref: str, benchmarks: str | None, aux: Path, geometry: Design) -> None:
+    """Give load_cached the design `design_ref` (`aux`) from `geometry`, read without its netlist (flow
+    run's ISPD2005 check), and its netlist: the .nodes, .scl and .pl are not read a second time. A
+    netlist that fails to read is left to load_cached (the seed then fails, with its metrics.json)."""
+    from flow.bookshelf.reader import read_netlist
+
+    try:
+        _DESIGNS[(str(design_ref), benchmarks)] = read_netlist(aux, geometry)
+    except FlowError:
+        pass
+
+
 def run_task(design_ref: str, cfg: RunConfig, seed: int, *, echo: Echo | None = None) -> SeedOutcome:
     """THE way a seed runs, in-process or on a Dask worker: load the design (cached), then
     :func:`run_seed`; a design that fails to load fails this seed only, with its metrics.json."""

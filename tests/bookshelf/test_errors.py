@@ -43,6 +43,8 @@ CASES = {
     "bad direction": (dict(nets=NETS.replace("a I :", "a Q :")), "tiny.nets:6", "node I|O|B"),
     "unknown node in pl": (dict(pl=PL.replace("p2  100", "p9  100")), "tiny.pl", "p9"),
     "NaN position": (dict(pl=PL.replace("80   24", "80   nan")), "tiny.pl:6", "non-finite"),
+    "flag before a pl record": (dict(pl=PL.replace("a    10", "/FIXED a 10")), "tiny.pl:3", "got '/FIXED a 10"),
+    "flag inside a pl position": (dict(pl=PL.replace("b    20", "b 20 /FIXED")), "tiny.pl:4", "got 'b 20 /FIXED"),
 }
 
 
@@ -82,3 +84,17 @@ def test_placement_missing_nodes(tmp_path):
     with pytest.raises(BookshelfError, match="lists 1 of 6 nodes"):
         read_placement(tmp_path / "part.pl", d)
     assert read_placement(tmp_path / "part.pl", d, require_all=False).x[0] == 1
+
+
+@pytest.mark.parametrize("ext", ["nodes", "nets", "pl"])
+def test_corrupt_gzip_is_a_clear_error(ext, tmp_path):
+    """A gzip file whose deflate stream is damaged (zlib.error, once a traceback): an error naming the file."""
+    import gzip
+
+    aux = write_tiny(tmp_path)
+    path = aux.with_suffix(f".{ext}")
+    data = bytearray(gzip.compress(path.read_bytes()))
+    data[12:24] = b"x" * 12
+    path.write_bytes(bytes(data))
+    with pytest.raises(BookshelfError, match=rf"tiny\.{ext}: corrupt gzip"):
+        read_design(aux)

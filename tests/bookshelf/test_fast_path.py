@@ -1,16 +1,19 @@
-"""The byte-level fast path (flow.bookshelf.scan) gives arrays bit-identical to the reference path."""
+"""The fast parser (flow.bookshelf.fast, on flow.bookshelf.scan) gives arrays bit-identical to the reference
+parser (flow.bookshelf.reference); the dispatcher (flow.bookshelf.reader) falls back on Fallback alone."""
 
 from __future__ import annotations
+
+import logging
 
 import numpy as np
 import pytest
 
-from flow.bookshelf import reader, write_design
-from flow.bookshelf.reader import read_design, read_nodes, read_pl
+from flow.bookshelf import fast, reader, reference, write_design
+from flow.bookshelf.reader import read_design, read_nodes, read_pl, read_placement
 from flow.bookshelf.scan import Fallback, NameTable, Tokens
 from flow.generate import generate_design
 from tests.bookshelf.tinyfiles import NETS, NODES, PL, write_tiny
-from tests.conftest import bench_aux
+from tests.conftest import BENCH, bench_aux
 
 ARRAYS = (
     "node_names",
@@ -58,13 +61,13 @@ def read_both(aux, monkeypatch, **kw):
 
 
 def assert_fast_path_taken(aux):
-    """Each file of the design goes through the fast path (no Fallback)."""
+    """Each file of the design goes through the fast parser (no Fallback)."""
     files = reader.read_aux(aux)
-    names, *_, table = reader._fast_nodes(files["nodes"])
+    names, *_, table = fast.read_nodes(files["nodes"])
     if files.get("nets") is not None:
-        reader._fast_nets(files["nets"], table)
+        fast.read_nets(files["nets"], table)
     if files.get("pl") is not None:
-        reader._fast_pl(files["pl"])
+        fast.read_pl(files["pl"])
 
 
 @pytest.fixture(scope="module")
@@ -129,7 +132,7 @@ def test_mms_stray_last_line_fast(caplog):
     names, w, h, term, _ = read_nodes(bench_aux("mms-partial/adaptec1/adaptec1.nodes"))
     assert len(names) == 211447 and int(term.sum()) == 480
     assert "has no size" in caplog.text
-    reader._fast_nodes(bench_aux("mms-partial/adaptec1/adaptec1.nodes"))  # handled without a Fallback
+    fast.read_nodes(bench_aux("mms-partial/adaptec1/adaptec1.nodes"))  # handled without a Fallback
 
 
 FLOAT_WORDS = [
@@ -272,3 +275,83 @@ def test_kernel_floats_identical_to_float(kernels_on):
 def test_kernel_name_tables(kernels_on):
     test_name_table_lookup_exact()
     test_name_table_numbered_names()
+
+
+# ----- the dispatcher: Fallback alone makes a file go to the reference parser --------------------
+
+
+def test_dispatcher_falls_back_on_fallback_and_says_so(tmp_path, monkeypatch, caplog):
+    """A file the fast parser declines (a non-ASCII name) is read by the reference parser, with a
+    debug line naming the file and the reason; the design is the reference parser's."""
+    aux = write_tiny(tmp_path, **tiny_variants()["non-ascii name"])
+    with pytest.raises(Fallback, match="non-ASCII"):
+        fast.read_nodes(aux.with_suffix(".nodes"))
+    with caplog.at_level(logging.DEBUG, logger="flow.bookshelf.reader"):
+        ref, got = read_both(aux, monkeypatch)
+    assert_identical(ref, got)
+    assert got.node_names[0] == "\u00e4"
+    lines = [r.getMessage() for r in caplog.records if r.name == "flow.bookshelf.reader"]
+    for ext in ("nodes", "nets", "pl"):
+        assert any(f"tiny.{ext}: the fast Bookshelf parser declines" in m for m in lines), (ext, lines)
+    assert any("tiny.nodes" in m and "non-ASCII" in m for m in lines), lines
+
+
+def test_dispatcher_is_quiet_when_the_fast_parser_reads_everything(caplog):
+    with caplog.at_level(logging.DEBUG, logger="flow.bookshelf.reader"):
+        read_design(bench_aux("iccad04/ibm01/ibm01.aux"))
+    assert not [r for r in caplog.records if r.name == "flow.bookshelf.reader"]
+
+
+def test_an_error_in_the_fast_parser_is_not_swallowed(tmp_path):
+    """Any exception but Fallback from the fast parser surfaces: the reference parser never runs.
+    The crafted input (a path of None, which the fast parser does not expect) raises TypeError,
+    one of the exceptions the old catch-list turned into a silent reference read."""
+    called = []
+
+    def reference_read():
+        called.append(True)
+        return "reference"
+
+    with pytest.raises(TypeError):
+        reader.either(tmp_path / "x.nodes", lambda: fast.read_nodes(None), reference_read)
+    with pytest.raises(AttributeError):  # a .nets read without its name table
+        aux = write_tiny(tmp_path)
+        reader.either(aux, lambda: fast.read_nets(aux.with_suffix(".nets"), None), reference_read)
+    assert not called
+
+    def declines():
+        raise Fallback("declined")
+
+    assert reader.either(tmp_path, declines, reference_read) == "reference" and called == [True]
+
+
+def test_every_parser_identical_on_the_shared_case(monkeypatch):
+    """The macros-only .pl of ../shared/cases (178 of ibm06's macros): fast and reference parsers agree
+    on its records and on its placement mapped onto ibm06 (require_all=False)."""
+    case = BENCH.parent / "cases" / "ibm06-dreamplace-early-stop.pl"
+    if not case.exists():
+        pytest.skip(f"{case} not available")
+    design = read_design(bench_aux("iccad04/ibm06/ibm06.aux"))
+    for check in (True, False):
+        got, want = fast.read_pl(case, check), reference.read_pl(case, check)
+        assert len(got[0]) == 178 and all(identical(a, b) for a, b in zip(want, got, strict=True))
+    table = NameTable.from_names(design.node_names)
+    got = fast.read_placement(case, design, table, require_all=False)
+    want = reference.read_placement(case, design, require_all=False)
+    for f in ("x", "y", "orient", "fixed_flag"):
+        assert identical(getattr(want, f), getattr(got, f)), f
+    assert identical(read_placement(case, design, require_all=False).x, want.x)
+
+
+def test_flags_before_a_record_fall_back_and_name_the_line(tmp_path, monkeypatch):
+    """A /FIXED or ':' before a line's name and position (once an IndexError or a flag on the last
+    node in both parsers): the fast parser declines, the reference parser names the line."""
+    from flow.errors import BookshelfError
+
+    for i, pl in enumerate(("UCLA pl 1.0\n/FIXED\n", PL.replace("a    10   12  : N", "/FIXED a 10 12 : N"),
+                            PL.replace("b    20   12  : FS", "b 20 /FIXED 12 : FS"), "UCLA pl 1.0\n: N a 1 2\n")):
+        aux = write_tiny(tmp_path / str(i), pl=pl)
+        with pytest.raises(Fallback):
+            fast.read_pl(aux.with_suffix(".pl"))
+        with pytest.raises(BookshelfError, match=r"tiny\.pl:\d+: expected 'name x y"):
+            read_design(aux)
