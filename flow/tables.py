@@ -19,11 +19,11 @@ import pandas as pd
 from flow.bookshelf.text import atomic_write_text
 from flow.stages.dispatch import run_tasks
 from flow.stages.folders import METRICS as METRICS_JSON
-from flow.stages.folders import stage_file
+from flow.stages.folders import STAGE_OUTPUTS, stage_file
 from flow.stages.manifest import read_metrics
 from flow.stages.runner import RunConfig, SeedOutcome, resolve, seed_dir
 
-STAGE_NAMES = ("sample", "legalize", "place", "finalize", "evaluate")
+STAGE_NAMES = tuple(STAGE_OUTPUTS)  # sample, legalize, place, finalize, evaluate
 SUMMARY_COLUMNS = ["design", "method", "n", "mean", "std", "std_ddof", "best", "worst", "median", "failures",
                    "missing", "placer", "legal_all", "repaired", "ratio_to_best"]
 REPAIRED_MARK = "†"  # a cell whose seeds include one repaired in finalize
@@ -221,6 +221,14 @@ def table_context(summary: pd.DataFrame) -> dict:
 METRICS = ("hpwl", "congestion")
 
 
+def congestion_cell(mean: float | None, std: float | None) -> str:
+    """One congestion cell as every table prints it: the top-10 % ACE (summarize's ace_10_mean / ace_10_std) mean
+    ± std, four decimals; `-` for none."""
+    if mean is None or pd.isna(mean):
+        return "-"
+    return f"{mean:.4f}" + ("" if std is None or pd.isna(std) else f" ± {std:.4f}")
+
+
 def render_markdown(summary: pd.DataFrame, notes: list[str] | None = None, metrics: tuple[str, ...] = ("hpwl",)
                     ) -> str:
     from flow.stages.render import render
@@ -241,7 +249,7 @@ def congestion_markdown(summary: pd.DataFrame) -> str:
         for m in methods:
             mean = s.loc[m, "ace_10_mean"] if m in s.index and "ace_10_mean" in s else np.nan
             std = s.loc[m, "ace_10_std"] if m in s.index and "ace_10_std" in s else np.nan
-            cells.append("-" if pd.isna(mean) else f"{mean:.4f}" + ("" if pd.isna(std) else f" ± {std:.4f}"))
+            cells.append(congestion_cell(mean, std))
         lines.append(f"| {d} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

@@ -38,3 +38,19 @@ def parse_method_options(pairs: tuple[str, ...]) -> dict:
 method_option = click.option(
     "--method-option", "method_option", multiple=True, metavar="KEY=VALUE",
     help="A method option (repeatable), e.g. candidates=4 or guidance_steps=10 for macrodiff; JSON values.")
+
+
+def table_metrics(text: str | None) -> tuple[str, ...]:
+    """`--metrics hpwl,congestion` of flow table and flow paper: hpwl always first, the rest known to flow.tables."""
+    from flow.tables import METRICS
+
+    wanted = tuple(dict.fromkeys(["hpwl", *split_list(text)]))
+    if set(wanted) - set(METRICS):
+        raise click.BadParameter(f"unknown {sorted(set(wanted) - set(METRICS))} (known: {', '.join(METRICS)})",
+                                 param_hint="--metrics")
+    return wanted
+
+
+metrics_option = click.option(
+    "--metrics", "metrics", default="hpwl", show_default=True,
+    help="Comma-separated: hpwl (always), congestion (RUDY top-10 % ACE, mean and std over the seeds).")

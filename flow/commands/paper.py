@@ -8,14 +8,14 @@ from pathlib import Path
 import click
 from click.core import ParameterSource
 
-from flow.commands.common import parse_method_options, split_list
+from flow.commands.common import parse_method_options, split_list, table_metrics
 from flow.commands.run import make_config, placed_design, run_options
 from flow.presets.definitions import PRESETS
 
 
-def describe(name: str) -> str:
-    """The preset's definition as text (`flow paper NAME --list`)."""
-    p = PRESETS[name]
+def describe(name: str, metrics: tuple[str, ...] = ("hpwl",)) -> str:
+    """The preset's definition as text (`flow paper NAME --list`), with the metrics `--metrics` adds."""
+    p = PRESETS[name].with_metrics(metrics)
     lines = [f"{p.name}: {p.title} ({p.paper_table}); designs {', '.join(p.designs)}; {p.seeds} seeds; "
              f"metrics {', '.join(p.metrics)}", f"  {p.description}"]
     for v in p.variants:
@@ -29,14 +29,15 @@ def describe(name: str) -> str:
 
 def run_paper(name: str, kw: dict, *, designs: str | None, columns: str | None, seeds: int | None,
               out_csv: Path, method_options: dict, baselines: str | None, checkpoints: str | None,
-              training, progress: bool) -> None:
-    """What `flow paper` and `flow table --preset` do once their options are read."""
+              training, progress: bool, metrics: tuple[str, ...] = ("hpwl",)) -> None:
+    """What `flow paper` and `flow table --preset` do once their options are read (`metrics`: flow table's
+    --metrics; congestion adds its column to the preset's own metrics)."""
     from flow.bookshelf.locate import find_aux
     from flow.errors import FlowError
     from flow.presets.plan import PresetChoice, default_baselines
     from flow.presets.run import run_preset
 
-    preset = PRESETS[name]
+    preset = PRESETS[name].with_metrics(metrics)
     cols = split_list(columns) or preset.columns()
     for c in cols:
         preset.variant(c)  # an unknown column fails here, before anything runs
@@ -101,26 +102,32 @@ def default_out(name: str, runs: str) -> Path:
               help="Training budget of each checkpoint (total optimizer steps; a small default for CPUs).")
 @click.option("--train-data", multiple=True, type=click.Path(file_okay=False),
               help="Training dataset folder, repeatable (default <runs>/data/synth, built when missing).")
+@click.option("--metrics", "metrics", default="hpwl", show_default=True,
+              help="Comma-separated, as flow table's: hpwl (the preset's own metrics, always), congestion (adds the "
+                   "RUDY top-10 % ACE column, mean and std over the seeds).")
 @click.option("--list", "show", is_flag=True, help="Print the preset's definition and exit.")
 @run_options(with_out=False)
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 def paper(name: str, designs, columns, runs, out_dir, method_option, baselines, checkpoints, train, train_steps,
-          train_data, show, no_progress, **kw) -> None:
+          train_data, metrics, show, no_progress, **kw) -> None:
     """Run one of the paper's experiments and tabulate it beside the paper's own figures.
 
     The preset names the designs, columns (methods or method variants), seeds and metrics; --designs,
-    --columns and --seeds make a small version (e.g. --designs ibm01 --seeds 1). The ablation-noise and
+    --columns and --seeds make a small version (e.g. --designs ibm01 --seeds 1); --metrics hpwl,congestion adds
+    flow table's congestion column (top-10 % ACE, mean ± std over the seeds). The ablation-noise and
     ablation-branches presets need one checkpoint per model switch: missing ones fail with the
     `macrodiff train` commands, or are trained with --train (budget --train-steps).
     """
     from flow.presets.run import Training
 
+    wanted = table_metrics(metrics)
     if show:
-        click.echo(describe(name))
+        click.echo(describe(name, wanted))
         return
     ctx = click.get_current_context()
     seeds = kw["seeds"] if ctx.get_parameter_source("seeds") != ParameterSource.DEFAULT else None
     out_csv = Path(out_dir) / "table.csv" if out_dir else default_out(name, runs)
     run_paper(name, {**kw, "out": runs}, designs=designs, columns=columns, seeds=seeds, out_csv=out_csv,
               method_options=parse_method_options(method_option), baselines=baselines, checkpoints=checkpoints,
-              training=Training(train, train_steps, [Path(d) for d in train_data]), progress=not no_progress)
+              training=Training(train, train_steps, [Path(d) for d in train_data]), progress=not no_progress,
+              metrics=wanted)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from flow.commands.common import method_option, split_list
+from flow.commands.common import method_option, metrics_option, split_list, table_metrics
 from flow.commands.run import make_config, oracle_notes, placed_design, run_options
 from flow.presets.definitions import PRESETS
 
@@ -14,7 +14,7 @@ PRESET_NAMES = list(PRESETS)
 
 
 def _preset(name: str, designs: str | None, methods: str | None, runs: str, out_csv: str, no_progress: bool,
-            kw: dict) -> None:
+            kw: dict, metrics: tuple[str, ...]) -> None:
     """`flow table --preset NAME`: `flow paper NAME` with the table's options (its defaults for the rest)."""
     from click.core import ParameterSource
 
@@ -28,7 +28,7 @@ def _preset(name: str, designs: str | None, methods: str | None, runs: str, out_
     out = Path(out_csv) if given["out_csv"] else default_out(name, runs)
     run_paper(name, {**kw, "out": runs}, designs=designs, columns=None, seeds=kw["seeds"] if given["seeds"] else None,
               out_csv=out, method_options={}, baselines=None, checkpoints=None, training=Training(),
-              progress=not no_progress)
+              progress=not no_progress, metrics=metrics)
 
 
 @click.command()
@@ -42,8 +42,7 @@ def _preset(name: str, designs: str | None, methods: str | None, runs: str, out_
               help="CSV to write; table.md and table.tex go beside it.")
 @run_options(with_out=False)
 @method_option
-@click.option("--metrics", "metrics", default="hpwl", show_default=True,
-              help="Comma-separated: hpwl (always), congestion (RUDY top-10 % ACE, mean and std over the seeds).")
+@metrics_option
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 def table(designs: str | None, methods: str | None, preset: str | None, runs: str, out_csv: str,
           metrics: str, no_progress: bool, **kw) -> None:
@@ -54,15 +53,11 @@ def table(designs: str | None, methods: str | None, preset: str | None, runs: st
     (`flow paper NAME`; --designs and --seeds make it smaller).
     """
     from flow.errors import FlowError
-    from flow.tables import METRICS, build_table
+    from flow.tables import build_table
 
-    wanted = tuple(dict.fromkeys(["hpwl", *split_list(metrics)]))
-    if set(wanted) - set(METRICS):
-        raise click.BadParameter(f"unknown {sorted(set(wanted) - set(METRICS))} (known: {', '.join(METRICS)})",
-                                 param_hint="--metrics")
-
+    wanted = table_metrics(metrics)
     if preset:
-        return _preset(preset, designs, methods, runs, out_csv, no_progress, kw)
+        return _preset(preset, designs, methods, runs, out_csv, no_progress, kw, wanted)
     if not designs or not methods:
         raise click.UsageError("--designs and --methods are required (or --preset NAME)")
     out_csv = Path(out_csv)

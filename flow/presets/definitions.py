@@ -6,7 +6,7 @@ own), shown under a label; `paper` names the paper's figure for the same configu
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from flow.errors import FlowError
 
@@ -85,6 +85,12 @@ class Preset:
 
     def reference(self) -> Variant | None:
         return next((v for v in self.variants if v.reference), None)
+
+    def with_metrics(self, wanted: tuple[str, ...]) -> Preset:
+        """The preset with flow table's extra metrics (`congestion`) of `wanted` after its own; `hpwl` in
+        `wanted` stands for the preset's own metrics, which it always keeps."""
+        extra = tuple(m for m in wanted if m != "hpwl" and m not in self.metrics)
+        return replace(self, metrics=self.metrics + extra) if extra else self
 
 
 PAPER_MODEL = "macrodiff-paper"  # the paper's architecture and guidance (checkpoints/paper.pt)

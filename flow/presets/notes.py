@@ -84,8 +84,16 @@ def _runtime(preset: Preset, summary: pd.DataFrame) -> list[str]:
             "is the macro placement generation the paper timed."]
 
 
+def _congestion(preset: Preset) -> list[str]:
+    if "congestion" not in preset.metrics:
+        return []
+    return ["Top-10 % ACE (RUDY): the mean congestion of the 10 % most congested g-cells (flow.metrics.congestion; "
+            "1.0 = at routing capacity), mean ± std over the seeds as `flow table --metrics hpwl,congestion` has it; "
+            "the paper reports no congestion."]
+
+
 def preset_notes(preset: Preset, cells: list[Cell], figures: pd.DataFrame, states: list[CheckpointState],
                  summary: pd.DataFrame) -> list[str]:
     head = [f"The paper's figures: {SOURCES[preset.paper_source]}. The preset: {preset.description}."]
     return (head + _designs(preset, cells, figures) + _columns(preset, cells) + _skips(cells) + _checkpoints(states)
-            + _runtime(preset, summary) + _repaired(summary) + _failures(summary))
+            + _runtime(preset, summary) + _congestion(preset) + _repaired(summary) + _failures(summary))

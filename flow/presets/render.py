@@ -7,11 +7,12 @@ import math
 import pandas as pd
 
 from flow.presets.definitions import Preset
-from flow.tables import REPAIRED_MARK, STAGE_NAMES
+from flow.tables import REPAIRED_MARK, STAGE_NAMES, congestion_cell
 
 # metric -> (label, exponent of its unit, whether the cell shows the best seed)
 METRIC_UNITS = {"hpwl": ("HPWL", 6, True), "displacement": ("Macro displacement", 3, False),
                 "sample_seconds": ("Sample stage s", 0, False)}
+CONGESTION_HEAD = "Top-10 % ACE (RUDY)"  # flow table's congestion figure (summarize's ace_10_mean / ace_10_std)
 
 
 def _bad(v) -> bool:
@@ -46,10 +47,15 @@ def _count(r: dict, key: str) -> int:
     return 0 if _bad(v) else int(v)
 
 
+def _not_run(r: dict) -> str | None:
+    """`failed` / `not run` for a row without a successful seed, None for one with."""
+    if _count(r, "n"):
+        return None
+    return "failed" if _count(r, "failures") else "not run"
+
+
 def _ours(r: dict, k: str, scale: float, with_best: bool) -> str:
-    if not _count(r, "n"):
-        return "failed" if _count(r, "failures") else "not run"
-    return stat_cell(r.get(f"{k}_mean"), r.get(f"{k}_std"), r.get(f"{k}_best"), scale, with_best)
+    return _not_run(r) or stat_cell(r.get(f"{k}_mean"), r.get(f"{k}_std"), r.get(f"{k}_best"), scale, with_best)
 
 
 def _paper(r: dict, k: str, scale: float, with_best: bool) -> str:
@@ -68,30 +74,39 @@ def ours_best(metric: str, has_ref: bool) -> bool:
     return metric == "hpwl" and not has_ref
 
 
+def _metric_head(k: str, has_ref: bool) -> list[str]:
+    """A metric's header cells: ours, the paper's, Degr. % (with a reference row), the ratios."""
+    if k == "congestion":
+        return [CONGESTION_HEAD]
+    label, exp, _ = METRIC_UNITS[k]
+    unit = f" x1e{exp}" if exp else ""
+    head = [f"{label}{unit}", f"{label} (paper)"]
+    head += [f"{label} Degr. %", f"{label} Degr. % (paper)"] if has_ref else []
+    head += [f"{label} ÷ our best"] if ours_best(k, has_ref) else []
+    return head + [f"{label} ÷ paper's best"] + ([] if has_ref else [f"{label} (paper) ÷ paper's best"])
+
+
+def _metric_cells(r: dict, k: str, has_ref: bool) -> list[str]:
+    """One row's cells of a metric, as `_metric_head` names them; congestion as flow table prints it."""
+    if k == "congestion":
+        return [_not_run(r) or congestion_cell(r.get("ace_10_mean"), r.get("ace_10_std"))]
+    _, exp, best = METRIC_UNITS[k]
+    mark = f" {REPAIRED_MARK}" if k == "hpwl" and _count(r, "repaired") else ""
+    cells = [_ours(r, k, 10.0**exp, best) + mark, _paper(r, k, 10.0**exp, best)]
+    cells += [_pct(r.get(f"degr_{k}_pct")), _pct(r.get(f"paper_{k}_degr_pct"))] if has_ref else []
+    cells += [ratio(r.get(f"{k}_to_our_best"))] if ours_best(k, has_ref) else []
+    cells += [ratio(r.get(f"{k}_to_paper_best"))]
+    return cells + ([] if has_ref else [ratio(r.get(f"paper_{k}_to_paper_best"))])
+
+
 def main_table(preset: Preset, summary: pd.DataFrame, latex: bool) -> tuple[list[str], list[list[str]]]:
-    """Header and rows: Design, Config, n, then per metric ours | (paper) | Degr. % | ÷ the paper's best."""
+    """Header and rows: Design, Config, n, then per metric ours | (paper) | Degr. % | ÷ the paper's best
+    (congestion: ours only, top-10 % ACE mean ± std, flow table's cell)."""
     has_ref = preset.reference() is not None
-    head = ["Design", "Config", "n"]
-    for k in preset.metrics:
-        label, exp, _ = METRIC_UNITS[k]
-        unit = f" x1e{exp}" if exp else ""
-        head += [f"{label}{unit}", f"{label} (paper)"]
-        head += [f"{label} Degr. %", f"{label} Degr. % (paper)"] if has_ref else []
-        head += [f"{label} ÷ our best"] if ours_best(k, has_ref) else []
-        head += [f"{label} ÷ paper's best"] + ([] if has_ref else [f"{label} (paper) ÷ paper's best"])
-    rows = []
-    for r in summary.to_dict("records"):
-        cells = [r["design"], r["column"], str(_count(r, "n"))]
-        for k in preset.metrics:
-            _, exp, best = METRIC_UNITS[k]
-            scale = 10.0**exp
-            mark = f" {REPAIRED_MARK}" if k == "hpwl" and _count(r, "repaired") else ""
-            cells += [_ours(r, k, scale, best) + mark, _paper(r, k, scale, best)]
-            cells += [_pct(r.get(f"degr_{k}_pct")), _pct(r.get(f"paper_{k}_degr_pct"))] if has_ref else []
-            cells += [ratio(r.get(f"{k}_to_our_best"))] if ours_best(k, has_ref) else []
-            cells += [ratio(r.get(f"{k}_to_paper_best"))]
-            cells += [] if has_ref else [ratio(r.get(f"paper_{k}_to_paper_best"))]
-        rows.append(cells)
+    head = ["Design", "Config", "n"] + [h for k in preset.metrics for h in _metric_head(k, has_ref)]
+    rows = [[r["design"], r["column"], str(_count(r, "n"))] + [c for k in preset.metrics
+                                                              for c in _metric_cells(r, k, has_ref)]
+            for r in summary.to_dict("records")]
     if latex:
         head, rows = [_tex(h) for h in head], [[_tex(c) for c in row] for row in rows]
     return head, rows

@@ -14,14 +14,16 @@ from flow.stages.folders import METRICS, stage_file
 from flow.stages.manifest import read_json, read_metrics
 from flow.tables import STAGE_NAMES, collect, summarize
 
-STAGE_TAGS = {st: f"{i:02d}-{st}" for i, st in enumerate(STAGE_NAMES, start=1)}
+# metrics whose statistics flow.tables.summarize already has (flow table's columns): congestion is its
+# ace_10_mean / ace_10_std (the RUDY top-10 % ACE); the paper has no figures for them
+TABLE_METRICS = ("congestion",)
 
 
 def _stage_columns(folder) -> dict:
     """Per stage wall and CPU seconds, threads and 1-min load from its manifest (recorded when it ran)."""
     row = {}
-    for st, tag in STAGE_TAGS.items():
-        man = read_json(folder / f"{tag}.manifest.json") or {}
+    for st in STAGE_NAMES:
+        man = read_json(stage_file(folder, st, "manifest")) or {}
         load = man.get("load_avg") or [np.nan]
         row.update({f"wall_{st}": man.get("seconds"), f"cpu_{st}": man.get("cpu_seconds"),
                     f"threads_{st}": man.get("threads"), f"load1_{st}": load[0]})
@@ -71,7 +73,7 @@ def _metric_stats(per_seed: pd.DataFrame, metrics: tuple[str, ...]) -> pd.DataFr
         row = {"design": d, "method": m, "column": g["column"].iloc[0],
                "device": ",".join(sorted({str(x) for x in ok["device"].dropna()})) or "-",
                "ckpt_step": pd.to_numeric(ok["ckpt_step"], errors="coerce").max()}
-        for k in metrics:
+        for k in (k for k in metrics if k not in TABLE_METRICS):
             row.update({f"{k}_{s}": v for s, v in _stats(ok[k]).items()})
         for st in STAGE_NAMES:
             for k in ("wall", "cpu", "load1"):
@@ -121,7 +123,7 @@ def summarize_cells(preset: Preset, cells: list[Cell], per_seed: pd.DataFrame, f
 def _with_paper(preset: Preset, df: pd.DataFrame, figures: pd.DataFrame) -> pd.DataFrame:
     paper_of = {v.column: v.paper for v in preset.variants}
     ref = preset.reference()
-    for k in preset.metrics:
+    for k in (k for k in preset.metrics if k not in TABLE_METRICS):
         if f"{k}_mean" not in df:
             df[f"{k}_mean"] = np.nan
             df[f"{k}_std"] = np.nan

@@ -6,8 +6,10 @@ from __future__ import annotations
 from flow.report.designs import FoundDesign, stage_hpwl
 from flow.report.images import Images
 from flow.report.seeds import SeedView, StageView
+from flow.stages.folders import STAGE_OUTPUTS
 
-PICTURE_STAGES = ("sample", "legalize", "place", "finalize")
+# the stages that write a placement (flow.stages.folders): sample, legalize, place, finalize
+PICTURE_STAGES = tuple(st for st, out in STAGE_OUTPUTS.items() if out.endswith(".pl"))
 
 
 def best_seed(seeds: list[SeedView]) -> SeedView | None:

@@ -29,6 +29,8 @@ from flow.stages.runner import RunConfig, seed_dir
 from macrodiff.model import ModelConfig
 
 FAST = {"steps": 2, "guidance_steps": 2}  # DDIM and guidance steps: seconds on the generated design
+# the built-in placer cut short: machinery, not quality (gp_fail_overflow 1 keeps an unconverged seed)
+BUILTIN_FAST = {"max_iterations": 30, "min_iterations": 10, "detailed": False, "gp_fail_overflow": 1.0}
 
 
 @pytest.fixture(scope="module")
@@ -198,3 +200,57 @@ def test_train_flag_trains_the_missing_checkpoint(bb3, tmp_path):
     assert [r.status for r in res.ran] == ["ok"]
     assert res.summary.set_index("column").loc["w/o eps_cell", "ckpt_step"] == 1
     assert "noise-net.pt (step 1)" in res.paths["md"].read_text()
+
+
+def test_paper_congestion_column(bb3, tmp_path):
+    """`flow paper table1 --metrics hpwl,congestion` (a real run: the built-in placer, 2 seeds): the top-10 % ACE
+    column is flow table's (summarize's ace_10 mean and sample std, its cell text), HPWL alone by default."""
+    from flow.tables import congestion_cell, table_of_runs
+
+    bl = tmp_path / "baselines" / "chipdiffusion-iccad04"
+    bl.mkdir(parents=True)
+    shutil.copy(bb3.parent / "bigblue3.ref.pl", bl / "bigblue3.macros.pl")
+    runs, out = tmp_path / "runs", tmp_path / "t"
+
+    def args(table: Path) -> list[str]:
+        return ["paper", "table1", "--designs", str(bb3), "--columns", "MacroDiff+,ChipDiffusion", "--seeds", "2",
+                "--runs", str(runs), "--out", str(table), "--baselines", str(bl.parent), "--placer", "builtin",
+                "--placer-params", json.dumps(BUILTIN_FAST), "--device", "cpu", "--no-plots", "--no-progress",
+                "--method-option", "steps=2", "--method-option", "guidance_steps=2"]
+
+    r = CliRunner().invoke(cli, [*args(out), "--metrics", "hpwl,congestion"])
+    assert r.exit_code == 0, r.output
+    summary = pd.read_csv(out / "table.csv").set_index(["design", "column"])
+    md, tex = (out / "table.md").read_text(), (out / "table.tex").read_text()
+    assert "| Top-10 % ACE (RUDY) |" in md and r"Top-10 \% ACE (RUDY)" in tex and "the paper reports no" in md
+    assert json.loads((out / "table.json").read_text())["metrics"] == ["hpwl", "congestion"]
+    for col, method in (("MacroDiff+", "macrodiff-paper"), ("ChipDiffusion", f"pl:{bl}/bigblue3.macros.pl")):
+        ace = [json.loads((seed_dir(runs, "bigblue3", method, s) / "metrics.json").read_text())["congestion"]["ace_10"]
+               for s in (0, 1)]
+        row = summary.loc[("bigblue3", col)]
+        assert np.isclose(row["ace_10_mean"], np.mean(ace)) and np.isclose(row["ace_10_std"], np.std(ace, ddof=1))
+        cell = congestion_cell(np.mean(ace), np.std(ace, ddof=1))
+        assert cell.count("±") == 1 and f"| {cell} |" in md  # the preset's cell, as flow table prints it
+        table = table_of_runs(runs, ["bigblue3"], [method], [0, 1], tmp_path / f"{col}.csv",
+                              metrics=("hpwl", "congestion"))[2]["md"].read_text()
+        assert f"| bigblue3 | {cell} |" in table  # flow table --metrics hpwl,congestion: the same figure
+    assert "| adaptec1 | MacroDiff+ | 0 | not run | 69.10 ± 1.00 (68.10) | - | - | 1.068 | not run |" in md
+    again = CliRunner().invoke(cli, args(tmp_path / "d"))
+    assert again.exit_code == 0 and "ran 0 seeds" in again.output, again.output  # HPWL only, by default
+    assert all("ACE" not in (tmp_path / "d" / f"table.{ext}").read_text() for ext in ("md", "tex", "json"))
+    bad = CliRunner().invoke(cli, [*args(out), "--metrics", "hpwl,wirelength"])
+    assert bad.exit_code == 2 and "unknown ['wirelength']" in bad.output
+
+
+def test_table_preset_passes_metrics(monkeypatch):
+    """`flow table --preset NAME --metrics hpwl,congestion` hands the metrics to `flow paper`'s code path."""
+    import flow.commands.paper as paper_cmd
+
+    got = {}
+    monkeypatch.setattr(paper_cmd, "run_paper", lambda name, kw, **rest: got.update(name=name, **rest))
+    r = CliRunner().invoke(cli, ["table", "--preset", "ablation-guidance", "--metrics", "hpwl,congestion"])
+    assert r.exit_code == 0, r.output
+    assert got["name"] == "ablation-guidance" and got["metrics"] == ("hpwl", "congestion")
+    assert PRESETS["ablation-guidance"].with_metrics(got["metrics"]).metrics == ("displacement", "hpwl", "congestion")
+    listed = CliRunner().invoke(cli, ["paper", "runtime", "--list", "--metrics", "congestion"])
+    assert "metrics sample_seconds, congestion" in listed.output

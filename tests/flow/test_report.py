@@ -173,3 +173,61 @@ def test_report_source_errors(table_dir, tmp_path):
         build_report(lone, tmp_path / "r.html")
     rep = build_report(lone, tmp_path / "r.html", runs=table_dir / "runs")  # --runs; no table.seeds.csv beside
     assert rep.seeds == 6  # the table's design x method rows, the seeds found in their folders
+
+
+# injected into a copy of the report: every congestion map's load state and size as Chromium has it
+CONGESTION_CHECK = """<script>window.addEventListener("load", () => {
+  const maps = [...document.images].filter(i => i.alt.startsWith("RUDY congestion")).map(i => ({
+    alt: i.alt, src: i.getAttribute("src"), complete: i.complete, nw: i.naturalWidth, nh: i.naturalHeight,
+    w: Math.round(i.getBoundingClientRect().width), h: Math.round(i.getBoundingClientRect().height)}));
+  document.body.setAttribute("data-congestion", JSON.stringify(maps));
+});</script>"""
+# appended to the body of another copy: the first congestion map alone, at its own size, for a screenshot
+CONGESTION_ALONE = """<script>const img = [...document.images].find(i => i.alt.startsWith("RUDY congestion"));
+document.querySelectorAll("style").forEach(s => s.remove());
+img.style.cssText = "display:block;width:auto;height:auto;margin:0";
+document.body.style.margin = "0";
+document.body.replaceChildren(img);</script>"""
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason=NO_CHROMIUM)
+def test_report_congestion_maps_in_chromium(table_dir, tmp_path):
+    """The final cards' RUDY congestion maps (one per method with a successful seed: initial, random), written
+    beside the report: Chromium loads each at the PNG's own size, and renders the first as the PNG has it."""
+    from PIL import Image
+
+    out = tmp_path / "r.html"
+    build_report(table_dir, out, images_beside=True)
+    best = {m: min((0, 1), key=lambda s: json.loads(
+        (table_dir / f"runs/adaptec1/{m}/seed{s}/metrics.json").read_text())["hpwl"]) for m in ("initial", "random")}
+    want = {f"RUDY congestion of adaptec1 by {m} seed {s}": f"adaptec1-{m}-seed{s}-congestion.png"
+            for m, s in best.items()}
+    checked = tmp_path / "checked.html"
+    checked.write_text(out.read_text().replace("<head>", "<head>" + CONGESTION_CHECK, 1))
+    dom = _chromium("--dump-dom", checked.as_uri(), profile=tmp_path / "p1").stdout
+    m = re.search(r'data-congestion="([^"]*)"', dom)
+    assert m, dom[:500]
+    maps = json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+    assert {c["alt"]: c["src"].split("-", 1)[1] for c in maps} == want  # r_files/NNN-<name>.png, nothing else
+    sizes = {}
+    for c in maps:
+        png = tmp_path / c["src"]
+        with Image.open(png) as im:
+            im.verify()  # a whole PNG
+        with Image.open(png) as im:
+            sizes[c["src"]] = im.size
+            px = np.asarray(im.convert("RGB"), dtype=float) / 255
+        assert px.std() > 0.1 and len(np.unique(px.reshape(-1, 3), axis=0)) > 50  # a colour map, not a blank
+        assert c["complete"] and (c["nw"], c["nh"]) == im.size and c["w"] > 100 and c["h"] > 100, c
+    alone = tmp_path / "alone.html"
+    alone.write_text(out.read_text().replace("</body>", CONGESTION_ALONE + "</body>", 1))
+    first = maps[0]["src"]
+    shot = tmp_path / "shot.png"
+    w, h = sizes[first]
+    r = _chromium(f"--screenshot={shot}", f"--window-size={w},{h}", "--force-color-profile=srgb", alone.as_uri(),
+                  profile=tmp_path / "p2")
+    assert shot.is_file(), r.stderr[-2000:]
+    with Image.open(shot) as s, Image.open(tmp_path / first) as ref:
+        got, exp = (np.asarray(i.convert("RGB"), dtype=float) / 255 for i in (s, ref))
+    assert got.shape == exp.shape and got.std() > 0.1  # not blank
+    assert np.abs(got - exp).mean() < 0.02, np.abs(got - exp).mean()  # the map as drawn, pixel for pixel
