@@ -3,14 +3,18 @@ by side on each (fixed mode: the generator's reference macros kept), time and pe
 
     FLOW_BENCHMARKS=../shared/benchmarks python benchmarks/bench_placer_curve.py \
         [--sizes 10000,30000,100000,300000,1000000,2000000] [--aux OTHER.aux ...] [--macros 20] \
-        [--placers builtin,dreamplace] [--work runs/curve] [--json benchmarks/results/placer_cost_curve.json]
+        [--placers builtin,dreamplace] [--threads 1,2] [--work runs/curve]
+        [--json benchmarks/results/placer_cost_curve.json]
 
 Each size's design is generated once under --work (`flow generate --cells N --macros M --seed 0 --name gN`);
 `--aux` adds designs given as files (e.g. the bigblue4-scale one of `flow bench --suite io --large`), whose
 generator reference macros (`<name>.ref.pl`) are kept fixed likewise. Resumable: every finished (design,
 placer) run is written to the JSON at once and skipped when the command runs again, so after a crash (or
 with another --placers) the same command goes on where it stopped. The exponent of CPU time (and memory) in
-the cell count is the least-squares slope of log(cost) on log(cells) over the finished runs.
+the cell count is the least-squares slope of log(cost) on log(cells) over the finished runs (1-thread runs).
+`--threads 1,2` runs each (design, placer) at each count (`flow place --threads N`, DREAMPlace's num_threads
+the same); `thread_speedup` is then each design's 1-thread wall time over its N-thread one, per placer (runs
+recorded before threads existed count as 1 thread).
 """
 
 from __future__ import annotations
@@ -59,23 +63,44 @@ def exponents(runs: list[dict]) -> dict:
     out = {}
     for who in ("builtin", "dreamplace"):
         for key in ("cpu_s", "peak_mb"):
-            pts = [(r["cells"], r.get(key)) for r in runs if r.get("ok") and r["placer"] == who]
+            pts = [(r["cells"], r.get(key)) for r in runs if r.get("ok") and r["placer"] == who
+                   and r.get("threads", 1) == 1]
             out[f"{who}_{key}"] = slope(pts)
     return out
 
 
+def run_key(r: dict) -> tuple[str, str, int]:
+    return r["design"], r["placer"], int(r.get("threads", 1))
+
+
 def side_by_side(runs: list[dict]) -> list[dict]:
-    """One row per design with both placers finished: the ratios built-in / DREAMPlace."""
-    by = {(r["design"], r["placer"]): r for r in runs}
+    """One row per (design, threads) with both placers finished: the ratios built-in / DREAMPlace."""
+    by = {run_key(r): r for r in runs}
     rows = []
-    for (name, who), b in sorted(by.items(), key=lambda kv: kv[1]["cells"]):
-        dp = by.get((name, "dreamplace"))
+    for (name, who, n), b in sorted(by.items(), key=lambda kv: (kv[1]["cells"], kv[0][2])):
+        dp = by.get((name, "dreamplace", n))
         if who == "builtin" and dp is not None and b.get("ok") and dp.get("ok"):
-            rows.append({"design": name, "cells": b["cells"], "pins": b.get("pins"),
+            rows.append({"design": name, "threads": n, "cells": b["cells"], "pins": b.get("pins"),
                          "hpwl_ratio": round(b["hpwl"] / dp["hpwl"], 4),
                          "cpu_ratio": round(b["cpu_s"] / max(dp["cpu_s"], 1e-9), 2),
                          "memory_ratio": round(b["peak_mb"] / dp["peak_mb"], 2) if b.get("peak_mb") and
                          dp.get("peak_mb") else None})
+    return rows
+
+
+def thread_speedup(runs: list[dict]) -> list[dict]:
+    """Per (design, placer, N > 1): wall and CPU seconds at 1 thread over N threads, and whether the
+    placement's HPWL is the same."""
+    by = {run_key(r): r for r in runs if r.get("ok")}
+    rows = []
+    for (name, who, n), r in sorted(by.items(), key=lambda kv: (kv[1]["cells"], kv[0][1], kv[0][2])):
+        one = by.get((name, who, 1))
+        if n > 1 and one is not None:
+            rows.append({"design": name, "placer": who, "threads": n, "cells": r["cells"],
+                         "wall_1": one["wall_s"], "wall_n": r["wall_s"],
+                         "wall_ratio": round(r["wall_s"] / max(one["wall_s"], 1e-9), 3),
+                         "speedup": round(one["wall_s"] / max(r["wall_s"], 1e-9), 2),
+                         "same_hpwl": one.get("hpwl") == r.get("hpwl")})
     return rows
 
 
@@ -92,11 +117,11 @@ def record(out: Path, row: dict) -> dict:
     """Add `row` to the JSON at `out` (re-read first, so runs written meanwhile are kept); the summary
     figures are recomputed. Returns the new content."""
     done = json.loads(out.read_text()) if out.exists() else {"runs": []}
-    key = (row["design"], row["placer"])
-    runs = [r for r in done["runs"] if (r["design"], r["placer"]) != key] + [row]
-    done["runs"] = sorted(runs, key=lambda r: (r["cells"], r["placer"]))
+    runs = [r for r in done["runs"] if run_key(r) != run_key(row)] + [row]
+    done["runs"] = sorted(runs, key=lambda r: (r["cells"], r["placer"], r.get("threads", 1)))
     done["exponents"] = exponents(done["runs"])
     done["side_by_side"] = side_by_side(done["runs"])
+    done["thread_speedup"] = thread_speedup(done["runs"])
     atomic_write_text(out, json.dumps(done, indent=2) + "\n")
     return done
 
@@ -107,21 +132,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--aux", action="append", default=[], help="a design file to add (repeatable)")
     ap.add_argument("--macros", type=int, default=20)
     ap.add_argument("--placers", default="builtin,dreamplace", help="which placers, in this order")
+    ap.add_argument("--threads", default="1", help="comma-separated thread counts, each run at every one")
     ap.add_argument("--work", default="runs/curve")
     ap.add_argument("--json", default="benchmarks/results/placer_cost_curve.json")
     a = ap.parse_args(argv)
     work, out = Path(a.work), Path(a.json)
     done = json.loads(out.read_text()) if out.exists() else {"runs": []}
-    have = {(r["design"], r["placer"]) for r in done["runs"]}
+    have = {run_key(r) for r in done["runs"]}
     designs = [ensure_design(work / "designs", int(v), a.macros) for v in a.sizes.split(",") if v.strip()]
     designs += [Path(p) for p in a.aux]
+    counts = [int(t) for t in a.threads.split(",") if t.strip()]
     for aux in designs:
-        todo = [who for who in a.placers.split(",") if (aux.stem, who) not in have]
+        todo = [(who, n) for who in a.placers.split(",") for n in counts if (aux.stem, who, n) not in have]
         if not todo:
             print(f"{aux.stem}: already in {out}", flush=True)
             continue
-        for who in todo:
-            row = run_one(str(aux), "fixed", placer=who, work=work / "placer" / aux.stem, refs={})
+        for who, n in todo:
+            row = run_one(str(aux), "fixed", placer=who, work=work / "placer" / aux.stem, refs={}, threads=n)
             row["design"] = aux.stem
             if who == "builtin":
                 row["kernels"] = kernels_used(row["cells"])

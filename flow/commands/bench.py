@@ -21,7 +21,7 @@ from pathlib import Path
 
 import click
 
-from flow.commands.common import split_list
+from flow.commands.common import split_list, threads_option
 
 IO_LIMIT_RATIO = 1.0  # issue 11: `flow info` in at most the time of a bare str.split() of the same files
 ADAPTEC1 = {"nets": 221_142, "pins": 944_053}
@@ -277,17 +277,18 @@ def run_congestion(work: Path, like: Path, repeat: int, seed: int) -> dict:
                          "seconds": best[0], "cpu_seconds": best[1], **m}]}
 
 
-def run_placer(designs: list[str], mode: str, work: Path, seed: int, device: str) -> dict:
-    """The placer suite: `flow.placer.bench.run_placer_bench` (one fresh 1-thread `flow place` process
-    per design and placer: the built-in one, then DREAMPlace when installed, side by side)."""
+def run_placer(designs: list[str], mode: str, work: Path, seed: int, device: str, threads: int = 1) -> dict:
+    """The placer suite: `flow.placer.bench.run_placer_bench` (one fresh `flow place` process on `threads`
+    threads per design and placer: the built-in one, then DREAMPlace when installed, side by side)."""
     from flow.placer.bench import run_placer_bench
 
-    rows = run_placer_bench(designs, mode, seed=seed, device=device, work=work)
+    rows = run_placer_bench(designs, mode, seed=seed, device=device, work=work, threads=threads)
     import platform
 
     return {
         "suite": "placer",
         "mode": mode,
+        "threads": threads,
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
         # issue 11's targets: HPWL and CPU time against DREAMPlace's, same input, same run
         "limits": {"hpwl_ratio": 0.99 if mode == "fixed" else 0.98, "cpu_ratio": 1.0 if mode == "fixed" else 1.5},
@@ -337,12 +338,14 @@ def placer_table(result: dict) -> str:
 @click.option("--device", default="cpu", show_default=True, help="Placer suite: torch device.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False), default=None,
               help="Where to write the JSON result (default: WORK/bench_io.json or WORK/bench_placer_MODE.json).")
-def bench(suite, large, no_adaptec1, like, work, repeat, seed, mode, designs, device, json_path) -> None:
+@threads_option
+def bench(suite, large, no_adaptec1, like, work, repeat, seed, mode, designs, device, json_path, threads) -> None:
     """I/O suite: time `flow info` (read + summary) against str.split() of the same files, HPWL, peak
     memory. Placer suite: the built-in placer and DREAMPlace side by side on the same input, one after the
-    other (HPWL, legality, wall and CPU seconds and peak memory of a fresh 1-thread `flow place` process
-    each, ratios); without a DREAMPlace install, against its stored reference runs."""
+    other (HPWL, legality, wall and CPU seconds and peak memory of a fresh `flow place` process each, on
+    --threads threads both, ratios); without a DREAMPlace install, against its stored reference runs."""
     from flow.bookshelf.text import atomic_write_text
+    from flow.placer.threads import resolve_threads
 
     work_dir = Path(work)
     if suite == "congestion":
@@ -360,7 +363,7 @@ def bench(suite, large, no_adaptec1, like, work, repeat, seed, mode, designs, de
         return
     if suite == "placer":
         names = split_list(designs)
-        result = run_placer(names, mode, work_dir / "placer", seed, device)
+        result = run_placer(names, mode, work_dir / "placer", seed, device, resolve_threads(threads))
         out = Path(json_path) if json_path else work_dir / f"bench_placer_{mode}.json"
         atomic_write_text(out, json.dumps(result, indent=2) + "\n")
         click.echo(placer_table(result))

@@ -10,6 +10,10 @@ benchmarks_option = click.option(
     default=None,
     help="Folder searched for designs given by name (default: $FLOW_BENCHMARKS).",
 )
+threads_option = click.option(
+    "--threads", type=click.IntRange(min=0), default=0, show_default=True,
+    help="Placer threads (built-in kernels and DREAMPlace's num_threads) for seeds run in this process; "
+         "0: $OMP_NUM_THREADS, else every core. A Dask worker runs 1. The placement is the same at every count.")
 
 
 def split_list(text: str | None) -> list[str]:

@@ -8,7 +8,7 @@ from dataclasses import fields
 
 import click
 
-from flow.commands.common import benchmarks_option
+from flow.commands.common import benchmarks_option, threads_option
 
 
 def _parse_params(items: tuple[str, ...]) -> dict:
@@ -56,10 +56,11 @@ def _parse_params(items: tuple[str, ...]) -> dict:
 @click.option("--quiet", is_flag=True, help="No progress bars.")
 @click.option("--timeout", type=float, default=3600.0, show_default=True,
               help="--placer dreamplace: seconds before its run is stopped (a failure).")
+@threads_option
 @benchmarks_option
 def place(design: str, fixed_macros: str | None, mixed: bool, placer: str, seed: int, out: str, device: str | None,
           log_file: str | None, param: tuple[str, ...], as_json: bool, quiet: bool, timeout: float,
-          benchmarks: str | None) -> None:
+          threads: int, benchmarks: str | None) -> None:
     """Place DESIGN's std cells around its macros (or everything with --mixed) and write OUT.pl."""
     from pathlib import Path
 
@@ -68,6 +69,7 @@ def place(design: str, fixed_macros: str | None, mixed: bool, placer: str, seed:
     from flow.errors import FlowError
     from flow.placer import PlacerParams
     from flow.placer import place as run
+    from flow.placer.threads import placer_threads
 
     if fixed_macros and mixed:
         raise FlowError("--fixed-macros and --mixed exclude each other")
@@ -82,12 +84,13 @@ def place(design: str, fixed_macros: str | None, mixed: bool, placer: str, seed:
         placement.fixed_flag[macros] = True
     elif not mixed:
         placement.fixed_flag[macros] = True
-    if placer == "dreamplace":
-        res = _run_dreamplace(d, placement, mixed=mixed, seed=seed, device=device, out=Path(out), params=param,
-                              timeout=timeout)
-    else:
-        res = run(d, placement, mixed=mixed, seed=seed, device=device, params=params,
-                  log_path=Path(log_file) if log_file else None, progress=not quiet)
+    with placer_threads(threads) as n:
+        if placer == "dreamplace":
+            res = _run_dreamplace(d, placement, mixed=mixed, seed=seed, device=device, out=Path(out), params=param,
+                                  timeout=timeout)
+        else:
+            res = run(d, placement, mixed=mixed, seed=seed, device=device, params=params,
+                      log_path=Path(log_file) if log_file else None, progress=not quiet)
     if not res.legal:
         from flow.metrics.legality import check_legality
 
@@ -96,7 +99,7 @@ def place(design: str, fixed_macros: str | None, mixed: bool, placer: str, seed:
                         f"placement illegal: try --mixed or --fixed-macros); nothing written")
     write_pl(Path(out), d.with_placement(res.placement), res.placement)
     info = {"design": d.name, "hpwl": res.hpwl, "legal": res.legal, "iterations": res.iterations,
-            "times": {k: round(v, 3) for k, v in res.times.items()}, "out": str(out)}
+            "threads": n, "times": {k: round(v, 3) for k, v in res.times.items()}, "out": str(out)}
     if as_json:
         click.echo(json.dumps(info, indent=2))
     else:

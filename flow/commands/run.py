@@ -9,7 +9,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from flow.commands.common import benchmarks_option, method_option, parse_method_options
+from flow.commands.common import benchmarks_option, method_option, parse_method_options, threads_option
 
 
 def _placer_params(text: str | None) -> dict:
@@ -66,6 +66,7 @@ def run_options(f=None, *, with_out: bool = True):
         click.option("--mms-dir", type=click.Path(file_okay=False), default=None,
                      help="Real MMS files (<name>.aux, or <name>.nodes for the macro set) used instead of the "
                           "flow's own MMS conversion of an original-format ISPD2005 design."),
+        threads_option,
         benchmarks_option,
     ]
     if with_out:
@@ -84,6 +85,7 @@ def make_config(method: str, kw: dict):
         out=Path(kw["out"]), force=kw["force"], coords=kw["coords"], pads=kw["pads"], ckpt=kw["ckpt"],
         placer_params=_placer_params(kw["placer_params"]), plots=not kw["no_plots"], benchmarks=kw["benchmarks"],
         timeout=kw["timeout"], options=parse_method_options(tuple(kw.get("method_option") or ())),
+        threads=kw.get("threads", 0),
     )
 
 

@@ -163,9 +163,8 @@ def _check_stages(stages: object) -> None:
 
 
 def default_threads() -> int:
-    """DREAMPlace's thread count: $OMP_NUM_THREADS when set (as for any OpenMP program), else the
-    cores, at most 8."""
-    env = os.environ.get("OMP_NUM_THREADS", "").strip()
-    if env.isdigit() and int(env) > 0:
-        return int(env)
-    return max(1, min(8, os.cpu_count() or 1))
+    """DREAMPlace's thread count: the flow's placer threads now (`--threads`, flow.placer.threads: 1 on a
+    Dask worker; outside a seed, $OMP_NUM_THREADS when set, else every core)."""
+    from flow.placer.threads import configured_threads
+
+    return configured_threads()

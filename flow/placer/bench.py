@@ -71,7 +71,7 @@ def generated_reference(design: str) -> Path | None:
 
 def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int = 0, device: str = "cpu",
             work: Path | None = None, extra: list[str] | None = None, placer: str = "builtin",
-            refs: dict | None = None) -> dict:
+            refs: dict | None = None, threads: int = 1) -> dict:
     """Place one design in `mode` ('fixed' or 'mixed') with `placer` in a child process and measure it
     (wall, CPU, peak memory, HPWL, legality, macros kept). Fixed mode keeps DREAMPlace's stored macros
     of an ICCAD04 design (`refs`: :func:`read_reference`), else a generated design's reference macros,
@@ -91,7 +91,8 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
     work.mkdir(parents=True, exist_ok=True)
     out = work / f"{name}.{mode}.{placer}.pl"
     cmd = [sys.executable, "-c", _LAUNCHER, sys.executable, "-c", "from flow.cli import main; main()", "place",
-           design, "--seed", str(seed), "--out", str(out), "--device", device, "--placer", placer, "--quiet"]
+           design, "--seed", str(seed), "--out", str(out), "--device", device, "--placer", placer, "--quiet",
+           "--threads", str(threads)]
     if placer == "builtin":
         cmd += ["--log", str(work / f"{name}.{mode}.log")]
     else:  # a bigblue4-scale design on one thread takes DREAMPlace longer than flow place's default hour
@@ -105,13 +106,14 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
     if benchmarks:
         cmd += ["--benchmarks", str(benchmarks)]
     cmd += list(extra or [])
-    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))
     cpu0 = _child_cpu()
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
     cpu = _child_cpu() - cpu0
-    row: dict = {"design": name, "mode": mode, "placer": placer, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
+    row: dict = {"design": name, "mode": mode, "placer": placer, "threads": threads, "wall_s": round(wall, 2),
+                 "cpu_s": round(cpu, 2),
                  "peak_mb": _peak_mb(proc.stderr), "cells": int(d.cell_mask.sum()), "macros": int(d.macro_mask.sum()),
                  "pins": int(d.num_pins), "nets": int(d.num_nets)}
     if proc.returncode != 0:
@@ -160,7 +162,8 @@ def against_live(builtin: dict, dp: dict) -> dict:
 
 
 def run_placer_bench(designs=DESIGNS, mode: str = "fixed", *, benchmarks: Path | None = None, seed: int = 0,
-                     device: str = "cpu", work: Path | None = None, live: bool | None = None) -> list[dict]:
+                     device: str = "cpu", work: Path | None = None, live: bool | None = None,
+                     threads: int = 1) -> list[dict]:
     """One row per design (see :func:`run_one`): the built-in placer, then (``live``; default: when
     DREAMPlace is installed) DREAMPlace on the same input, compared in the row; else compared with the
     stored reference run."""
@@ -172,7 +175,7 @@ def run_placer_bench(designs=DESIGNS, mode: str = "fixed", *, benchmarks: Path |
     rows = []
     for d in designs:
         sub = Path(d).stem if d.endswith(".aux") else d  # a design given as a path: its name
-        kw = dict(benchmarks=benchmarks, seed=seed, device=device, refs=refs,
+        kw = dict(benchmarks=benchmarks, seed=seed, device=device, refs=refs, threads=threads,
                   work=None if work is None else Path(work) / sub)
         row = run_one(d, mode, **kw)
         rows.append(against_live(row, run_one(d, mode, placer="dreamplace", **kw)) if live

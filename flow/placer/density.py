@@ -215,7 +215,10 @@ class ElectroDensity:
             self._g.append(g)
             self.groups.append((idx, g.kx, g.ky, bool(fill_np[sel[0]])))
         if self.kernel == "numba":
+            from flow.placer.kernels import origin_scratch
+
             self._nodes = self._node_arrays(swb, shb, w, h, kx, ky, fill_np)
+            self._origins = origin_scratch(n)
 
     def _node_arrays(self, swb, shb, w, h, kx, ky, fill_np) -> tuple:
         """Per-node constants of the numba kernels (the groups' constants, node by node)."""
@@ -339,11 +342,13 @@ class ElectroDensity:
 
         vx, vy = v[0].contiguous().numpy(), v[1].contiguous().numpy()
         buf = np.zeros(2 * self.region, dtype=vx.dtype)
-        density_scatter(vx, vy, *self._nodes, buf)
+        org = self._origins
+        density_scatter(vx, vy, *self._nodes, buf, *org)
         e, m_real, fxb, fyb = self._fields(torch.from_numpy(buf), energy)
         grad = torch.empty_like(v)
         gn = grad.numpy()
-        density_gather(vx, vy, *self._nodes, fxb.numpy(), fyb.numpy(), gn[0], gn[1])
+        nd = self._nodes
+        density_gather(nd[4], nd[6], nd[7], nd[12], fxb.numpy(), fyb.numpy(), gn[0], gn[1], *org)
         return e, grad, m_real
 
     def energy_grad(self, cx: torch.Tensor, cy: torch.Tensor, energy: bool = False):

@@ -29,80 +29,119 @@ def available() -> bool:
     return numba is not None
 
 
-def _compile(fn, inline: bool = False):
-    """`fn` compiled by numba (cached on disk), or None without numba (the callers check `available`)."""
+def _compile(fn, inline: bool = False, parallel: bool = False):
+    """`fn` compiled by numba (cached on disk), or None without numba (the callers check `available`).
+    `parallel`: its `prange` loops run on numba's threads (`flow.placer.threads` sets how many); every such
+    loop writes only its own items, so the result is the same at every thread count."""
     if numba is None:
         return None
-    return numba.njit(cache=True, nogil=True, inline="always" if inline else "never")(fn)
+    return numba.njit(cache=True, nogil=True, parallel=parallel, inline="always" if inline else "never")(fn)
 
 
-def _wa_flat_grad(allc, slot, off, start, weight, inv, grad, pv, pa, pb):
-    """WA of the flat x|y problem: for net k, pins start[k]:start[k+1] at allc[slot] + off; adds
-    dWA/dc into `grad` (per slot) and returns (sum of weighted WA, sum of weighted HPWL). pv, pa, pb:
-    scratch of the largest net's size (its pin positions and the two exponentials)."""
+prange = numba.prange if numba is not None else range
+# the fixed number of chunks a chunked kernel splits its items into, whatever the thread count
+CHUNKS = 256
+
+
+def _wa_net(allc, slot, off, a, b, wk, inv, pv, pa, pb, pg):
+    """One net of `_wa_flat_grad` (pins a:b): writes each pin's dWA/dc into pg[a:b]; returns (weighted WA,
+    weighted HPWL). pv, pa, pb: scratch of at least the net's size."""
+    m = b - a
+    mx = -math.inf
+    mn = math.inf
+    for t in range(m):
+        v = allc[slot[a + t]] + off[a + t]
+        pv[t] = v
+        mx = max(mx, v)
+        mn = min(mn, v)
+    sa = 0.0
+    sb = 0.0
+    xa = 0.0
+    xb = 0.0
+    # exp((mn - v) / gamma) = exp((mn - mx) / gamma) / exp((v - mx) / gamma): one exponential per
+    # pin, where the quotient cannot overflow (every exp((v - mx) / gamma) above e^-500)
+    wide = (mx - mn) * inv > 500.0
+    e_span = math.exp((mn - mx) * inv)
+    for t in range(m):
+        v = pv[t]
+        ea = math.exp((v - mx) * inv)
+        eb = math.exp((mn - v) * inv) if wide else e_span / ea
+        pa[t] = ea
+        pb[t] = eb
+        sa += ea
+        sb += eb
+        xa += v * ea
+        xb += v * eb
+    wp = xa / sa
+    wm = xb / sb
+    ca = wk / sa
+    cb = wk / sb
+    for t in range(m):
+        v = pv[t]
+        pg[a + t] = pa[t] * ca * (1.0 + (v - wp) * inv) - pb[t] * cb * (1.0 - (v - wm) * inv)
+    return wk * (wp - wm), wk * (mx - mn)
+
+
+_wa_net_c = _compile(_wa_net, inline=True) or _wa_net
+
+
+def _wa_flat_grad(allc, slot, off, start, weight, inv, grad, slot_ptr, slot_pins, pg, net_val, net_span):
+    """WA of the flat x|y problem: for net k, pins start[k]:start[k+1] at allc[slot] + off; writes dWA/dc
+    into `grad` (per slot) and returns (sum of weighted WA, sum of weighted HPWL). The nets run in CHUNKS
+    chunks on the threads (each pin's gradient into pg, each net's terms into net_val / net_span); each
+    slot then sums its pins' gradients in pin order (slot_ptr / slot_pins: the pins of each slot,
+    ascending) and the nets' terms are summed in net order: the one-thread pass's sums, bit for bit."""
+    n_net = len(start) - 1
+    for c in prange(CHUNKS):
+        k0 = c * n_net // CHUNKS
+        k1 = (c + 1) * n_net // CHUNKS
+        size = 1
+        for k in range(k0, k1):
+            size = max(size, start[k + 1] - start[k])
+        pv = np.empty(size)
+        pa = np.empty(size)
+        pb = np.empty(size)
+        for k in range(k0, k1):
+            net_val[k] = 0.0
+            net_span[k] = 0.0
+            if start[k + 1] > start[k]:
+                v, h = _wa_net_c(allc, slot, off, start[k], start[k + 1], weight[k], inv, pv, pa, pb, pg)
+                net_val[k] = v
+                net_span[k] = h
+    for s in prange(len(grad)):
+        grad[s] = 0.0
+        for q in range(slot_ptr[s], slot_ptr[s + 1]):
+            grad[s] += pg[slot_pins[q]]
     val = 0.0
     span = 0.0
-    for k in range(len(start) - 1):
-        a, b = start[k], start[k + 1]
-        m = b - a
-        if m < 1:
-            continue
-        mx = -math.inf
-        mn = math.inf
-        for t in range(m):
-            v = allc[slot[a + t]] + off[a + t]
-            pv[t] = v
-            mx = max(mx, v)
-            mn = min(mn, v)
-        sa = 0.0
-        sb = 0.0
-        xa = 0.0
-        xb = 0.0
-        # exp((mn - v) / gamma) = exp((mn - mx) / gamma) / exp((v - mx) / gamma): one exponential per
-        # pin, where the quotient cannot overflow (every exp((v - mx) / gamma) above e^-500)
-        wide = (mx - mn) * inv > 500.0
-        e_span = math.exp((mn - mx) * inv)
-        for t in range(m):
-            v = pv[t]
-            ea = math.exp((v - mx) * inv)
-            eb = math.exp((mn - v) * inv) if wide else e_span / ea
-            pa[t] = ea
-            pb[t] = eb
-            sa += ea
-            sb += eb
-            xa += v * ea
-            xb += v * eb
-        wp = xa / sa
-        wm = xb / sb
-        wk = weight[k]
-        val += wk * (wp - wm)
-        span += wk * (mx - mn)
-        ca = wk / sa
-        cb = wk / sb
-        for t in range(m):
-            v = pv[t]
-            grad[slot[a + t]] += pa[t] * ca * (1.0 + (v - wp) * inv) - pb[t] * cb * (1.0 - (v - wm) * inv)
+    for k in range(n_net):
+        val += net_val[k]
+        span += net_span[k]
     return val, span
 
 
-wa_flat_grad = _compile(_wa_flat_grad)
+wa_flat_grad = _compile(_wa_flat_grad, parallel=True)
 
 
-def scratch(start: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The kernel's per-net scratch arrays, of the largest net's size."""
-    size = int(np.diff(start).max(initial=1))
-    return tuple(np.empty(size, dtype=np.float64) for _ in range(3))
+def scratch(start: np.ndarray, slot: np.ndarray, n_slots: int) -> tuple[np.ndarray, ...]:
+    """The kernel's fixed arrays: each slot's pins in pin order (CSR), the per-pin gradient and the per-net
+    terms."""
+    order = np.argsort(slot, kind="stable").astype(np.int64)
+    ptr = np.zeros(n_slots + 1, dtype=np.int64)
+    np.cumsum(np.bincount(slot, minlength=n_slots), out=ptr[1:])
+    n_net = len(start) - 1
+    return ptr, order, np.empty(len(slot)), np.empty(n_net), np.empty(n_net)
 
 
 def wa_grad(allc: np.ndarray, slot: np.ndarray, off: np.ndarray, start: np.ndarray, weight: np.ndarray,
             gamma: float, work: tuple | None = None) -> tuple[float, np.ndarray, float]:
     """(weighted WA, gradient per slot, weighted HPWL) of the flat x|y problem (see `_wa_flat_grad`);
-    `work`: :func:`scratch` of `start`, made here when not given."""
+    `work`: :func:`scratch` of (start, slot, len(allc)), made here when not given."""
     if wa_flat_grad is None:
         raise RuntimeError("placer kernels 'numba' need numba (a dependency of the package: pip install numba)")
-    grad = np.zeros_like(allc)
-    pv, pa, pb = scratch(start) if work is None else work
-    val, span = wa_flat_grad(allc, slot, off, start, weight, 1.0 / gamma, grad, pv, pa, pb)
+    grad = np.empty_like(allc)
+    work = scratch(start, slot, len(allc)) if work is None else work
+    val, span = wa_flat_grad(allc, slot, off, start, weight, 1.0 / gamma, grad, *work)
     return float(val), grad, float(span)
 
 
@@ -120,26 +159,79 @@ def _stencil_origin(j, vx, vy, c0x, c0y, sbx, sby, reg, ibx, iby, nbx, nby, pny)
 stencil_origin = _compile(_stencil_origin, inline=True)
 
 
-def _density_scatter(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx, nby, pny, buf):
+BUCKET = 1024  # flat bins per bucket of the scatter's load balance
+
+
+def _density_origins(vx, vy, c0x, c0y, sbx, sby, reg, kx, ky, ibx, iby, nbx, nby, pny, ofx, ofy, oex, oey,
+                     obase, load):
+    """Every node's `stencil_origin` into ofx..obase, on the threads; load[c, q]: the stencil bins of
+    chunk c's nodes whose first bin lies in bucket q (the scatter splits the grid by it)."""
+    n = len(vx)
+    for c in prange(CHUNKS):
+        load[c, :] = 0
+        for j in range(c * n // CHUNKS, (c + 1) * n // CHUNKS):
+            fx, fy, ex, ey, base = stencil_origin(j, vx, vy, c0x, c0y, sbx, sby, reg, ibx, iby, nbx, nby, pny)
+            ofx[j] = fx
+            ofy[j] = fy
+            oex[j] = ex
+            oey[j] = ey
+            obase[j] = base
+            load[c, base // BUCKET] += kx[j] * ky[j]
+
+
+def _grid_parts(load, parts):
+    """Flat-bin bounds of `parts` consecutive ranges of about equal load (bucket-aligned)."""
+    per = load.sum(axis=0)
+    total = per.sum()
+    bounds = np.empty(parts + 1, np.int64)
+    bounds[0] = 0
+    acc = 0
+    p = 1
+    for q in range(len(per)):
+        acc += per[q]
+        while p < parts and acc * parts >= p * total:
+            bounds[p] = (q + 1) * BUCKET
+            p += 1
+    for r in range(p, parts + 1):
+        bounds[r] = len(per) * BUCKET
+    return bounds
+
+
+def _density_scatter(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx, nby, pny, buf, ofx, ofy, oex,
+                     oey, obase, parts):
     """Add each node's stretched-box overlap with the bins of its kx x ky stencil into `buf` (the padded
-    flat grids of `flow.placer.density.ElectroDensity`; `reg`: its map's offset)."""
-    for j in range(len(vx)):
-        fx, fy, ex, ey, base = stencil_origin(j, vx, vy, c0x, c0y, sbx, sby, reg, ibx, iby, nbx, nby, pny)
-        for a in range(kx[j]):
-            ox = min(a + 1.0, ex) - max(a * 1.0, fx)
-            if ox <= 0:
+    flat grids of `flow.placer.density.ElectroDensity`; `reg`: its map's offset). Each thread owns a range
+    of the bins and adds into it node by node in node order, so every bin gets the one-thread pass's sum,
+    bit for bit, at every thread count; ofx..obase: scratch for the nodes' stencil origins; `parts`: the
+    threads."""
+    load = np.empty((CHUNKS, (len(buf) + BUCKET - 1) // BUCKET + 1), np.int64)
+    _density_origins_c(vx, vy, c0x, c0y, sbx, sby, reg, kx, ky, ibx, iby, nbx, nby, pny, ofx, ofy, oex, oey,
+                       obase, load)
+    bounds = _grid_parts(load, parts)
+    for p in prange(parts):
+        lo, hi = bounds[p], bounds[p + 1]
+        for j in range(len(vx)):
+            base = obase[j]
+            if base >= hi or base + (kx[j] - 1) * pny + ky[j] <= lo:
                 continue
-            ox *= sa[j]
-            for b in range(ky[j]):
-                oy = min(b + 1.0, ey) - max(b * 1.0, fy)
-                if oy > 0:
-                    buf[base + a * pny + b] += ox * oy
+            fx, fy, ex, ey = ofx[j], ofy[j], oex[j], oey[j]
+            for a in range(max(0, (lo - base - ky[j]) // pny + 1), min(kx[j], (hi - base + pny - 1) // pny)):
+                ox = min(a + 1.0, ex) - max(a * 1.0, fx)
+                if ox <= 0:
+                    continue
+                ox *= sa[j]
+                col = base + a * pny
+                for b in range(max(0, lo - col), min(ky[j], hi - col)):
+                    oy = min(b + 1.0, ey) - max(b * 1.0, fy)
+                    if oy > 0:
+                        buf[col + b] += ox * oy
 
 
-def _density_gather(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx, nby, pny, fxb, fyb, gx, gy):
-    """Minus the overlap-weighted field over each node's stencil (the density gradient)."""
-    for j in range(len(vx)):
-        fx, fy, ex, ey, base = stencil_origin(j, vx, vy, c0x, c0y, sbx, sby, reg, ibx, iby, nbx, nby, pny)
+def _density_gather(sa, kx, ky, pny, fxb, fyb, gx, gy, ofx, ofy, oex, oey, obase):
+    """Minus the overlap-weighted field over each node's stencil (the density gradient), node by node on
+    the threads, at the stencil origins the scatter left in ofx..obase."""
+    for j in prange(len(gx)):
+        fx, fy, ex, ey, base = ofx[j], ofy[j], oex[j], oey[j], obase[j]
         sx = 0.0
         sy = 0.0
         for a in range(kx[j]):
@@ -157,8 +249,22 @@ def _density_gather(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx, 
         gy[j] = -sy
 
 
-density_scatter = _compile(_density_scatter)
-density_gather = _compile(_density_gather)
+def origin_scratch(n: int) -> tuple[np.ndarray, ...]:
+    """The scatter's per-node stencil origins (fx, fy, ex, ey, flat base), read again by the gather."""
+    return tuple(np.empty(n) for _ in range(4)) + (np.empty(n, np.int64),)
+
+
+_density_origins_c = _compile(_density_origins, parallel=True)
+_grid_parts = _compile(_grid_parts) or _grid_parts
+_density_scatter_c = _compile(_density_scatter, parallel=True)
+
+
+def density_scatter(*args) -> None:
+    """`_density_scatter` on numba's threads (its bins split into as many ranges)."""
+    _density_scatter_c(*args, numba.get_num_threads())
+
+
+density_gather = _compile(_density_gather, parallel=True)
 
 
 def slot_left(x, sl, sr, w, site):
@@ -179,21 +285,35 @@ def _ism_cost(m, pn, pw, lox, hix, loy, hiy, pxmin, pxmax, pymin, pymax, first, 
     pw[k], pins' extent pxmin..pymax from the cell's corner) against the other pins' bbox lox..hiy
     (`flow.placer.detailed.DetailedPlacer.ism`)."""
     size = cost.shape[1]
-    for k in range(len(m)):
-        i, f, n, net, w = m[k], first[k], length[k], pn[k], pw[k]
-        for j in range(size):
-            c = f + j if j < n else f
-            x = xo[c]
-            if not multi[i]:
-                t = _slot_left(x, sl[c], sr[c], wc[i], site)
-                if t >= sl[c] - 1e-9:
-                    x = t
-            sx = max(hix[net], x + pxmax[k]) - min(lox[net], x + pxmin[k])
-            sy = max(hiy[net], yo[c] + pymax[k]) - min(loy[net], yo[c] + pymin[k])
-            cost[i, j] += (sx + sy) * w
+    runs = [0]  # a member's pairs are consecutive (pairs by cell): one run each, on the threads
+    for k in range(1, len(m)):
+        if m[k] != m[k - 1]:
+            runs.append(k)
+    runs.append(len(m))
+    for r in prange(len(runs) - 1):
+        for k in range(runs[r], runs[r + 1]):
+            _ism_pair(k, m, pn, pw, lox, hix, loy, hiy, pxmin, pxmax, pymin, pymax, first, length, xo, yo, sl, sr,
+                      wc, multi, site, cost, size)
 
 
-ism_cost = _compile(_ism_cost)
+def _ism_pair(k, m, pn, pw, lox, hix, loy, hiy, pxmin, pxmax, pymin, pymax, first, length, xo, yo, sl, sr, wc,
+              multi, site, cost, size):
+    """Pair k's term of `_ism_cost` added into its member's row."""
+    i, f, n, net, w = m[k], first[k], length[k], pn[k], pw[k]
+    for j in range(size):
+        c = f + j if j < n else f
+        x = xo[c]
+        if not multi[i]:
+            t = _slot_left(x, sl[c], sr[c], wc[i], site)
+            if t >= sl[c] - 1e-9:
+                x = t
+        sx = max(hix[net], x + pxmax[k]) - min(lox[net], x + pxmin[k])
+        sy = max(hiy[net], yo[c] + pymax[k]) - min(loy[net], yo[c] + pymin[k])
+        cost[i, j] += (sx + sy) * w
+
+
+_ism_pair = _compile(_ism_pair, inline=True) or _ism_pair
+ism_cost = _compile(_ism_cost, parallel=True)
 
 
 def _luby(g_on, first, prio, alive, chosen, rounds):
@@ -201,57 +321,61 @@ def _luby(g_on, first, prio, alive, chosen, rounds):
     order; nets start at `first`), groups' priorities (distinct); updates `alive` and `chosen` (all False
     on entry) in place. A net with no alive group neither beats nor blocks one (alive groups only die), so
     each round visits only the nets that still held one; such a net is blocked when its top alive group
-    is chosen (the others on it are beaten, earlier choices left it no alive group)."""
+    is chosen (the others on it are beaten, earlier choices left it no alive group). The nets and groups
+    run on the threads; what they write (a group beaten, touched) is the same whichever writes first."""
     n_net = len(first)
     n_pin = len(g_on)
     n_grp = len(prio)
     act = np.arange(n_net)
     n_act = n_net
     top_of = np.empty(n_net, np.int64)  # the group of each active net's top priority
-    top = -1
+    net_max = np.empty(n_net, np.int64)
     p_on = np.empty(n_pin, np.int64)
-    for t in range(n_pin):
+    for t in prange(n_pin):
         p_on[t] = prio[g_on[t]]
     for _ in range(max(1, rounds)):
         beaten = np.zeros(n_grp, np.bool_)
-        keep = 0
-        for i in range(n_act):
+        for i in prange(n_act):
             c = act[i]
-            a = first[c]
             b = first[c + 1] if c + 1 < n_net else n_pin
             mx = -1
-            for t in range(a, b):
+            top = -1
+            for t in range(first[c], b):
                 if p_on[t] > mx and alive[g_on[t]]:
                     mx = p_on[t]
                     top = g_on[t]
-            if mx < 0:
-                continue
-            act[keep] = c
-            top_of[keep] = top
-            keep += 1
-            for t in range(a, b):
+            net_max[i] = mx
+            top_of[i] = top
+            for t in range(first[c], b):
                 if mx > p_on[t]:
                     beaten[g_on[t]] = True
+        keep = 0
+        for i in range(n_act):
+            if net_max[i] >= 0:
+                act[keep] = act[i]
+                top_of[keep] = top_of[i]
+                keep += 1
         n_act = keep
-        any_alive = False
-        for q in range(n_grp):
+        for q in prange(n_grp):
             if alive[q] and not beaten[q]:
                 chosen[q] = True
         touch = np.zeros(n_grp, np.bool_)
-        for i in range(n_act):
+        for i in prange(n_act):
             if chosen[top_of[i]]:  # the net's only group that can be chosen this round
                 c = act[i]
                 b = first[c + 1] if c + 1 < n_net else n_pin
                 for t in range(first[c], b):
                     touch[g_on[t]] = True
-        for q in range(n_grp):
+        n_alive = 0
+        for q in prange(n_grp):
             alive[q] = alive[q] and not touch[q] and not chosen[q]
-            any_alive = any_alive or alive[q]
-        if not any_alive:
+            if alive[q]:
+                n_alive += 1
+        if n_alive == 0:
             break
 
 
-luby = _compile(_luby)
+luby = _compile(_luby, parallel=True)
 
 
 # ----- detailed placement (flow.placer.detailed with kernels="numba"): the numpy path's moves, same float
@@ -263,7 +387,7 @@ def _others_bbox(x, y, node, ax, ay, start, moving, lox, hix, loy, hiy):
     (+inf/-inf when none): `flow.placer.detailed._Netlist.others_bbox` in one pass over the pins."""
     n_net = len(start)
     n_pin = len(node)
-    for k in range(n_net):
+    for k in prange(n_net):
         b = start[k + 1] if k + 1 < n_net else n_pin
         lx, hx, ly, hy = math.inf, -math.inf, math.inf, -math.inf
         for t in range(start[k], b):
@@ -581,41 +705,33 @@ def _reorder(mem, perms, x, cells, w, pair_start, pair_net, pair_xmin, pair_xmax
 def _median(sel, lo_n, hi_n, omin_p, omax_p, pair_start, pair_net, pair_w, ok, target):
     """Weighted median of each selected cell's HPWL breakpoints (lo - pin min, hi - pin max of its nets
     with other pins), as `flow.placer.detailed.DetailedPlacer._median`: breakpoints by (cell, value),
-    stably, one running weight sum over all of them; fills ok and target."""
-    n_bp = 0
-    for i in range(len(sel)):
-        for q in range(pair_start[sel[i]], pair_start[sel[i] + 1]):
-            if math.isfinite(lo_n[pair_net[q]]):
-                n_bp += 2
-    bv = np.empty(n_bp)
-    bw = np.empty(n_bp)
-    cw = np.empty(n_bp)
-    first = np.empty(len(sel), np.int64)
-    last = np.empty(len(sel), np.int64)
+    stably, one running weight sum over all of them; fills ok and target. The cells run on the threads,
+    each in its own range of the breakpoints; the running sum is one pass in breakpoint order."""
+    n_sel = len(sel)
     by_cell = np.argsort(sel, kind="mergesort")
-    pos = 0
-    for i in by_cell:
-        c = sel[i]
-        f = pos
-        for half in range(2):
-            for q in range(pair_start[c], pair_start[c + 1]):
-                net = pair_net[q]
-                if math.isfinite(lo_n[net]):
-                    bv[pos] = lo_n[net] - omin_p[q] if half == 0 else hi_n[net] - omax_p[q]
-                    bw[pos] = pair_w[q]
-                    pos += 1
-        for t in range(f + 1, pos):  # stable insertion sort by value
-            v, u = bv[t], bw[t]
-            r = t
-            while r > f and bv[r - 1] > v:
-                bv[r], bw[r] = bv[r - 1], bw[r - 1]
-                r -= 1
-            bv[r], bw[r] = v, u
-        for t in range(f, pos):
-            cw[t] = bw[t] if t == 0 else cw[t - 1] + bw[t]
-        first[i] = f
-        last[i] = pos
-    for i in range(len(sel)):
+    ends = np.zeros(n_sel + 1, np.int64)
+    for r in prange(n_sel):
+        c = sel[by_cell[r]]
+        n_c = 0
+        for q in range(pair_start[c], pair_start[c + 1]):
+            if math.isfinite(lo_n[pair_net[q]]):
+                n_c += 2
+        ends[r + 1] = n_c
+    for r in range(n_sel):
+        ends[r + 1] += ends[r]
+    bv = np.empty(ends[n_sel])
+    bw = np.empty(ends[n_sel])
+    cw = np.empty(ends[n_sel])
+    first = np.empty(n_sel, np.int64)
+    last = np.empty(n_sel, np.int64)
+    for r in prange(n_sel):
+        i = by_cell[r]
+        first[i] = ends[r]
+        last[i] = ends[r + 1]
+        _sorted_breakpoints(sel[i], ends[r], lo_n, hi_n, omin_p, omax_p, pair_start, pair_net, pair_w, bv, bw)
+    for t in range(len(cw)):
+        cw[t] = bw[t] if t == 0 else cw[t - 1] + bw[t]
+    for i in prange(n_sel):
         f, lst = first[i], last[i]
         ok[i] = lst > f
         target[i] = 0.0
@@ -627,10 +743,33 @@ def _median(sel, lo_n, hi_n, omin_p, omax_p, pair_start, pair_net, pair_w, ok, t
             target[i] = 0.5 * (bv[k] + bv[k2])
 
 
+def _sorted_breakpoints(c, f, lo_n, hi_n, omin_p, omax_p, pair_start, pair_net, pair_w, bv, bw):
+    """Cell c's breakpoints (lows, then highs, of its nets with other pins) into bv / bw from f on,
+    stably insertion-sorted by value."""
+    pos = f
+    for half in range(2):
+        for q in range(pair_start[c], pair_start[c + 1]):
+            net = pair_net[q]
+            if math.isfinite(lo_n[net]):
+                bv[pos] = lo_n[net] - omin_p[q] if half == 0 else hi_n[net] - omax_p[q]
+                bw[pos] = pair_w[q]
+                pos += 1
+    for t in range(f + 1, pos):
+        v, u = bv[t], bw[t]
+        r = t
+        while r > f and bv[r - 1] > v:
+            bv[r], bw[r] = bv[r - 1], bw[r - 1]
+            r -= 1
+        bv[r], bw[r] = v, u
+
+
+_sorted_breakpoints = _compile(_sorted_breakpoints, inline=True) or _sorted_breakpoints
+
+
 def _gain_x(sel, old_x, new_x, lox, hix, omin_p, omax_p, pair_start, pair_net, pair_w, gain):
     """HPWL gain in x of moving each selected cell from old_x to new_x, its pairs summed in pair order
     (`flow.placer.detailed.DetailedPlacer._pair_gain_x`)."""
-    for i in range(len(sel)):
+    for i in prange(len(sel)):
         g = 0.0
         for q in range(pair_start[sel[i]], pair_start[sel[i] + 1]):
             net = pair_net[q]
@@ -646,7 +785,7 @@ def _pair_cost(c, X, Y, lox, hix, loy, hiy, pair_start, pair_net, pair_xmin, pai
     """cost[i, j]: the weighted HPWL of the nets of cell slot c[i] with its lower-left at X[i, j], Y[i, j]
     (others' bbox lox..hiy), its pairs summed in pair order (`flow.placer.detailed.DetailedPlacer._pair_cost`,
     `_cost_at`)."""
-    for i in range(len(c)):
+    for i in prange(len(c)):
         for j in range(X.shape[1]):
             x, y = X[i, j], Y[i, j]
             v = 0.0
@@ -658,13 +797,13 @@ def _pair_cost(c, X, Y, lox, hix, loy, hiy, pair_start, pair_net, pair_xmin, pai
             cost[i, j] = v
 
 
-others_bbox = _compile(_others_bbox)
+others_bbox = _compile(_others_bbox, parallel=True)
 grouped_pins = _compile(_grouped_pins)
 rows = _compile(_rows)
 windows = _compile(_windows)
 reorder = _compile(_reorder)
 _net_span_x = _compile(_net_span_x, inline=True) or _net_span_x
 reorder_seq = _compile(_reorder_seq)
-median = _compile(_median)
-gain_x = _compile(_gain_x)
-pair_cost = _compile(_pair_cost)
+median = _compile(_median, parallel=True)
+gain_x = _compile(_gain_x, parallel=True)
+pair_cost = _compile(_pair_cost, parallel=True)

@@ -94,7 +94,7 @@ class FlatNets:
             self.np_weight = self.weight.numpy()
             from flow.placer.kernels import scratch
 
-            self.np_work = scratch(self.np_start)
+            self.np_work = scratch(self.np_start, self.np_slot, 2 * self.n_slots)
 
 
 # global placement's kernels: from ICCAD04 size on (ibm04, 27k cells: 20 % less per gradient evaluation)

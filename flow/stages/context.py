@@ -59,6 +59,9 @@ class RunConfig:
     timeout: float = 3600.0
     placer_reason: str = ""
     options: dict = field(default_factory=dict)  # more method options (a preset variant's guidance, steps, ...)
+    # the placer's threads for seeds run here (0: every core; flow.placer.threads); 1 on a Dask worker.
+    # Not in any stage hash: a placement is the same at every count
+    threads: int = 0
 
     def method_options(self) -> dict:
         return {"coords": self.coords, "pads": self.pads, "ckpt": self.ckpt, **self.options}

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from flow.stages.context import RunConfig, SeedOutcome
 from flow.stages.folders import check_writable
-from flow.stages.runner import Echo, one_torch_thread, resolve, run_task
+from flow.stages.runner import Echo, resolve, run_task, seed_threads
 
 
 def run_tasks(tasks: list[tuple[str, RunConfig, int]], jobs: int = 1, echo: Echo | None = None,
@@ -23,7 +23,8 @@ def run_tasks(tasks: list[tuple[str, RunConfig, int]], jobs: int = 1, echo: Echo
     from flow.stages.progress import GridProgress
 
     results: list[SeedOutcome] = []
-    with GridProgress(len(tasks), progress) as view, one_torch_thread():
+    threads = tasks[0][1].threads if tasks else 1
+    with GridProgress(len(tasks), progress) as view, seed_threads(threads):
         for ref, cfg, seed in tasks:
             view.set_running(1)
             results.append(run_task(ref, cfg, seed, echo=echo))

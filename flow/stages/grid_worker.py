@@ -14,7 +14,7 @@ from pathlib import Path
 
 from flow.stages.context import RunConfig, SeedOutcome
 from flow.stages.folders import failed_outcome, seed_dir
-from flow.stages.runner import one_torch_thread, run_task
+from flow.stages.runner import run_task, seed_threads
 
 SHARED_FS = ("the grid needs the design, method and runs files at the same paths on every worker "
              "(a shared filesystem; see README 'The grid on Dask')")
@@ -47,10 +47,10 @@ def visibility_error(problems: list[str], worker: str) -> str:
 
 
 def seed_task(ref: str, cfg: RunConfig, seed: int, paths: list[str]) -> SeedOutcome:
-    """Run (or resume, from the stage manifests) one seed on this worker, on one torch thread (as
-    `run_tasks` does in-process), so placer threads do not fight and a seed's numbers do not depend on
-    where it ran (the nanny sets OMP/MKL/OPENBLAS to 1)."""
-    with one_torch_thread():
+    """Run (or resume, from the stage manifests) one seed on this worker, on one thread (torch and the
+    placer's kernels: a worker is one core, so the workers do not fight, and a seed's numbers do not depend
+    on where it ran; the nanny sets OMP/MKL/OPENBLAS to 1)."""
+    with seed_threads(1):
         return _seed_task(ref, cfg, seed, paths)
 
 

@@ -26,6 +26,7 @@ def dreamplace_root() -> Path | None:
 def _builtin(design: Design, placement: Placement, *, mixed: bool, seed: int, device: str, work_dir: Path,
              placer_params: dict, timeout: float) -> tuple[Placement, dict, dict]:
     from flow.placer import PlacerParams, place
+    from flow.placer.threads import current_threads
 
     params = PlacerParams.from_dict(dict(placer_params)) if placer_params else PlacerParams()
     work_dir.mkdir(parents=True, exist_ok=True)
@@ -33,7 +34,8 @@ def _builtin(design: Design, placement: Placement, *, mixed: bool, seed: int, de
                 log_path=work_dir / ("placer-mixed.log" if mixed else "placer.log"))
     info = {"placer_hpwl": float(res.hpwl), "placer_legal": bool(res.legal), "placer_times": dict(res.times),
             "iterations": int(res.iterations), "gp_overflow": float(res.gp_overflow),
-            "gp_overflow_limit": gp_limit(params.stop_overflow, params.gp_fail_overflow)}
+            "gp_overflow_limit": gp_limit(params.stop_overflow, params.gp_fail_overflow),
+            "threads": current_threads()}
     return res.placement, dict(res.params), info
 
 
@@ -57,7 +59,8 @@ def _dreamplace(design: Design, placement: Placement, *, mixed: bool, seed: int,
     except (OSError, ValueError):
         pass
     info = {"dreamplace_whpwl": float(res.whpwl), "dreamplace_log": str(res.log_path),
-            "dreamplace_seconds": float(res.seconds), "dreamplace_version": str(res.version)}
+            "dreamplace_seconds": float(res.seconds), "dreamplace_version": str(res.version),
+            "threads": int(res.params.get("num_threads", 1))}
     if res.report.overflow is not None:  # the last global-placement iteration line of its log
         from flow.placer.params import PlacerParams
 

@@ -223,10 +223,14 @@ def cpu_seconds() -> float:
 
 
 def machine_load() -> dict:
-    """What a stage's time depends on besides its work: torch's thread count and the load average."""
+    """What a stage's time depends on besides its work: the placer's threads (flow.placer.threads), torch's
+    and the load average."""
+    from flow.placer.threads import current_threads
+
     torch = sys.modules.get("torch")
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
-    return {"threads": torch.get_num_threads() if torch else None, "load_avg": list(load) if load else None}
+    return {"threads": current_threads(), "torch_threads": torch.get_num_threads() if torch else None,
+            "load_avg": list(load) if load else None}
 
 
 def code_hash(module: str) -> str | None:
@@ -310,15 +314,10 @@ def resolve(cfg: RunConfig) -> RunConfig:
     return replace(cfg, device=cfg.device or default_device(), placer=placer, placer_reason=why)
 
 
-@contextmanager
-def one_torch_thread() -> Iterator[None]:
-    """Seeds run on one torch thread, here as on a Dask worker: torch's reductions change with the thread
-    count, so a seed's numbers would otherwise depend on --jobs and on the machine's cores."""
-    import torch
+def seed_threads(threads: int | None):
+    """Seeds run with torch on one thread (its reductions change with the thread count, so a seed's numbers
+    would otherwise depend on --jobs and the machine's cores) and the placer's kernels on `threads`
+    (flow.placer.threads: the same placement at every count)."""
+    from flow.placer.threads import placer_threads
 
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
+    return placer_threads(threads)

@@ -210,6 +210,7 @@ def run_evaluate(ctx: SeedContext, placement: Placement) -> StageOut:
         "congestion": ev.get("congestion"),
         "gp_converged": place.get("gp_converged"),
         "gp_overflow": place.get("gp_overflow"),
+        "threads": _placer_threads(place),
         "stage_seconds": dict(ctx.stage_seconds),
         "total_seconds": float(sum(ctx.stage_seconds.values())),
         "versions": ctx.versions(),
@@ -279,3 +280,12 @@ def repair_method() -> str:
 
 def output_path(folder: Path, stage) -> Path:
     return folder / stage.output
+
+
+def _placer_threads(place_info: dict) -> int:
+    """The threads the cells' placer ran on (its place stage's record; a method that places the cells
+    itself: the built-in kernels' count now, flow.placer.threads)."""
+    from flow.placer.threads import current_threads
+
+    n = place_info.get("threads")
+    return int(n) if isinstance(n, int) else current_threads()
