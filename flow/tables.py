@@ -8,7 +8,6 @@ ships as `flow/data/paper_table1_hpwl.csv` and is shown beside ours for the desi
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from importlib import resources
 from io import StringIO
 from pathlib import Path
@@ -17,11 +16,12 @@ import numpy as np
 import pandas as pd
 
 from flow.bookshelf.text import atomic_write_text
-from flow.stages.dispatch import run_tasks
+from flow.stages import plan
 from flow.stages.folders import METRICS as METRICS_JSON
-from flow.stages.folders import STAGE_OUTPUTS, stage_file
+from flow.stages.folders import STAGE_OUTPUTS
 from flow.stages.manifest import read_metrics
-from flow.stages.runner import RunConfig, SeedOutcome, resolve, seed_dir
+from flow.stages.plan import design_pairs, method_grid
+from flow.stages.runner import RunConfig, SeedOutcome, seed_dir
 
 STAGE_NAMES = tuple(STAGE_OUTPUTS)  # sample, legalize, place, finalize, evaluate
 SUMMARY_COLUMNS = ["design", "method", "n", "mean", "std", "std_ddof", "best", "worst", "median", "failures",
@@ -40,28 +40,12 @@ def paper_table() -> pd.DataFrame:
     return df
 
 
-def is_complete(folder: Path, placer: str) -> bool:
-    """A seed folder whose evaluate stage finished with status ok under the same placer."""
-    m = read_metrics(folder / METRICS_JSON)
-    return bool(m.get("status") == "ok" and m.get("placer") == placer
-                and stage_file(folder, "evaluate", "manifest").exists())
-
-
 def run_missing(designs: list[str], methods: list[str], cfg: RunConfig, jobs: int = 1,
                 progress: bool = True, scheduler: str | None = None) -> list[SeedOutcome]:
-    """Run every (design, method, seed) that has no finished metrics.json (all of them with --force);
-    on Dask with jobs > 1 or a scheduler (flow.stages.grid)."""
-    from flow.bookshelf.locate import find_aux
-
-    tasks = []
-    for method in methods:
-        mcfg = resolve(replace(cfg, method=method))
-        for d in designs:
-            name = find_aux(d, cfg.benchmarks).stem
-            for s in mcfg.seed_list():
-                if cfg.force or not is_complete(seed_dir(cfg.out, name, method, s), mcfg.placer):
-                    tasks.append((d, mcfg, s))
-    return run_tasks(tasks, jobs=jobs, progress=progress, scheduler=scheduler) if tasks else []
+    """Run every (design, method, seed) the grid planner finds unfinished (all of them with --force); on
+    Dask with jobs > 1 or a scheduler (flow.stages.grid)."""
+    cells = method_grid(design_pairs(designs, cfg.benchmarks), methods, cfg)
+    return plan.run_missing(cells, cfg.force, jobs=jobs, progress=progress, scheduler=scheduler)
 
 
 def collect(runs: Path, designs: list[str], methods: list[str], seeds: list[int]) -> pd.DataFrame:
@@ -278,10 +262,8 @@ def build_table(designs: list[str], methods: list[str], cfg: RunConfig, out_csv:
                 progress: bool = True, notes: list[str] | None = None, metrics: tuple[str, ...] = ("hpwl",),
                 ) -> tuple[pd.DataFrame, pd.DataFrame, list[SeedOutcome], dict[str, Path]]:
     """Run what is missing, collect everything, write the tables (`notes` go into table.md)."""
-    from flow.bookshelf.locate import find_aux
-
     ran = run_missing(designs, methods, cfg, jobs=jobs, progress=progress, scheduler=scheduler)
-    names = [find_aux(d, cfg.benchmarks).stem for d in designs]
+    names = [name for name, _ in design_pairs(designs, cfg.benchmarks)]
     summary, per_seed, paths = table_of_runs(cfg.out, names, methods, cfg.seed_list(), out_csv, notes, metrics)
     return summary, per_seed, ran, paths
 

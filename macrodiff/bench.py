@@ -7,15 +7,15 @@ guidance) and ``macrodiff-paper`` (the paper's guidance); (c) ``guidance-only``:
 guidance alone (no model, so nothing to pull the macros toward), and ``macro-guidance-only`` the
 scale-free macro-level guidance alone; (d) ``initial``: the design's own ``.pl``; (e) ``chipdiffusion``:
 ChipDiffusion's published file when one is found; (f) ``mixed``: the macros of mixed-size placement.
-Every column except (a) is a flow run (``runs/<design>/<method>/seed<k>``, resumable), so the final
-HPWL after legalization, cell placement and the legality check sits beside it.
+Columns (b)-(f) are the preset MACRODIFF_BENCH (flow.presets.definitions) planned by the flow's grid planner
+(flow.stages.plan): flow runs in ``<runs>/<design>/<method>/seed<k>``, a finished seed never run again, so
+the final HPWL after legalization, cell placement and the legality check sits beside each sample. The
+direct columns (``unguided``, ``macro-guidance-only``) are computed here, on the same seeds.
 """
 
 from __future__ import annotations
 
 import csv
-import json
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,11 +26,17 @@ import torch
 
 from flow.design import Design
 from flow.metrics import macro_hpwl
-from flow.stages.folders import stage_file
+from flow.presets.definitions import MACRODIFF_BENCH
+from flow.presets.plan import PresetChoice, default_baselines, plan_cells
+from flow.stages.dispatch import run_tasks
+from flow.stages.folders import METRICS, stage_file
+from flow.stages.manifest import read_json, read_metrics
+from flow.stages.plan import Cell, design_pairs, missing_tasks
+from flow.stages.runner import RunConfig, load_cached
 from macrodiff.sampler import macro_overlap_pct
 
-CHIPDIFFUSION_DIR = "baselines/chipdiffusion-iccad04"
 DIRECT_COLUMNS = ("unguided", "macro-guidance-only")  # computed here, not flow runs
+# the flow columns are MACRODIFF_BENCH's (flow.presets.definitions), with their letter in the table
 FLOW_COLUMNS = {"macrodiff": "b", "macrodiff-paper": "b", "guidance-only": "c", "initial": "d",
                 "chipdiffusion": "e", "mixed": "f"}
 
@@ -43,50 +49,40 @@ class BenchConfig:
     placer: str = "builtin"
     jobs: int = 1
     mixed_seeds: int = 1
-    baselines: Path | None = None  # folder with <design>.macros.pl (ChipDiffusion's)
+    baselines: Path | None = None  # folder holding chipdiffusion-iccad04/<design>.macros.pl (default: the flow's)
     benchmarks: str | None = None
     device: str | None = None
     ckpt: str | None = None
     columns: list[str] = field(default_factory=lambda: [*DIRECT_COLUMNS, *FLOW_COLUMNS])
+    force: bool = False  # rerun the finished flow seeds too
 
 
-def chipdiffusion_file(design: str, cfg: BenchConfig) -> Path | None:
-    root = cfg.baselines
-    if root is None and cfg.benchmarks:
-        root = Path(cfg.benchmarks).parent / CHIPDIFFUSION_DIR
-    if root is None and os.environ.get("FLOW_BENCHMARKS"):
-        root = Path(os.environ["FLOW_BENCHMARKS"]).parent / CHIPDIFFUSION_DIR
-    f = None if root is None else Path(root) / f"{Path(design).stem}.macros.pl"
-    return f if f is not None and f.exists() else None
+def base_config(cfg: BenchConfig) -> RunConfig:
+    """The RunConfig every flow column starts from (the preset sets method, options, checkpoint, seeds)."""
+    return RunConfig(method="initial", seeds=cfg.seeds, placer=cfg.placer, out=Path(cfg.runs), plots=False,
+                     benchmarks=cfg.benchmarks, device=cfg.device, ckpt=cfg.ckpt, force=cfg.force)
 
 
-def flow_method(column: str, design: str, cfg: BenchConfig) -> str | None:
-    if column == "chipdiffusion":
-        f = chipdiffusion_file(design, cfg)
-        return None if f is None else f"pl:{f}"
-    return "dreamplace-mixed" if column == "mixed" else column
+def plan_bench(cfg: BenchConfig) -> list[Cell]:
+    """The flow columns of ``cfg.columns`` on every design: MACRODIFF_BENCH through the grid planner."""
+    baselines = str(cfg.baselines) if cfg.baselines else default_baselines(cfg.benchmarks)
+    choice = PresetChoice([c for c in cfg.columns if c in FLOW_COLUMNS], cfg.seeds, baselines=baselines,
+                          column_seeds={"mixed": cfg.mixed_seeds})
+    return plan_cells(MACRODIFF_BENCH, design_pairs(cfg.designs, cfg.benchmarks), base_config(cfg), choice)
 
 
-def run_flow(cfg: BenchConfig, log=print) -> list:
-    """The flow runs of every column (finished seeds are skipped by the flow's own resume)."""
-    from flow.stages.dispatch import run_tasks
-    from flow.stages.runner import RunConfig, resolve
-
-    tasks = []
-    for d in cfg.designs:
-        for col in cfg.columns:
-            if col not in FLOW_COLUMNS:
-                continue
-            m = flow_method(col, d, cfg)
-            if m is None:
-                log(f"{d}: no ChipDiffusion file found, column (e) left out")
-                continue
-            n = cfg.mixed_seeds if col == "mixed" else cfg.seeds
-            rc = resolve(RunConfig(method=m, seeds=n, placer=cfg.placer, out=Path(cfg.runs), plots=False,
-                                   benchmarks=cfg.benchmarks, device=cfg.device, ckpt=cfg.ckpt))
-            tasks += [(d, rc, s) for s in rc.seed_list()]
-    log(f"{len(tasks)} flow seeds ({cfg.jobs} jobs)")
-    return run_tasks(tasks, jobs=cfg.jobs, progress=False)
+def run_flow(cfg: BenchConfig, log=print) -> list[Cell]:
+    """Run the flow columns' unfinished seeds (the planner decides which); the planned cells."""
+    cells = plan_bench(cfg)
+    for c in cells:
+        if c.skip:
+            log(f"{c.design}: column {c.column} left out ({c.skip})")
+    tasks = missing_tasks(cells, cfg.force)
+    total = sum(len(c.seeds()) for c in cells)
+    log(f"{len(tasks)} flow seeds to run, {total - len(tasks)} finished ({cfg.jobs} jobs)")
+    if tasks:
+        run_tasks(tasks, jobs=cfg.jobs, progress=False)
+    return cells
 
 
 def unguided_rows(design: Design, cfg: BenchConfig) -> list[dict]:
@@ -97,7 +93,7 @@ def unguided_rows(design: Design, cfg: BenchConfig) -> list[dict]:
     pipe = MacroDiffPipeline.from_pretrained(cfg.ckpt or DEFAULT_CKPT, cfg.device)
     return [timed_row(design, "a", "unguided", s,
                       lambda s=s: pipe.sample(design, seed=s, guidance="none", proxy="none").placement)
-            for s in range(cfg.seeds)]
+            for s in base_config(cfg).seed_list()]
 
 
 def timed_row(design: Design, column: str, method: str, seed: int, sample) -> dict:
@@ -122,39 +118,38 @@ def macro_guidance_rows(design: Design, cfg: BenchConfig) -> list[dict]:
         out = guide_from_random(g, make_guidance(design, g, "macro"), generator=gen, record_path=False)
         return placement_from_positions(design, g, out.positions)
 
-    return [timed_row(design, "c", "macro-guidance-only", s, lambda s=s: sample(s)) for s in range(cfg.seeds)]
+    return [timed_row(design, "c", "macro-guidance-only", s, lambda s=s: sample(s))
+            for s in base_config(cfg).seed_list()]
 
 
-def flow_rows(design: Design, outcomes: list) -> list[dict]:
-    """Columns (b)-(f) from the flow's seed folders: the sample file and metrics.json."""
+def flow_rows(design: Design, cells: list[Cell]) -> list[dict]:
+    """Columns (b)-(f) of ``design`` from the planned seeds' folders (run now or before): the sample file,
+    metrics.json and the sample stage's manifest; by method and seed, as the flow's outcomes are ordered."""
+    mine = sorted((c for c in cells if c.cfg and c.design == design.name), key=lambda c: c.method)
+    return [seed_row(design, c, s) for c in mine for s in c.seeds()]
+
+
+def seed_row(design: Design, cell: Cell, seed: int) -> dict:
+    """One flow row: macro-level HPWL and overlap of the sample, final HPWL, legality, sample seconds, status."""
     from flow.bookshelf import read_placement
 
-    rows = []
-    for r in outcomes:
-        if r.design != design.name and Path(r.design).stem != design.name:
-            continue
-        col = "chipdiffusion" if r.method.startswith("pl:") else ("mixed" if r.method == "dreamplace-mixed"
-                                                                     else r.method)
-        row = {"design": design.name, "column": FLOW_COLUMNS.get(col, "?"), "method": col, "seed": r.seed,
-               "macro_hpwl": np.nan, "overlap_pct": np.nan, "final_hpwl": np.nan, "legal": None,
-               "sample_wall_s": np.nan, "sample_cpu_s": np.nan, "status": r.status}
-        sample = stage_file(r.folder, "sample")
-        if sample.exists():
-            p = read_placement(sample, design)
-            row["macro_hpwl"] = macro_hpwl(design, p)
-            row["overlap_pct"] = macro_overlap_pct(design, p)
-        metrics = stage_file(r.folder, "evaluate")
-        if metrics.exists():
-            m = json.loads(metrics.read_text())
-            row["final_hpwl"] = m.get("hpwl", np.nan) if m.get("status", "ok") == "ok" else np.nan
-            row["legal"] = m.get("legal")
-        man = stage_file(r.folder, "sample", "manifest")
-        if man.exists():
-            info = json.loads(man.read_text()).get("info", {})
-            row["sample_wall_s"] = info.get("seconds", np.nan)
-            row["sample_cpu_s"] = info.get("cpu_seconds", np.nan)
-        rows.append(row)
-    return rows
+    folder = cell.folder(seed)
+    m = read_metrics(folder / METRICS)
+    row = {"design": design.name, "column": FLOW_COLUMNS[cell.column], "method": cell.column, "seed": seed,
+           "macro_hpwl": np.nan, "overlap_pct": np.nan, "final_hpwl": np.nan, "legal": None,
+           "sample_wall_s": np.nan, "sample_cpu_s": np.nan, "status": m.get("status")}
+    sample = stage_file(folder, "sample")
+    if sample.exists():
+        p = read_placement(sample, design)
+        row["macro_hpwl"] = macro_hpwl(design, p)
+        row["overlap_pct"] = macro_overlap_pct(design, p)
+    if m.get("status") == "ok":
+        row["final_hpwl"] = m.get("hpwl", np.nan)
+    row["legal"] = m.get("legal")
+    info = (read_json(stage_file(folder, "sample", "manifest")) or {}).get("info", {})
+    row["sample_wall_s"] = info.get("seconds", np.nan)
+    row["sample_cpu_s"] = info.get("cpu_seconds", np.nan)
+    return row
 
 
 def summarize(rows: list[dict]) -> pd.DataFrame:
@@ -199,10 +194,9 @@ def write_csv(rows: list[dict], path: Path) -> None:
 
 
 def run_bench(cfg: BenchConfig, out_csv: Path, log=print) -> pd.DataFrame:
-    """Run (or resume) every column and write ``out_csv`` (summary), ``*.seeds.csv`` and ``*.md``."""
-    from flow.stages.runner import load_cached
-
-    outcomes = run_flow(cfg, log)
+    """Run the unfinished flow seeds and every direct column, write ``out_csv`` (summary), ``*.seeds.csv``
+    and ``*.md``."""
+    cells = run_flow(cfg, log)
     rows: list[dict] = []
     for d in cfg.designs:
         design = load_cached(d, cfg.benchmarks)
@@ -210,7 +204,7 @@ def run_bench(cfg: BenchConfig, out_csv: Path, log=print) -> pd.DataFrame:
             rows += unguided_rows(design, cfg)
         if "macro-guidance-only" in cfg.columns:
             rows += macro_guidance_rows(design, cfg)
-        rows += flow_rows(design, outcomes)
+        rows += flow_rows(design, cells)
     out_csv = Path(out_csv)
     write_csv(rows, out_csv.with_suffix(".seeds.csv"))
     summary = summarize(rows)

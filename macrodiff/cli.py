@@ -157,6 +157,13 @@ def sample_cmd(design, ckpt, seed, out, gif, guidance, no_model, guidance_steps,
         click.echo(f"GIF -> {gif}")
 
 
+def _check_baselines(folder: str | None) -> None:
+    """--baselines is the folder that holds chipdiffusion-iccad04/ (flow paper's); the files' own folder is refused."""
+    if folder and not (Path(folder) / "chipdiffusion-iccad04").is_dir() and any(Path(folder).glob("*.macros.pl")):
+        raise click.BadParameter(f"{folder} holds the .macros.pl files themselves: give the folder that holds them "
+                                 "as chipdiffusion-iccad04/ (as flow paper --baselines)", param_hint="--baselines")
+
+
 @main.command("bench")
 @click.option("--designs", required=True, help="Comma-separated designs (e.g. ibm01,ibm02,ibm03,ibm04,ibm06).")
 @click.option("--seeds", default=5, show_default=True, help="Seeds per column (mixed: --mixed-seeds).")
@@ -171,22 +178,27 @@ def sample_cmd(design, ckpt, seed, out, gif, guidance, no_model, guidance_steps,
 @click.option("--placer", type=click.Choice(["auto", "dreamplace", "builtin"]), default="builtin", show_default=True)
 @click.option("--jobs", default=1, show_default=True, help="Parallel seed processes.")
 @click.option("--baselines", default=None, type=click.Path(file_okay=False),
-              help="Folder of ChipDiffusion's <design>.macros.pl (default: ../shared/baselines/... beside the "
-                   "benchmarks).")
+              help="Folder holding chipdiffusion-iccad04/<design>.macros.pl, as flow paper's (default "
+                   "$FLOW_BASELINES, else baselines/ beside the benchmarks).")
 @click.option("--ckpt", default=None, type=click.Path(dir_okay=False), help="Default: the shipped checkpoint.")
 @click.option("--device", default=None, help="cpu | cuda (default: cuda when available).")
 @click.option("--benchmarks", default=None, type=click.Path(file_okay=False))
+@click.option("--force", is_flag=True, help="Rerun the finished flow seeds too (as flow table --force).")
 def bench_cmd(designs, seeds, mixed_seeds, columns, runs, out, placer, jobs, baselines, ckpt, device,
-              benchmarks) -> None:
-    """Macro-level HPWL and overlap of every sample kind, and final HPWL after the flow, per design."""
+              benchmarks, force) -> None:
+    """Macro-level HPWL and overlap of every sample kind, and final HPWL after the flow, per design.
+
+    The flow columns are the preset macrodiff-bench run through the flow's grid planner: a seed with a
+    finished metrics.json (same placer) is read back, not run again (--force reruns it)."""
     from macrodiff.bench import DIRECT_COLUMNS, FLOW_COLUMNS, BenchConfig, run_bench
 
     cols = [c.strip() for c in columns.split(",")] if columns else [*DIRECT_COLUMNS, *FLOW_COLUMNS]
     bad = set(cols) - {*DIRECT_COLUMNS, *FLOW_COLUMNS}
     if bad:
         raise click.BadParameter(f"unknown columns {sorted(bad)}", param_hint="--columns")
+    _check_baselines(baselines)
     cfg = BenchConfig(designs=[d.strip() for d in designs.split(",") if d.strip()], seeds=seeds, runs=Path(runs),
                       placer=placer, jobs=jobs, mixed_seeds=mixed_seeds,
                       baselines=Path(baselines) if baselines else None, benchmarks=benchmarks, device=device,
-                      ckpt=ckpt, columns=cols)
+                      ckpt=ckpt, columns=cols, force=force)
     run_bench(cfg, Path(out), log=click.echo)

@@ -32,10 +32,10 @@ def run_paper(name: str, kw: dict, *, designs: str | None, columns: str | None, 
               training, progress: bool, metrics: tuple[str, ...] = ("hpwl",)) -> None:
     """What `flow paper` and `flow table --preset` do once their options are read (`metrics`: flow table's
     --metrics; congestion adds its column to the preset's own metrics)."""
-    from flow.bookshelf.locate import find_aux
     from flow.errors import FlowError
     from flow.presets.plan import PresetChoice, default_baselines
     from flow.presets.run import run_preset
+    from flow.stages.plan import design_pairs
 
     preset = PRESETS[name].with_metrics(metrics)
     cols = split_list(columns) or preset.columns()
@@ -44,7 +44,7 @@ def run_paper(name: str, kw: dict, *, designs: str | None, columns: str | None, 
     refs = split_list(designs) or list(preset.designs)
     methods = [v.method for v in map(preset.variant, cols) if v.method]
     placed = [placed_design(d, kw, methods) for d in refs]
-    pairs = [(find_aux(p, kw["benchmarks"]).stem, p) for p in placed]
+    pairs = design_pairs(placed, kw["benchmarks"])
     runs = Path(kw["out"])
     choice = PresetChoice(cols, seeds or preset.seeds, method_options,
                           baselines or default_baselines(kw["benchmarks"]),

@@ -163,6 +163,22 @@ RUNTIME = Preset(
 
 PRESETS = {p.name: p for p in (TABLE1, ABLATION_NOISE, ABLATION_BRANCHES, ABLATION_GUIDANCE, RUNTIME)}
 
+ICCAD04 = ("ibm01", "ibm02", "ibm03", "ibm04", "ibm06")
+# `macrodiff bench`'s flow columns (its instrument, not one of the paper's tables: not in PRESETS, so not a
+# `flow paper` choice). The column names are the bench's; each runs in its method's own folder, so the bench's
+# seeds are `flow table`'s. Its direct columns (unguided, macro-guidance-only) are no flow runs: macrodiff/bench.py.
+MACRODIFF_BENCH = Preset(
+    "macrodiff-bench", "MacroDiff+ sample quality and final HPWL per design (macrodiff bench)", "", "", ICCAD04,
+    (Variant("macrodiff", "macrodiff", note="(b) the product: cell-aware guidance on checkpoints/default.pt"),
+     Variant("macrodiff-paper", PAPER_MODEL, note="(b) the paper's guidance and architecture"),
+     Variant("guidance-only", "guidance-only", note="(c) macrodiff's placement from the core centre, no model"),
+     Variant("initial", "initial", note="(d) the design's own .pl"),
+     Variant("chipdiffusion", CHIPDIFFUSION, note="(e) ChipDiffusion's published placement, where the baselines "
+                                                    "folder has one"),
+     Variant("mixed", "dreamplace-mixed", note="(f) one mixed-size placement run; its own seed count "
+                                               "(--mixed-seeds)")),
+    ("hpwl",), seeds=5, description="macro-level HPWL and overlap of each sample, final HPWL after the flow")
+
 
 def get_preset(name: str) -> Preset:
     if name not in PRESETS:

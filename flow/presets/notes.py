@@ -8,7 +8,8 @@ import pandas as pd
 from flow.presets.checkpoints import CheckpointState
 from flow.presets.definitions import Preset
 from flow.presets.paper import SOURCES
-from flow.presets.plan import Cell
+from flow.presets.plan import NOT_RUN
+from flow.stages.plan import Cell
 from flow.tables import REPAIRED_MARK
 
 
@@ -25,8 +26,8 @@ def _designs(preset: Preset, cells: list[Cell], figures: pd.DataFrame) -> list[s
 
 def _columns(preset: Preset, cells: list[Cell]) -> list[str]:
     lines = []
-    for col in dict.fromkeys(c.variant.column for c in cells):
-        ran = [c for c in cells if c.variant.column == col and c.cfg]
+    for col in dict.fromkeys(c.column for c in cells):
+        ran = [c for c in cells if c.column == col and c.cfg]
         v = preset.variant(col)
         if ran:
             c = ran[0]
@@ -41,8 +42,7 @@ def _columns(preset: Preset, cells: list[Cell]) -> list[str]:
 
 
 def _skips(cells: list[Cell]) -> list[str]:
-    return [f"{c.design} / {c.variant.column} not run: {c.skip}." for c in cells
-            if c.skip and c.variant.method is not None]
+    return [f"{c.design} / {c.column} not run: {c.skip}." for c in cells if c.skip and c.skip != NOT_RUN]
 
 
 def _checkpoints(states: list[CheckpointState]) -> list[str]:

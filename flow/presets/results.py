@@ -9,9 +9,9 @@ import pandas as pd
 
 from flow.presets.definitions import Preset
 from flow.presets.paper import paper_best
-from flow.presets.plan import Cell
 from flow.stages.folders import METRICS, stage_file
 from flow.stages.manifest import read_json, read_metrics
+from flow.stages.plan import Cell
 from flow.tables import STAGE_NAMES, collect, summarize
 
 # metrics whose statistics flow.tables.summarize already has (flow table's columns): congestion is its
@@ -50,7 +50,7 @@ def collect_cells(cells: list[Cell]) -> pd.DataFrame:
         for s in c.seeds():
             folder = c.folder(s)
             met = read_metrics(folder / METRICS)
-            extra.append({"column": c.variant.column, "folder": str(folder), "device": met.get("device"),
+            extra.append({"column": c.column, "folder": str(folder), "device": met.get("device"),
                           "displacement": met.get("macro_displacement_total"),
                           "sample_seconds": (met.get("stage_seconds") or {}).get("sample"),
                           "ckpt_step": (met.get("method_info") or {}).get("ckpt_step"),
@@ -102,16 +102,17 @@ def summarize_cells(preset: Preset, cells: list[Cell], per_seed: pd.DataFrame, f
     done = {(r["design"], r["column"]) for r in rows}
     has_figure = {(d, p) for d, p in zip(figures["design"], figures["paper"], strict=True)}
     for c in cells:
-        if c.variant.method is None and (c.design, c.variant.paper) not in has_figure:
+        v = preset.variant(c.column)
+        if v.method is None and (c.design, v.paper) not in has_figure:
             continue  # a column of the paper's figures, on a design it has none for
-        if (c.design, c.variant.column) not in done:
-            rows.append({"design": c.design, "method": c.method or "", "column": c.variant.column, "n": 0,
+        if (c.design, c.column) not in done:
+            rows.append({"design": c.design, "method": c.method or "", "column": c.column, "n": 0,
                          "skipped": c.skip})
     ours = {c.design for c in cells}
     paper_designs = [d for d in preset.designs if d not in ours and d in set(figures["design"])]
     for d in paper_designs:  # the paper's figures on its own designs, beside columns we did not run there
         for v in preset.variants:
-            if v.paper and v.column in {c.variant.column for c in cells}:
+            if v.paper and v.column in {c.column for c in cells}:
                 rows.append({"design": d, "method": "", "column": v.column, "n": 0, "skipped": "not run here"})
     df = pd.DataFrame(rows)
     if "skipped" not in df:

@@ -15,10 +15,10 @@ from flow.presets.checkpoints import CheckpointState, ensure_checkpoints, needed
 from flow.presets.definitions import Preset
 from flow.presets.notes import preset_notes
 from flow.presets.paper import paper_figures
-from flow.presets.plan import Cell, PresetChoice, missing_tasks, plan_cells
+from flow.presets.plan import PresetChoice, plan_cells
 from flow.presets.render import render_preset
 from flow.presets.results import collect_cells, summarize_cells
-from flow.stages.dispatch import run_tasks
+from flow.stages.plan import Cell, run_missing
 from flow.stages.runner import RunConfig, SeedOutcome
 
 
@@ -47,8 +47,7 @@ def run_preset(preset: Preset, designs: list[tuple[str, str]], base: RunConfig, 
     states = ensure_checkpoints(specs, choice.checkpoints, training.data, training.steps, base.device,
                                 training.enabled, echo) if specs else []
     cells = plan_cells(preset, designs, base, choice)
-    tasks = missing_tasks(cells, base.force)
-    ran = run_tasks(tasks, jobs=jobs, progress=progress, scheduler=scheduler) if tasks else []
+    ran = run_missing(cells, base.force, jobs=jobs, progress=progress, scheduler=scheduler)
     per_seed = collect_cells(cells)
     figures = paper_figures(preset.paper_source)
     summary = summarize_cells(preset, cells, per_seed, figures)
@@ -62,7 +61,8 @@ def definition(preset: Preset, cells: list[Cell], states: list[CheckpointState])
     runs = next((str(Path(c.cfg.out).resolve()) for c in cells if c.cfg), None)
     return {"preset": preset.name, "title": preset.title, "paper_table": preset.paper_table, "runs": runs,
             "metrics": list(preset.metrics),
-            "cells": [{"design": c.design, "column": c.variant.column, "paper": c.variant.paper, "method": c.method,
+            "cells": [{"design": c.design, "column": c.column, "paper": preset.variant(c.column).paper,
+                       "method": c.method,
                        "options": c.cfg.options if c.cfg else None, "ckpt": c.cfg.ckpt if c.cfg else None,
                        "seeds": c.seeds(), "skipped": c.skip or None} for c in cells],
             "checkpoints": [{"name": s.spec.name, "path": str(s.path), "step": s.step, "noise": s.spec.noise,

@@ -77,10 +77,11 @@ def test_preset_definition_resolves(name, tmp_path):
         assert len({c.method for c in ran}) == len(ran)  # no two columns share a runs folder
         for c in ran:
             get_method(c.method)
-            assert c.cfg.seeds == min(2, c.variant.seeds or 2)
-            if c.variant.checkpoint:
-                assert c.cfg.ckpt == str((tmp_path / "ck" / f"{c.variant.checkpoint}.pt").resolve())
-        skipped = {c.variant.column: c.skip for c in cells if c.design == d and not c.cfg}
+            v = p.variant(c.column)
+            assert c.cfg.seeds == min(2, v.seeds or 2)
+            if v.checkpoint:
+                assert c.cfg.ckpt == str((tmp_path / "ck" / f"{v.checkpoint}.pt").resolve())
+        skipped = {c.column: c.skip for c in cells if c.design == d and not c.cfg}
         if "ChipDiffusion" in p.columns() and p.variant("ChipDiffusion").method:
             assert skipped["ChipDiffusion"] == f"no placement file {tmp_path}/none/chipdiffusion-iccad04/{d}.macros.pl"
 

@@ -1,12 +1,15 @@
-"""`macrodiff bench` on a small generated design: every requested column, CSV + Markdown, resumable."""
+"""`macrodiff bench` on a small generated design: every requested column, CSV + Markdown; a finished seed is not
+run again (no file of it rewritten); its flow columns are the preset macrodiff-bench through the grid planner."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import pandas as pd
 import torch
 
 from flow.generate import generate_design, write_generated
-from macrodiff.bench import BenchConfig, run_bench
+from macrodiff.bench import BenchConfig, plan_bench, run_bench, run_flow
 from macrodiff.checkpoint import FORMAT
 from macrodiff.model import MacroDiffModel
 from macrodiff.scheduler import DDIMScheduler
@@ -32,10 +35,43 @@ def test_bench_columns_and_resume(tmp_path, tiny_config):
     assert out.with_suffix(".md").read_text().startswith("| design | column | method |")
     seeds = pd.read_csv(out.with_suffix(".seeds.csv"))
     assert len(seeds) == 5
-    manifests = sorted((tmp_path / "runs").rglob("*.manifest.json"))
-    stamps = {p: (p.stat().st_mtime_ns, p.read_text()) for p in manifests}
-    again = run_bench(cfg, out, log=lambda *_: None)  # finished seeds are not run again
+    files = sorted(p for pat in ("*.manifest.json", "run.log", "metrics.json", "0?-*.pl")
+                   for p in (tmp_path / "runs").rglob(pat))
+    assert len([p for p in files if p.name == "run.log"]) == 3 and len([p for p in files if "manifest" in p.name]) == 15
+    stamps = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in files}
+    said = []
+    again = run_bench(cfg, out, log=said.append)  # finished seeds are not run again: not a stage, not a log line
+    assert {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in files} == stamps  # no manifest, run.log rewritten
+    assert "0 flow seeds to run, 3 finished (1 jobs)" in said
     pd.testing.assert_series_equal(again.final_hpwl, summary.final_hpwl)
-    assert manifests and {p: (p.stat().st_mtime_ns, p.read_text()) for p in manifests} == stamps  # none rewritten
-    logs = "".join(p.read_text() for p in (tmp_path / "runs").rglob("run.log"))
-    assert "skipped" in logs or "up to date" in logs
+    pd.testing.assert_frame_equal(pd.read_csv(out.with_suffix(".seeds.csv")).drop(columns=["sample_wall_s",
+                                  "sample_cpu_s"]), seeds.drop(columns=["sample_wall_s", "sample_cpu_s"]))
+
+
+def test_bench_is_a_preset_of_the_planner(tmp_path, monkeypatch):
+    """The bench's flow columns map onto MACRODIFF_BENCH: mixed = dreamplace-mixed with its own seed count,
+    chipdiffusion = pl:<baselines>/chipdiffusion-iccad04/<design>.macros.pl (the flow's one baselines lookup),
+    the checkpoint on the model columns only; a design without a ChipDiffusion file leaves that column out."""
+    d, ref = generate_design(cells=200, macros=4, pads=8, seed=3, name="mdplan")
+    aux = write_generated(tmp_path / "design", d, ref)
+    bl = tmp_path / "baselines" / "chipdiffusion-iccad04"
+    bl.mkdir(parents=True)
+    (bl / "mdplan.macros.pl").write_text((aux.parent / "mdplan.ref.pl").read_text())
+    monkeypatch.setenv("FLOW_BASELINES", str(bl.parent))
+    ckpt = tmp_path / "c.pt"
+    ckpt.write_bytes(b"")
+    cfg = BenchConfig(designs=[str(aux)], seeds=2, mixed_seeds=3, runs=tmp_path / "runs", ckpt=str(ckpt),
+                      device="cpu", columns=["unguided", "macrodiff", "guidance-only", "initial", "chipdiffusion",
+                                             "mixed"])
+    cells = plan_bench(cfg)
+    got = {c.column: (c.method, c.cfg.seeds, c.cfg.ckpt) for c in cells}
+    assert got == {"macrodiff": ("macrodiff", 2, str(ckpt)), "guidance-only": ("guidance-only", 2, str(ckpt)),
+                   "initial": ("initial", 2, None), "chipdiffusion": (f"pl:{bl}/mdplan.macros.pl", 2, None),
+                   "mixed": ("dreamplace-mixed", 3, None)}
+    assert all(c.cfg.placer == "builtin" and not c.cfg.plots and c.cfg.out == tmp_path / "runs" for c in cells)
+    (bl / "mdplan.macros.pl").unlink()
+    said = []
+    cells = run_flow(replace(cfg, columns=["chipdiffusion"]), log=said.append)
+    assert [c.skip for c in cells] == [f"no placement file {bl}/mdplan.macros.pl"]
+    assert said == [f"mdplan: column chipdiffusion left out (no placement file {bl}/mdplan.macros.pl)",
+                    "0 flow seeds to run, 0 finished (1 jobs)"]
