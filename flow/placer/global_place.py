@@ -13,11 +13,12 @@ import torch
 
 from flow.design import Design, Placement
 from flow.errors import FlowError, PlacementError
-from flow.placer.density import ElectroDensity, auto_bins
 from flow.placer.nesterov import Nesterov
 from flow.placer.netlist import build_netlist
+from flow.placer.ops.backend import pick_backend
+from flow.placer.ops.density import ElectroDensity, auto_bins
+from flow.placer.ops.wirelength import FlatNets, wirelength_grad
 from flow.placer.params import PlacerParams
-from flow.placer.wirelength import FlatNets, check_kernel, wirelength_grad
 
 log = logging.getLogger("flow.placer")
 
@@ -122,10 +123,10 @@ class GlobalPlacer:
         nl = self.netlist = build_netlist(design, placement, movable, ignore_degree=p.ignore_net_degree,
                                           device=device, dtype=dtype)
         self.n_mov = n_mov = nl.n_mov
-        kernel = check_kernel(p.kernels, device, nl.n_mov)
+        backend = pick_backend(p.kernels, nl.n_mov, stage="global", device=device)
         if p.mu_rule not in ("replace", "dreamplace"):
             raise FlowError(f"placer mu_rule {p.mu_rule!r}: expected 'replace' or 'dreamplace'")
-        self.fnets = FlatNets(nl, kernel)
+        self.fnets = FlatNets(nl, backend)
         self.iterations, self.history, self.best, self.prev_hpwl = 0, [], None, None
         self.least = (math.inf, 0)  # the least overflow so far and its iteration (the stall stop)
         self.state = {"gamma": 0.0, "lam": 0.0, "hpwl": 0.0, "overflow": 1.0}
@@ -135,7 +136,7 @@ class GlobalPlacer:
         w_np, h_np = nl.mov_w.cpu().numpy().astype(float), nl.mov_h.cpu().numpy().astype(float)
         self.w_np, self.h_np = w_np, h_np
         self.mov_area = mov_area = float((w_np * h_np).sum())
-        dens = self.dens = self._density(design, fixed_boxes(design, placement, movable), device, dtype, kernel)
+        dens = self.dens = self._density(design, fixed_boxes(design, placement, movable), device, dtype, backend)
         free = (xh - xl) * (yh - yl) - float(dens.fixed_map.sum())
         # fillers
         n_fill, fw, fh = 0, 0.0, 0.0
@@ -179,7 +180,7 @@ class GlobalPlacer:
                        f"lambda0 {self.state['lam']:.4g}, gamma0 {self.state['gamma']:.4g}\n")
             logf.write("iter hpwl overflow lambda gamma alpha evals\n")
 
-    def _density(self, design: Design, boxes: np.ndarray, device, dtype, kernel: str) -> ElectroDensity:
+    def _density(self, design: Design, boxes: np.ndarray, device, dtype, backend: str) -> ElectroDensity:
         """The bin grid with the fixed boxes grown by `macro_halo` bins; without the halo when the grown
         boxes leave the movable area no room at the target density (an error when even the bare boxes
         leave none)."""
@@ -193,7 +194,7 @@ class GlobalPlacer:
             trials.insert(0, grow_boxes(boxes, core, p.macro_halo * (core[2] - core[0]) / nbx,
                                         p.macro_halo * (core[3] - core[1]) / nby))
         for trial in trials:
-            dens = ElectroDensity(core, nbx, nby, p.target_density, trial, device, dtype, kernel=kernel)
+            dens = ElectroDensity(core, nbx, nby, p.target_density, trial, device, dtype, backend=backend)
             room = p.target_density * (area - float(dens.fixed_map.sum()))
             if self.mov_area <= room * 1.0001:
                 if halo and trial is boxes:

@@ -52,11 +52,13 @@ class PlacerParams(StrictConfig):
     init_noise: float = 0.001  # std of the centre init, fraction of the core size
     enable_fillers: bool = True
     max_backtracks: int = 10
-    # "numba": fused CPU kernels (flow.placer.kernels); "auto": global placement's wirelength and density
+    # the operators' backend (flow.placer.ops.backend.pick_backend): "numba": the CPU kernels everywhere;
+    # "torch": each stage's other backend (global placement's torch, the only GPU path; legalization's and
+    # detailed placement's numpy and Python reference paths); "auto": numba on the CPU in global placement
     # from 10,000 movable nodes (about 2x faster per iteration at 210k cells, 20 % at ICCAD04's 27k; the
-    # results agree with the torch path to float32 rounding, not bit for bit), torch below; detailed
-    # placement's from 5,000 cells (the numpy path's moves: its ISM and reorder costs are whole millionths
-    # in both paths, so ties break alike)
+    # results agree with torch to float32 rounding, not bit for bit), in legalization and detailed
+    # placement from 5,000 cells (the same moves as numpy: the ISM and reorder costs are whole millionths
+    # on both, so ties break alike), the other backend below
     kernels: str = "auto"
     # legalization
     lg_row_search: int = 40  # rows tried on each side of a cell's row at most
@@ -82,9 +84,9 @@ class PlacerParams(StrictConfig):
     # 0.1 mixed-size ibm01 would lose 0.14 %)
     dp_ism_min_share: float = 0.05
     dp_reorder_passes: int = 1
-    # k >= 2: windows of k cells one after the other, every k // 2 (or 1) cells, DREAMPlace's K-reorder way
-    # (from a legalized adaptec1-like design one pass of windows of 3 saves 2.0 % in 0.46 s, four passes
-    # of the batched kind 0.7 % in 0.95 s); 0: windows of 3 in net-independent batches
+    # windows of k cells one after the other, every k // 2 (or 1) cells, DREAMPlace's K-reorder way (from a
+    # legalized adaptec1-like design one pass of windows of 3 saved 2.0 % in 0.46 s, four passes of the
+    # batched kind that 0 used to pick, windows of 3 in net-independent batches, 0.7 % in 0.95 s; removed)
     dp_reorder_window: int = 3
     dp_shift_passes: int = 4
     dp_swap_passes: int = 3
@@ -128,7 +130,7 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "ignore_net_degree": (2, 10**9, False), "init_noise": (0.0, 1.0, False), "max_backtracks": (0, 1000, False),
     "lg_row_search": (1, 10**6, False), "lg_dy_weight": (0.0, INF, False), "dp_rounds": (0, 10**4, False),
     "dp_ism_size": (2, 10**6, False), "dp_ism_passes": (0, 10**4, False), "dp_ism_min_share": (0.0, 1.0, False),
-    "dp_reorder_passes": (0, 10**4, False), "dp_reorder_window": (0, 8, False), "dp_shift_passes": (0, 10**4, False),
+    "dp_reorder_passes": (0, 10**4, False), "dp_reorder_window": (1, 8, False), "dp_shift_passes": (0, 10**4, False),
     "dp_swap_passes": (0, 10**4, False), "mixed_max_iterations": (1, 10**6, False),
     "mixed_density_weight_factor": (0.0, INF, True), "mixed_macro_halo": (0.0, 16.0, False),
 }

@@ -1,6 +1,6 @@
 """How many threads the placers use: the one place they are set.
 
-The built-in placer's numba kernels (flow.placer.kernels) run their `prange` loops on numba's threads; each
+The built-in placer's numba kernels (flow.placer.ops) run their `prange` loops on numba's threads; each
 such loop writes only its own items, and every sum keeps the one-thread order, so a placement is the same bit
 for bit at every thread count. torch stays on one thread inside a seed: its reductions change with the thread
 count. DREAMPlace gets the same count as its `num_threads` (flow.dreamplace.params.default_threads).
@@ -33,14 +33,6 @@ def resolve_threads(threads: int | None) -> int:
     return threads
 
 
-def _numba_limit() -> int | None:
-    try:
-        import numba
-    except ImportError:
-        return None
-    return int(numba.config.NUMBA_NUM_THREADS)
-
-
 _in_force: list[int] = []  # the counts of the placer_threads blocks we are in, innermost last
 
 
@@ -51,11 +43,9 @@ def configured_threads() -> int:
 
 
 def current_threads() -> int:
-    """The threads the numba kernels run on now (1 without numba)."""
-    try:
-        import numba
-    except ImportError:
-        return 1
+    """The threads the numba kernels run on now."""
+    import numba
+
     return int(numba.get_num_threads())
 
 
@@ -63,18 +53,12 @@ def current_threads() -> int:
 def placer_threads(threads: int | None) -> Iterator[int]:
     """Inside: the numba kernels on `threads` threads (resolved, capped at numba's pool), torch on one;
     yields the count in force. Both are restored on the way out."""
+    import numba
     import torch
 
-    n = resolve_threads(threads)
-    limit = _numba_limit()
-    if limit is not None:
-        import numba
-
-        n = min(n, limit)
-        before_numba = numba.get_num_threads()
-        numba.set_num_threads(n)
-    else:
-        n = 1
+    n = min(resolve_threads(threads), int(numba.config.NUMBA_NUM_THREADS))
+    before_numba = numba.get_num_threads()
+    numba.set_num_threads(n)
     before_torch = torch.get_num_threads()
     torch.set_num_threads(1)
     _in_force.append(resolve_threads(threads))
@@ -83,5 +67,4 @@ def placer_threads(threads: int | None) -> Iterator[int]:
     finally:
         _in_force.pop()
         torch.set_num_threads(before_torch)
-        if limit is not None:
-            numba.set_num_threads(before_numba)
+        numba.set_num_threads(before_numba)

@@ -1,4 +1,6 @@
-"""The fused numba wirelength kernel (opt-in `kernels="numba"`) against the torch path."""
+"""Each operator's numba kernel against its reference path (flow.placer.ops): global placement's torch (to
+float32 rounding), legalization's and detailed placement's numpy (the same moves, bit for bit); and the one
+rule that picks a backend."""
 
 from __future__ import annotations
 
@@ -11,10 +13,9 @@ from flow.metrics import hpwl
 from flow.metrics.legality import check_legality
 from flow.placer import PlacerParams, place
 from flow.placer.netlist import build_netlist
-from flow.placer.wirelength import FlatNets, wirelength_grad
+from flow.placer.ops.backend import pick_backend
+from flow.placer.ops.wirelength import FlatNets, wirelength_grad
 from tests.placer.tiny import tiny_design
-
-pytest.importorskip("numba")
 
 
 def _netlist(d, dtype):
@@ -29,7 +30,7 @@ def test_numba_wirelength_matches_the_torch_path(dtype, gamma):
     nl = _netlist(d, dtype)
     nl.net_weight[::3] = 2.5  # weighted nets take the weighted path of both
     a, b = FlatNets(nl), FlatNets(nl, "numba")
-    assert b.kernel == "numba"
+    assert b.backend == "numba"
     rng = np.random.default_rng(0)
     cx = torch.as_tensor(rng.uniform(0, 120, nl.n_mov), dtype=dtype)
     cy = torch.as_tensor(rng.uniform(0, 160, nl.n_mov), dtype=dtype)
@@ -53,19 +54,33 @@ def test_unknown_kernel_is_a_clear_error():
     d = tiny_design(cells=50, macros=1, pads=6, seed=1)
     with pytest.raises(FlowError, match="placer kernels 'fast'"):
         FlatNets(_netlist(d, torch.float32), "fast")
+    with pytest.raises(FlowError, match="placer kernels 'fast'"):
+        pick_backend("fast", 100, stage="global")
+    with pytest.raises(FlowError, match="CPU only"):
+        pick_backend("numba", 100, stage="global", device="cuda")
+
+
+def test_the_backend_is_picked_by_the_choice_and_the_size():
+    """auto: numba from 10,000 movable nodes in global placement and 5,000 cells in the cell stages, on the
+    CPU; "torch": each stage's other backend (torch in global placement, numpy in the cell stages)."""
+    assert [pick_backend("auto", n, stage="global") for n in (9_999, 10_000)] == ["torch", "numba"]
+    assert [pick_backend("auto", n, stage="cells") for n in (4_999, 5_000)] == ["numpy", "numba"]
+    assert pick_backend("auto", 10**6, stage="global", device="cuda") == "torch"
+    assert [pick_backend("torch", 10**6, stage=s) for s in ("global", "cells")] == ["torch", "numpy"]
+    assert [pick_backend("numba", 1, stage=s) for s in ("global", "cells")] == ["numba", "numba"]
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_numba_density_matches_the_torch_path(dtype):
     """Same maps (movable and fillers), same gradient, for nodes of every stencil size, some past the core."""
-    from flow.placer.density import ElectroDensity
+    from flow.placer.ops.density import ElectroDensity
 
     rng = np.random.default_rng(3)
     n, n_real = 600, 450
     w = torch.as_tensor(np.r_[rng.uniform(0.5, 3, 400), rng.uniform(5, 40, 50), np.full(150, 2.0)], dtype=dtype)
     h = torch.as_tensor(np.r_[np.full(400, 1.0), rng.uniform(5, 30, 50), np.full(150, 1.0)], dtype=dtype)
     core, boxes = (0.0, 0.0, 100.0, 80.0), np.array([[10.0, 10.0, 30.0, 25.0]])
-    maps = [ElectroDensity(core, 32, 32, 1.0, boxes, torch.device("cpu"), dtype, kernel=k) for k in ("torch", "numba")]
+    maps = [ElectroDensity(core, 32, 32, 1.0, boxes, torch.device("cpu"), dtype, backend=k) for k in ("torch", "numba")]
     for m in maps:
         m.set_nodes(w, h, n_real)
     v = torch.as_tensor(np.stack([rng.uniform(-5, 105, n), rng.uniform(-5, 85, n)]), dtype=dtype)
@@ -84,22 +99,24 @@ def test_numba_ism_costs_make_the_same_moves():
     d = tiny_design(cells=900, macros=2, pads=24, rows=24, sites=160, seed=6)
     legal = place(d, seed=0, params=PlacerParams(detailed=False)).placement
     cells = np.flatnonzero(d.cell_mask & d.movable)
-    dps = [DetailedPlacer(d, legal, cells, seed=1, kernels=k) for k in ("torch", "numba")]
+    dps = [DetailedPlacer(d, legal, cells, seed=1, backend=k) for k in ("numpy", "numba")]
     moved = [dp.ism(16) for dp in dps]
     assert moved[0] > 0 and moved[0] == moved[1]
     assert np.array_equal(dps[0].x, dps[1].x) and np.array_equal(dps[0].y, dps[1].y)
 
 
 def test_numba_independent_sets_are_the_same():
-    from flow.placer.detailed import _Netlist
+    from flow.placer.ops.cellnets import CellNets
+    from flow.placer.ops.independent import luby_numba, luby_numpy
 
     d = tiny_design(cells=900, macros=2, pads=24, rows=24, sites=160, seed=7)
     cells = np.flatnonzero(d.cell_mask & d.movable)
     rng = np.random.default_rng(0)
     group = np.full(d.num_nodes, -1)
     group[cells] = rng.integers(0, 300, len(cells))
-    out = [_Netlist(d, d.placement, cells, k).independent(group, 300, np.random.default_rng(5), rounds=r)
-           for r in (1, 3) for k in ("torch", "numba")]
+    nl = CellNets(d, d.placement, cells)
+    prio = np.random.default_rng(5).permutation(300).astype(np.int64)
+    out = [luby(nl, group, 300, prio, r) for r in (1, 3) for luby in (luby_numpy, luby_numba)]
     assert out[0].any() and np.array_equal(out[0], out[1]) and np.array_equal(out[2], out[3])
 
 
@@ -109,7 +126,7 @@ def _placers(seed: int):
     d = tiny_design(cells=900, macros=2, pads=24, rows=24, sites=160, seed=seed)
     legal = place(d, seed=0, params=PlacerParams(detailed=False)).placement
     cells = np.flatnonzero(d.cell_mask & d.movable)
-    return d, legal, cells, [DetailedPlacer(d, legal, cells, seed=1, kernels=k) for k in ("torch", "numba")]
+    return d, legal, cells, [DetailedPlacer(d, legal, cells, seed=1, backend=k) for k in ("numpy", "numba")]
 
 
 def _same_xy(dps) -> bool:
@@ -121,9 +138,9 @@ def test_numba_others_bbox_is_the_same():
     moving = np.zeros(d.num_nodes, bool)
     moving[cells[::3]] = True
     moving[np.flatnonzero(d.net_degree == 2)[:5]] = True  # some nets with no other pin: +inf/-inf
-    a, b = (dp.nl.others_bbox(dp.x, dp.y, moving) for dp in dps)
+    a, b = (dp._bbox(moving) for dp in dps)
     assert all(np.array_equal(u, v) for u, v in zip(a, b, strict=True))
-    assert dps[0].nl.hpwl(dps[0].x, dps[0].y) == dps[1].nl.hpwl(dps[1].x, dps[1].y)
+    assert dps[0].hpwl() == dps[1].hpwl()
 
 
 def test_numba_rows_are_the_same():
@@ -141,13 +158,6 @@ def test_numba_rows_are_the_same():
 
 
 @pytest.mark.parametrize("seed", [6, 8])
-def test_numba_reorder_makes_the_same_moves(seed):
-    _, _, _, dps = _placers(seed)
-    moved = [dp.reorder(3) for dp in dps]
-    assert moved[0] > 0 and moved[0] == moved[1] and _same_xy(dps)
-
-
-@pytest.mark.parametrize("seed", [6, 8])
 def test_numba_shift_medians_and_global_moves_make_the_same_moves(seed):
     _, _, _, dps = _placers(seed)
     moved = [dp.shift() for dp in dps]
@@ -160,7 +170,7 @@ def test_numba_detailed_place_makes_the_same_moves():
     from flow.placer.detailed import detailed_place
 
     d, legal, cells, _ = _placers(7)
-    for window in (0, 3):  # the batched and the sequential reorder
+    for window in (2, 3):
         (pa, sa), (pb, sb) = (detailed_place(d, legal, cells, PlacerParams(kernels=k, dp_reorder_window=window),
                                              rounds=2) for k in ("torch", "numba"))
         assert sa.moves == sb.moves and sa.hpwl_after == sb.hpwl_after

@@ -60,7 +60,8 @@ def test_legalizer_rejects_unknown_cost():
 
 @pytest.mark.parametrize("seed", range(4))
 def test_compiled_legalizer_gives_the_python_loops_positions(seed):
-    """flow.placer.abacus (numba) and legalize's Python loop: the same positions, every cost and order."""
+    """flow.placer.ops.abacus's two backends, numba and the Python loop (kernels "torch" picks it): the same
+    positions, every cost and order."""
     d = tiny_design(cells=300, macros=seed % 3, pads=10, util=[0.5, 0.8, 0.95, 0.7][seed], seed=40 + seed)
     p = d.placement.copy()
     cells = np.flatnonzero(d.cell_mask & d.movable)
@@ -107,10 +108,10 @@ def test_detailed_never_worse_and_legal(seed):
     cells = np.flatnonzero(d.cell_mask & d.movable)
     h0 = hpwl(d, p)
     dp = DetailedPlacer(d, p, cells, seed)
-    last = dp.nl.hpwl(dp.x, dp.y)
+    last = dp.hpwl()
     for move in (dp.global_move, dp.global_swap, dp.ism, dp.reorder, dp.shift, dp.global_move, dp.reorder, dp.shift):
         move()
-        cur = dp.nl.hpwl(dp.x, dp.y)
+        cur = dp.hpwl()
         assert cur <= last + 1e-6, move.__name__
         q = dp.placement()
         assert check_legality(d, q).legal, move.__name__
@@ -121,17 +122,17 @@ def test_detailed_never_worse_and_legal(seed):
     assert st.hpwl_after <= st.hpwl_before
 
 
-@pytest.mark.parametrize("kernels", ["torch", "numba"])
-def test_ism_counts_what_it_saves(kernels):
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_ism_counts_what_it_saves(backend):
     """ISM's members share no net, so the sum of its assignments' savings is the HPWL it saved (the
     figure the detailed placer's ISM schedule compares with reorder's), to the costs' millionths."""
     d = tiny_design(cells=400, macros=2, pads=12, util=0.6, seed=22)
     cells = np.flatnonzero(d.cell_mask & d.movable)
-    dp = DetailedPlacer(d, random_legal(d, 4), cells, 0, kernels)
+    dp = DetailedPlacer(d, random_legal(d, 4), cells, 0, backend)
     for _ in range(3):
-        before, gain = dp.nl.hpwl(dp.x, dp.y), dp.ism_gain
+        before, gain = dp.hpwl(), dp.ism_gain
         dp.ism(32)
-        assert dp.ism_gain - gain == pytest.approx(before - dp.nl.hpwl(dp.x, dp.y), abs=1e-6 * len(cells))
+        assert dp.ism_gain - gain == pytest.approx(before - dp.hpwl(), abs=1e-6 * len(cells))
     assert dp.ism_gain > 0
 
 
@@ -141,14 +142,14 @@ def test_ism_trades_cells_of_different_widths_into_their_spaces():
     d = tiny_design(cells=400, macros=2, pads=12, util=0.6, seed=21)
     p = random_legal(d, 3)
     cells = np.flatnonzero(d.cell_mask & d.movable)
-    for kernels in ("torch", "numba"):
-        dp = DetailedPlacer(d, p, cells, 0, kernels)
-        before = dp.nl.hpwl(dp.x, dp.y)
+    for backend in ("numpy", "numba"):
+        dp = DetailedPlacer(d, p, cells, 0, backend)
+        before = dp.hpwl()
         x0, y0, w = dp.x[cells].copy(), dp.y[cells].copy(), d.width[cells]
         assert dp.ism(32) > 0
         q = dp.placement()
         assert check_legality(d, q).legal
-        assert dp.nl.hpwl(dp.x, dp.y) <= before + 1e-6
+        assert dp.hpwl() <= before + 1e-6
         moved = np.flatnonzero((dp.x[cells] != x0) | (dp.y[cells] != y0))
         # moved cells now at the place of a cell of another width (the slot's x, not pushed left)
         xn, yn = dp.x[cells], dp.y[cells]
@@ -157,26 +158,26 @@ def test_ism_trades_cells_of_different_widths_into_their_spaces():
 
 
 def test_sequential_reorder_is_legal_never_worse_and_compiles_to_itself():
-    """reorder_seq (windows one after the other, DREAMPlace's K-reorder way): legal, HPWL never up; its
-    kernel compiled by numba moves exactly as its Python source run as Python, and its extent cache of
-    large nets exactly as scanning every net."""
+    """The reorder (windows one after the other, DREAMPlace's K-reorder way): legal, HPWL never up; its
+    kernel compiled by numba moves exactly as its Python source run as Python (its reference), and its
+    extent cache of large nets exactly as scanning every net."""
     import itertools
 
-    from flow.placer import kernels as K
+    from flow.placer.ops.reorder import reorder_seq
 
     d = tiny_design(cells=400, macros=2, pads=12, util=0.7, seed=31)
     p = random_legal(d, 5)
     cells = np.flatnonzero(d.cell_mask & d.movable)
     dp = DetailedPlacer(d, p, cells, 0, "numba")
-    before = dp.nl.hpwl(dp.x, dp.y)
-    assert dp.reorder_seq(4) > 0
+    before = dp.hpwl()
+    assert dp.reorder(4) > 0
     assert check_legality(d, dp.placement()).legal
-    assert dp.nl.hpwl(dp.x, dp.y) <= before + 1e-6
+    assert dp.hpwl() <= before + 1e-6
     perms = np.array(list(itertools.permutations(range(3))), np.int64)
     order, s_sorted, _, _, _ = dp._rows()
     runs = []
     # compiled and as Python; nets of more than 3 pins through the extent cache, and every net scanned
-    for fn, big in ((K.reorder_seq, 3), (K._reorder_seq, 3), (K.reorder_seq, 10**9)):
+    for fn, big in ((reorder_seq, 3), (reorder_seq.py_func, 3), (reorder_seq, 10**9)):
         x, o = dp.x.copy(), order.astype(np.int64).copy()
         nl = dp.nl
         n = fn(o, s_sorted.astype(np.int64), perms, 1, x, dp.cells, dp.w, nl.pair_start, nl.pair_net, nl.pair_xmin,

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-from flow.placer.density import ElectroDensity, Spectral1D, _dct, _synth
 from flow.placer.netlist import build_netlist
-from flow.placer.wirelength import FlatNets, WAWirelength, wa_flat, wirelength_grad
+from flow.placer.ops.dct import Spectral1D, _dct, _synth
+from flow.placer.ops.density import ElectroDensity
+from flow.placer.ops.wirelength import FlatNets, WAWirelength, wa_flat, wirelength_grad
 from tests.placer.tiny import tiny_design
 
 

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -15,8 +16,6 @@ from flow.errors import FlowError
 from flow.generate import generate_design
 from flow.placer import PlacerParams, place
 from flow.placer.threads import configured_threads, current_threads, placer_threads, resolve_threads
-
-numba = pytest.importorskip("numba")  # a dependency; absent only in a broken install
 
 # a pool larger than most CI machines' cores: the kernels must not depend on how many threads run
 POOL = 3

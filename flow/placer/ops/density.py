@@ -1,4 +1,4 @@
-"""Electrostatic density (ePlace): charges on a bin grid, Poisson solved spectrally.
+"""The electrostatic density operator (ePlace): charges on a bin grid, Poisson solved spectrally.
 
 Movable nodes narrower than sqrt(2) bins are stretched to sqrt(2) bins with their area preserved.
 Fixed objects inside the core are pre-accumulated (exact overlap) as obstacles. The field is the
@@ -7,7 +7,15 @@ field, gathered with the same overlap stencil that scattered its charge.
 
 The charges are scattered into a grid padded by one bin on each side (the part of a stretched node
 outside the core lands in the padding and is dropped), so the stencil needs no bounds masks; the
-Poisson solve uses length-N real FFTs (Makhoul's reordering) for the DCT / DST passes.
+Poisson solve uses length-N real FFTs (Makhoul's reordering, `flow.placer.ops.dct`) for the DCT / DST
+passes, on torch for both backends. The scatter and the gather have two backends
+(`flow.placer.ops.backend` picks one):
+
+- "torch": one vectorised stencil per group of nodes spanning the same bins; the only GPU path, and the
+  reference the numba kernels are tested against (tests/placer/test_kernels.py).
+- "numba": node by node over each node's stencil (ICCAD04 ibm04: 5.7 against 6.3 ms per evaluation);
+  its sums run in another order, so it agrees with torch to float32 rounding, not bit for bit; at every
+  thread count it is the same bit for bit (see `_density_scatter`).
 """
 
 from __future__ import annotations
@@ -17,67 +25,10 @@ import math
 import numpy as np
 import torch
 
+from flow.placer.ops.dct import Spectral1D
+from flow.placer.ops.jit import CHUNKS, kernel, prange, thread_count
+
 SQRT2 = math.sqrt(2.0)
-
-
-def _dct(x: torch.Tensor) -> torch.Tensor:
-    """DCT-II along the last dim: X_u = sum_i x_i cos(pi u (2i+1) / 2N) (reference version)."""
-    n = x.shape[-1]
-    f = torch.fft.fft(x, n=2 * n)[..., :n]
-    k = torch.arange(n, device=x.device, dtype=x.dtype)
-    w = torch.polar(torch.ones_like(k), -math.pi * k / (2 * n))
-    return (f * w).real
-
-
-def _synth(a: torch.Tensor, sine: bool) -> torch.Tensor:
-    """y_i = sum_u a_u cos (or sin) (pi u (2i+1) / 2N) along the last dim (reference version)."""
-    n = a.shape[-1]
-    k = torch.arange(n, device=a.device, dtype=a.dtype)
-    z = a * torch.polar(torch.ones_like(k), math.pi * k / (2 * n))
-    y = torch.fft.ifft(z, n=2 * n)[..., :n] * (2 * n)
-    return y.imag if sine else y.real
-
-
-class Spectral1D:
-    """DCT-II, cosine and sine synthesis along the last dim of length n (even) by one real FFT of
-    length n each (Makhoul): v = x reordered (even samples, then odd ones reversed)."""
-
-    def __init__(self, n: int, device: torch.device, dtype: torch.dtype):
-        if n % 2:
-            raise ValueError("Spectral1D needs an even length")
-        self.n, self.h = n, n // 2
-        cd = torch.complex128 if dtype == torch.float64 else torch.complex64
-        k = torch.arange(self.h + 1, dtype=torch.float64, device=device)
-        self.tw_f = torch.polar(torch.ones_like(k), -math.pi * k / (2 * n)).to(cd)
-        tb = torch.polar(torch.ones_like(k), math.pi * k / (2 * n)) * (n / 2)
-        tb[0] = tb[0] * 2
-        self.tw_b = tb.to(cd)
-        self.perm = torch.cat([torch.arange(0, n, 2, device=device), torch.arange(n - 1, 0, -2, device=device)])
-        self.iperm = torch.argsort(self.perm)
-        self.alt = torch.tensor([1.0, -1.0], dtype=dtype, device=device).repeat(self.h)
-
-    def dct(self, x: torch.Tensor) -> torch.Tensor:
-        """X_u = sum_i x_i cos(pi u (2i+1) / 2n)."""
-        z = torch.fft.rfft(x.index_select(-1, self.perm)) * self.tw_f
-        return torch.cat([z.real, z.imag[..., 1 : self.h].flip(-1).neg()], -1)
-
-    def _from_w(self, re: torch.Tensor, im: torch.Tensor) -> torch.Tensor:
-        v = torch.fft.irfft(torch.complex(re, im) * self.tw_b, n=self.n)
-        return v.index_select(-1, self.iperm)
-
-    def cos_synth(self, a: torch.Tensor) -> torch.Tensor:
-        """y_i = sum_u a_u cos(pi u (2i+1) / 2n)."""
-        h = self.h
-        im = torch.cat([torch.zeros_like(a[..., :1]), a[..., h:].flip(-1).neg()], -1)
-        return self._from_w(a[..., : h + 1].contiguous(), im)
-
-    def sin_synth(self, a: torch.Tensor) -> torch.Tensor:
-        """y_i = sum_u a_u sin(pi u (2i+1) / 2n) = (-1)^i cos_synth(b), b_0 = 0, b_u = a_{n-u}."""
-        h = self.h
-        z = torch.zeros_like(a[..., :1])
-        re = torch.cat([z, a[..., h:].flip(-1)], -1)
-        im = torch.cat([z, a[..., 1 : h + 1].neg()], -1)
-        return self._from_w(re, im) * self.alt
 
 
 def auto_bins(n_movable: int) -> int:
@@ -97,8 +48,8 @@ class ElectroDensity:
     """Bin grid over the core with fixed obstacles; density energy, gradient and overflow."""
 
     def __init__(self, core, nbx: int, nby: int, target: float, fixed_boxes: np.ndarray,
-                 device: torch.device, dtype: torch.dtype, kernel: str = "torch"):
-        self.kernel = kernel  # "numba": the stencils' scatter and gather by flow.placer.kernels (CPU)
+                 device: torch.device, dtype: torch.dtype, backend: str = "torch"):
+        self.backend = backend  # "numba": the stencils' scatter and gather by this module's kernels (CPU)
         self.xl, self.yl, self.xh, self.yh = (float(v) for v in core)
         self.nbx, self.nby = nbx, nby
         self.bw = (self.xh - self.xl) / nbx
@@ -214,9 +165,7 @@ class ElectroDensity:
             g.ar0y, g.ar1y = b.to(dt).view(-1, 1), (b + 1).to(dt).view(-1, 1)
             self._g.append(g)
             self.groups.append((idx, g.kx, g.ky, bool(fill_np[sel[0]])))
-        if self.kernel == "numba":
-            from flow.placer.kernels import origin_scratch
-
+        if self.backend == "numba":
             self._nodes = self._node_arrays(swb, shb, w, h, kx, ky, fill_np)
             self._origins = origin_scratch(n)
 
@@ -319,7 +268,7 @@ class ElectroDensity:
 
     def energy_grad_v(self, v: torch.Tensor, energy: bool = False):
         """(energy or None, dD/dc (2 x N), map of the non-filler nodes) at centres v (2 x N)."""
-        if self.kernel == "numba":
+        if self.backend == "numba":
             return self._energy_grad_numba(v, energy)
         buf = torch.zeros(2 * self.region, dtype=v.dtype, device=self.device)
         st = []
@@ -338,8 +287,6 @@ class ElectroDensity:
 
     def _energy_grad_numba(self, v: torch.Tensor, energy: bool):
         """`energy_grad_v` with the stencils' scatter and gather in numba (same maps, same solve)."""
-        from flow.placer.kernels import density_gather, density_scatter
-
         vx, vy = v[0].contiguous().numpy(), v[1].contiguous().numpy()
         buf = np.zeros(2 * self.region, dtype=vx.dtype)
         org = self._origins
@@ -359,3 +306,129 @@ class ElectroDensity:
     def overflow(self, real_map: torch.Tensor, real_area: float) -> float:
         """Sum over bins of the movable area above the free capacity, over the movable area."""
         return float((real_map - self.capacity).clamp(min=0).sum()) / max(real_area, 1e-12)
+
+
+# ----- numba
+
+
+def _stencil_origin(j, vx, vy, c0x, c0y, sbx, sby, reg, ibx, iby, nbx, nby, pny):
+    """Node j's stencil: the fractions (fx, fy) of its stretched box's lower-left within its first bin,
+    its far ends (ex, ey) in bins from that bin, and the flat index of that bin in the padded grid."""
+    tx = vx[j] * ibx - c0x[j]
+    ty = vy[j] * iby - c0y[j]
+    ix = min(max(math.floor(tx), -1.0), nbx)
+    iy = min(max(math.floor(ty), -1.0), nby)
+    fx, fy = tx - ix, ty - iy
+    return fx, fy, fx + sbx[j], fy + sby[j], reg[j] + (int(ix) + 1) * pny + int(iy) + 1
+
+
+stencil_origin = kernel(_stencil_origin, inline=True)
+
+
+BUCKET = 1024  # flat bins per bucket of the scatter's load balance
+
+
+def _density_origins(vx, vy, c0x, c0y, sbx, sby, reg, kx, ky, ibx, iby, nbx, nby, pny, ofx, ofy, oex, oey,
+                     obase, load):
+    """Every node's `stencil_origin` into ofx..obase, on the threads; load[c, q]: the stencil bins of
+    chunk c's nodes whose first bin lies in bucket q (the scatter splits the grid by it)."""
+    n = len(vx)
+    for c in prange(CHUNKS):
+        load[c, :] = 0
+        for j in range(c * n // CHUNKS, (c + 1) * n // CHUNKS):
+            fx, fy, ex, ey, base = stencil_origin(j, vx, vy, c0x, c0y, sbx, sby, reg, ibx, iby, nbx, nby, pny)
+            ofx[j] = fx
+            ofy[j] = fy
+            oex[j] = ex
+            oey[j] = ey
+            obase[j] = base
+            load[c, base // BUCKET] += kx[j] * ky[j]
+
+
+def _grid_parts(load, parts):
+    """Flat-bin bounds of `parts` consecutive ranges of about equal load (bucket-aligned)."""
+    per = load.sum(axis=0)
+    total = per.sum()
+    bounds = np.empty(parts + 1, np.int64)
+    bounds[0] = 0
+    acc = 0
+    p = 1
+    for q in range(len(per)):
+        acc += per[q]
+        while p < parts and acc * parts >= p * total:
+            bounds[p] = (q + 1) * BUCKET
+            p += 1
+    for r in range(p, parts + 1):
+        bounds[r] = len(per) * BUCKET
+    return bounds
+
+
+def _density_scatter(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx, nby, pny, buf, ofx, ofy, oex,
+                     oey, obase, parts):
+    """Add each node's stretched-box overlap with the bins of its kx x ky stencil into `buf` (the padded
+    flat grids of `ElectroDensity`; `reg`: its map's offset). Each thread owns a range
+    of the bins and adds into it node by node in node order, so every bin gets the one-thread pass's sum,
+    bit for bit, at every thread count; ofx..obase: scratch for the nodes' stencil origins; `parts`: the
+    threads."""
+    load = np.empty((CHUNKS, (len(buf) + BUCKET - 1) // BUCKET + 1), np.int64)
+    _density_origins_c(vx, vy, c0x, c0y, sbx, sby, reg, kx, ky, ibx, iby, nbx, nby, pny, ofx, ofy, oex, oey,
+                       obase, load)
+    bounds = _grid_parts(load, parts)
+    for p in prange(parts):
+        lo, hi = bounds[p], bounds[p + 1]
+        for j in range(len(vx)):
+            base = obase[j]
+            if base >= hi or base + (kx[j] - 1) * pny + ky[j] <= lo:
+                continue
+            fx, fy, ex, ey = ofx[j], ofy[j], oex[j], oey[j]
+            for a in range(max(0, (lo - base - ky[j]) // pny + 1), min(kx[j], (hi - base + pny - 1) // pny)):
+                ox = min(a + 1.0, ex) - max(a * 1.0, fx)
+                if ox <= 0:
+                    continue
+                ox *= sa[j]
+                col = base + a * pny
+                for b in range(max(0, lo - col), min(ky[j], hi - col)):
+                    oy = min(b + 1.0, ey) - max(b * 1.0, fy)
+                    if oy > 0:
+                        buf[col + b] += ox * oy
+
+
+def _density_gather(sa, kx, ky, pny, fxb, fyb, gx, gy, ofx, ofy, oex, oey, obase):
+    """Minus the overlap-weighted field over each node's stencil (the density gradient), node by node on
+    the threads, at the stencil origins the scatter left in ofx..obase."""
+    for j in prange(len(gx)):
+        fx, fy, ex, ey, base = ofx[j], ofy[j], oex[j], oey[j], obase[j]
+        sx = 0.0
+        sy = 0.0
+        for a in range(kx[j]):
+            ox = min(a + 1.0, ex) - max(a * 1.0, fx)
+            if ox <= 0:
+                continue
+            ox *= sa[j]
+            for b in range(ky[j]):
+                oy = min(b + 1.0, ey) - max(b * 1.0, fy)
+                if oy > 0:
+                    k = base + a * pny + b
+                    sx += ox * oy * fxb[k]
+                    sy += ox * oy * fyb[k]
+        gx[j] = -sx
+        gy[j] = -sy
+
+
+def origin_scratch(n: int) -> tuple[np.ndarray, ...]:
+    """The scatter's per-node stencil origins (fx, fy, ex, ey, flat base), read again by the gather."""
+    return tuple(np.empty(n) for _ in range(4)) + (np.empty(n, np.int64),)
+
+
+_density_origins_c = kernel(_density_origins, parallel=True)
+_grid_parts = kernel(_grid_parts)
+_density_scatter_c = kernel(_density_scatter, parallel=True)
+
+
+def density_scatter(*args) -> None:
+    """`_density_scatter` on numba's threads (its bins split into as many ranges)."""
+    _density_scatter_c(*args, thread_count())
+
+
+density_gather = kernel(_density_gather, parallel=True)
+

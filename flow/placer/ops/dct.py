@@ -1,0 +1,69 @@
+"""The spectral transforms of the density operator's Poisson solve (torch): DCT-II and the cosine and sine
+syntheses by one real FFT of length n each (Makhoul), and their reference versions by complex FFTs of
+length 2n (tests/placer/test_operators.py holds both to the dense matrices)."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+
+def _dct(x: torch.Tensor) -> torch.Tensor:
+    """DCT-II along the last dim: X_u = sum_i x_i cos(pi u (2i+1) / 2N) (reference version)."""
+    n = x.shape[-1]
+    f = torch.fft.fft(x, n=2 * n)[..., :n]
+    k = torch.arange(n, device=x.device, dtype=x.dtype)
+    w = torch.polar(torch.ones_like(k), -math.pi * k / (2 * n))
+    return (f * w).real
+
+
+def _synth(a: torch.Tensor, sine: bool) -> torch.Tensor:
+    """y_i = sum_u a_u cos (or sin) (pi u (2i+1) / 2N) along the last dim (reference version)."""
+    n = a.shape[-1]
+    k = torch.arange(n, device=a.device, dtype=a.dtype)
+    z = a * torch.polar(torch.ones_like(k), math.pi * k / (2 * n))
+    y = torch.fft.ifft(z, n=2 * n)[..., :n] * (2 * n)
+    return y.imag if sine else y.real
+
+
+class Spectral1D:
+    """DCT-II, cosine and sine synthesis along the last dim of length n (even) by one real FFT of
+    length n each (Makhoul): v = x reordered (even samples, then odd ones reversed)."""
+
+    def __init__(self, n: int, device: torch.device, dtype: torch.dtype):
+        if n % 2:
+            raise ValueError("Spectral1D needs an even length")
+        self.n, self.h = n, n // 2
+        cd = torch.complex128 if dtype == torch.float64 else torch.complex64
+        k = torch.arange(self.h + 1, dtype=torch.float64, device=device)
+        self.tw_f = torch.polar(torch.ones_like(k), -math.pi * k / (2 * n)).to(cd)
+        tb = torch.polar(torch.ones_like(k), math.pi * k / (2 * n)) * (n / 2)
+        tb[0] = tb[0] * 2
+        self.tw_b = tb.to(cd)
+        self.perm = torch.cat([torch.arange(0, n, 2, device=device), torch.arange(n - 1, 0, -2, device=device)])
+        self.iperm = torch.argsort(self.perm)
+        self.alt = torch.tensor([1.0, -1.0], dtype=dtype, device=device).repeat(self.h)
+
+    def dct(self, x: torch.Tensor) -> torch.Tensor:
+        """X_u = sum_i x_i cos(pi u (2i+1) / 2n)."""
+        z = torch.fft.rfft(x.index_select(-1, self.perm)) * self.tw_f
+        return torch.cat([z.real, z.imag[..., 1 : self.h].flip(-1).neg()], -1)
+
+    def _from_w(self, re: torch.Tensor, im: torch.Tensor) -> torch.Tensor:
+        v = torch.fft.irfft(torch.complex(re, im) * self.tw_b, n=self.n)
+        return v.index_select(-1, self.iperm)
+
+    def cos_synth(self, a: torch.Tensor) -> torch.Tensor:
+        """y_i = sum_u a_u cos(pi u (2i+1) / 2n)."""
+        h = self.h
+        im = torch.cat([torch.zeros_like(a[..., :1]), a[..., h:].flip(-1).neg()], -1)
+        return self._from_w(a[..., : h + 1].contiguous(), im)
+
+    def sin_synth(self, a: torch.Tensor) -> torch.Tensor:
+        """y_i = sum_u a_u sin(pi u (2i+1) / 2n) = (-1)^i cos_synth(b), b_0 = 0, b_u = a_{n-u}."""
+        h = self.h
+        z = torch.zeros_like(a[..., :1])
+        re = torch.cat([z, a[..., h:].flip(-1)], -1)
+        im = torch.cat([z, a[..., 1 : h + 1].neg()], -1)
+        return self._from_w(re, im) * self.alt
