@@ -115,9 +115,14 @@ def test_ablation_guidance_end_to_end(bb3, tmp_path):
     assert "| bigblue3 | no guidance | 1 |" in md and "305.70 ± 8.00" in md and "108.10" in md and "+1147.4" in md
     assert r"\begin{tabular}" in res.paths["tex"].read_text()
     seeds = pd.read_csv(res.paths["seeds"])
+    import numba
+
+    from flow.placer.threads import resolve_threads
+
+    threads = min(resolve_threads(0), numba.config.NUMBA_NUM_THREADS)  # --threads 0: every core, in-process
     for r in seeds.itertuples():
         assert Path(r.folder) == seed_dir(tmp_path / "runs", r.design, r.method, r.seed)
-        assert r.cpu_sample >= 0 and r.load1_sample >= 0 and r.threads_sample == 1
+        assert r.cpu_sample >= 0 and r.load1_sample >= 0 and r.threads_sample == threads
     resolved = json.loads(res.paths["json"].read_text())
     assert resolved["runs"] == str((tmp_path / "runs").resolve()) and len(resolved["cells"]) == 4
     again = run_preset(p, [("bigblue3", str(bb3))], _base(tmp_path), choice, out, Training(), progress=False)

@@ -108,7 +108,9 @@ def _dreamplace_rudy():
 
 @pytest.mark.parametrize("which", ["ibm01", "adaptec1_like"])
 def test_agrees_with_dreamplaces_rudy_operator(which, ibm01, tmp_path):
-    """Parameters map as: num_bins_x/y = bins, unit_*_capacity = tracks / row height, net weights 1, no
+    """Parameters map as (dreamplace/ops/rudy/rudy.py at the pinned commit: Rudy(netpin_start, flat_netpin,
+    net_weights, xl, xh, yl, yh, num_bins_x, num_bins_y, unit_horizontal_capacity, unit_vertical_capacity,
+    deterministic_flag)): num_bins_x/y = bins, unit_*_capacity = tracks / row height, net weights 1, no
     macro blockage (DREAMPlace's operator has none); its CPU kernel measures bins from the origin, so the
     core is shifted to (0, 0) first."""
     import torch
@@ -126,15 +128,33 @@ def test_agrees_with_dreamplaces_rudy_operator(which, ibm01, tmp_path):
     px, py = pin_positions(d)
     xl, yl, xh, yh = d.core
     px, py = px - xl, py - yl
+    start, pins = _nets_with_area(px, py, d.net_start)
     nb, tracks = 64, 20.0
     unit = tracks / d.rows.row_height
-    op = Rudy(torch.from_numpy(d.net_start.astype(np.int32)), torch.arange(d.num_pins, dtype=torch.int32),
-              torch.ones(d.num_nets, dtype=torch.float64), 0.0, xh - xl, 0.0, yh - yl, nb, nb, unit, unit)
+    op = Rudy(torch.from_numpy(start.astype(np.int32)), torch.from_numpy(pins.astype(np.int32)),
+              torch.ones(len(start) - 1, dtype=torch.float64), 0.0, xh - xl, 0.0, yh - yl, nb, nb, unit, unit,
+              1)  # deterministic_flag
     theirs = op(torch.from_numpy(np.concatenate([px, py]))).numpy()
-    h, v = rudy_demand(px, py, d.net_start, (0.0, 0.0, xh - xl, yh - yl), nb, nb)
+    h, v = rudy_demand(px[pins], py[pins], start, (0.0, 0.0, xh - xl, yh - yl), nb, nb)
     area = (xh - xl) * (yh - yl) / nb**2
     ours = np.maximum(h, v) / (unit * area)
-    assert np.allclose(ours, theirs, rtol=1e-6, atol=1e-9)
+    # ours divides by the extent + 1e-6 (TOLERANCE), DREAMPlace's by the extent + machine epsilon
+    assert np.allclose(ours, theirs, rtol=1e-5, atol=1e-9)
+
+
+def _nets_with_area(px: np.ndarray, py: np.ndarray, net_start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The CSR (start, pin ids) of the nets whose pins span a box of positive width and height: a net whose
+    pins line up exactly has no demand across it in DREAMPlace's operator (its overlap with every bin is 0),
+    where ours counts the straight wire (its extent + TOLERANCE), so those nets are left out of the match."""
+    s = net_start[:-1]
+    live = np.diff(net_start) >= 1
+    wide = np.zeros(len(s), bool)
+    ss = s[live]
+    wide[live] = ((np.maximum.reduceat(px, ss) > np.minimum.reduceat(px, ss))
+                  & (np.maximum.reduceat(py, ss) > np.minimum.reduceat(py, ss)))
+    deg = np.diff(net_start)[wide]
+    pins = np.concatenate([np.arange(a, b) for a, b in zip(s[wide], net_start[1:][wide], strict=True)])
+    return np.concatenate([[0], np.cumsum(deg)]), pins
 
 
 def test_table_has_a_congestion_column_and_the_report_a_map(tmp_path):

@@ -21,7 +21,7 @@ import torch
 
 from flow.errors import FlowError
 from flow.placer.netlist import PlaceNetlist
-from flow.placer.ops.jit import CHUNKS, kernel, prange
+from flow.placer.ops.jit import CHUNKS, kernel, prange, thread_count
 
 
 def _seg_max(v: torch.Tensor, seg: torch.Tensor, n: int, lengths: torch.Tensor | None = None) -> torch.Tensor:
@@ -163,23 +163,82 @@ def _wa_flat_grad(allc, slot, off, start, weight, inv, grad, slot_ptr, slot_pins
 wa_flat_grad = kernel(_wa_flat_grad, parallel=True)
 
 
+def _wa_flat_grad_serial(allc, slot, off, start, weight, inv, grad, pv, pa, pb):
+    """`_wa_flat_grad` on one thread in one pass: each net's gradient added into `grad` (zeros on entry)
+    as it is computed, the sums in the same order, so the same bits, without the per-pin buffer and the
+    slots' second pass (at 1 thread that kernel costs 1.4x this one: the adaptec1-like design, 61 against
+    44 ms). pv, pa, pb: scratch of the largest net's size."""
+    val = 0.0
+    span = 0.0
+    for k in range(len(start) - 1):
+        a, b = start[k], start[k + 1]
+        m = b - a
+        if m < 1:
+            continue
+        mx = -math.inf
+        mn = math.inf
+        for t in range(m):
+            v = allc[slot[a + t]] + off[a + t]
+            pv[t] = v
+            mx = max(mx, v)
+            mn = min(mn, v)
+        sa = 0.0
+        sb = 0.0
+        xa = 0.0
+        xb = 0.0
+        # exp((mn - v) / gamma) = exp((mn - mx) / gamma) / exp((v - mx) / gamma): one exponential per
+        # pin, where the quotient cannot overflow (every exp((v - mx) / gamma) above e^-500)
+        wide = (mx - mn) * inv > 500.0
+        e_span = math.exp((mn - mx) * inv)
+        for t in range(m):
+            v = pv[t]
+            ea = math.exp((v - mx) * inv)
+            eb = math.exp((mn - v) * inv) if wide else e_span / ea
+            pa[t] = ea
+            pb[t] = eb
+            sa += ea
+            sb += eb
+            xa += v * ea
+            xb += v * eb
+        wp = xa / sa
+        wm = xb / sb
+        wk = weight[k]
+        val += wk * (wp - wm)
+        span += wk * (mx - mn)
+        ca = wk / sa
+        cb = wk / sb
+        for t in range(m):
+            v = pv[t]
+            grad[slot[a + t]] += pa[t] * ca * (1.0 + (v - wp) * inv) - pb[t] * cb * (1.0 - (v - wm) * inv)
+    return val, span
+
+
+wa_flat_grad_serial = kernel(_wa_flat_grad_serial)
+
+
 def scratch(start: np.ndarray, slot: np.ndarray, n_slots: int) -> tuple[np.ndarray, ...]:
-    """The kernel's fixed arrays: each slot's pins in pin order (CSR), the per-pin gradient and the per-net
-    terms."""
+    """The kernels' fixed arrays: each slot's pins in pin order (CSR), the per-pin gradient and the per-net
+    terms (the threaded kernel), then three of the largest net's size (the one-thread kernel)."""
     order = np.argsort(slot, kind="stable").astype(np.int64)
     ptr = np.zeros(n_slots + 1, dtype=np.int64)
     np.cumsum(np.bincount(slot, minlength=n_slots), out=ptr[1:])
     n_net = len(start) - 1
-    return ptr, order, np.empty(len(slot)), np.empty(n_net), np.empty(n_net)
+    size = int(np.diff(start).max(initial=1))
+    return (ptr, order, np.empty(len(slot)), np.empty(n_net), np.empty(n_net),
+            np.empty(size), np.empty(size), np.empty(size))
 
 
 def wa_grad(allc: np.ndarray, slot: np.ndarray, off: np.ndarray, start: np.ndarray, weight: np.ndarray,
             gamma: float, work: tuple | None = None) -> tuple[float, np.ndarray, float]:
     """(weighted WA, gradient per slot, weighted HPWL) of the flat x|y problem (see `_wa_flat_grad`);
     `work`: :func:`scratch` of (start, slot, len(allc)), made here when not given."""
-    grad = np.empty_like(allc)
     work = scratch(start, slot, len(allc)) if work is None else work
-    val, span = wa_flat_grad(allc, slot, off, start, weight, 1.0 / gamma, grad, *work)
+    if thread_count() == 1:
+        grad = np.zeros_like(allc)
+        val, span = wa_flat_grad_serial(allc, slot, off, start, weight, 1.0 / gamma, grad, *work[5:])
+    else:
+        grad = np.empty_like(allc)
+        val, span = wa_flat_grad(allc, slot, off, start, weight, 1.0 / gamma, grad, *work[:5])
     return float(val), grad, float(span)
 
 
