@@ -51,6 +51,14 @@ class CellNets:
         self.pair_w = self.weight[self.pair_net]
         self.pair_start = np.concatenate([[0], np.cumsum(np.bincount(self.pair_cell, minlength=len(cells)))])
 
+    def pairs_of(self, sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The (cell, net) pairs of the cell slots `sel`: their mask over the pairs, position in `sel`, net
+        and weight."""
+        pos = np.full(self.n_cells, -1, np.int64)
+        pos[sel] = np.arange(len(sel))
+        pk = pos[self.pair_cell] >= 0
+        return pk, pos[self.pair_cell[pk]], self.pair_net[pk], self.pair_w[pk]
+
     def pins_xy(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The pins' x and y with the nodes' lower-left corners at x, y."""
         return x[self.node] + self.ax, y[self.node] + self.ay

@@ -374,6 +374,43 @@ def _grid_parts(load, parts):
     return bounds
 
 
+def _scatter_node(fx, fy, ex, ey, base, saj, kxj, kyj, pny, buf, lo, hi):
+    """One node's stretched-box overlap with the bins of its kx x ky stencil (origin fx..base, see
+    `stencil_origin`) added into the bins lo:hi of `buf`."""
+    for a in range(max(0, (lo - base - kyj) // pny + 1), min(kxj, (hi - base + pny - 1) // pny)):
+        ox = min(a + 1.0, ex) - max(a * 1.0, fx)
+        if ox <= 0:
+            continue
+        ox *= saj
+        col = base + a * pny
+        for b in range(max(0, lo - col), min(kyj, hi - col)):
+            oy = min(b + 1.0, ey) - max(b * 1.0, fy)
+            if oy > 0:
+                buf[col + b] += ox * oy
+
+
+def _gather_node(fx, fy, ex, ey, base, saj, kxj, kyj, pny, fxb, fyb):
+    """The overlap-weighted field (x, y) over one node's stencil."""
+    sx = 0.0
+    sy = 0.0
+    for a in range(kxj):
+        ox = min(a + 1.0, ex) - max(a * 1.0, fx)
+        if ox <= 0:
+            continue
+        ox *= saj
+        for b in range(kyj):
+            oy = min(b + 1.0, ey) - max(b * 1.0, fy)
+            if oy > 0:
+                k = base + a * pny + b
+                sx += ox * oy * fxb[k]
+                sy += ox * oy * fyb[k]
+    return sx, sy
+
+
+_scatter_node = kernel(_scatter_node, inline=True)
+_gather_node = kernel(_gather_node, inline=True)
+
+
 def _density_scatter(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx, nby, pny, buf, ofx, ofy, oex,
                      oey, obase, parts):
     """Add each node's stretched-box overlap with the bins of its kx x ky stencil into `buf` (the padded
@@ -391,37 +428,14 @@ def _density_scatter(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx,
             base = obase[j]
             if base >= hi or base + (kx[j] - 1) * pny + ky[j] <= lo:
                 continue
-            fx, fy, ex, ey = ofx[j], ofy[j], oex[j], oey[j]
-            for a in range(max(0, (lo - base - ky[j]) // pny + 1), min(kx[j], (hi - base + pny - 1) // pny)):
-                ox = min(a + 1.0, ex) - max(a * 1.0, fx)
-                if ox <= 0:
-                    continue
-                ox *= sa[j]
-                col = base + a * pny
-                for b in range(max(0, lo - col), min(ky[j], hi - col)):
-                    oy = min(b + 1.0, ey) - max(b * 1.0, fy)
-                    if oy > 0:
-                        buf[col + b] += ox * oy
+            _scatter_node(ofx[j], ofy[j], oex[j], oey[j], base, sa[j], kx[j], ky[j], pny, buf, lo, hi)
 
 
 def _density_gather(sa, kx, ky, pny, fxb, fyb, gx, gy, ofx, ofy, oex, oey, obase):
     """Minus the overlap-weighted field over each node's stencil (the density gradient), node by node on
     the threads, at the stencil origins the scatter left in ofx..obase."""
     for j in prange(len(gx)):
-        fx, fy, ex, ey, base = ofx[j], ofy[j], oex[j], oey[j], obase[j]
-        sx = 0.0
-        sy = 0.0
-        for a in range(kx[j]):
-            ox = min(a + 1.0, ex) - max(a * 1.0, fx)
-            if ox <= 0:
-                continue
-            ox *= sa[j]
-            for b in range(ky[j]):
-                oy = min(b + 1.0, ey) - max(b * 1.0, fy)
-                if oy > 0:
-                    k = base + a * pny + b
-                    sx += ox * oy * fxb[k]
-                    sy += ox * oy * fyb[k]
+        sx, sy = _gather_node(ofx[j], ofy[j], oex[j], oey[j], obase[j], sa[j], kx[j], ky[j], pny, fxb, fyb)
         gx[j] = -sx
         gy[j] = -sy
 
@@ -449,34 +463,14 @@ def _density_scatter_serial(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, ib
     load balance: at 1 thread those cost 1.4x this, 27 against 19 ms on the adaptec1-like design)."""
     for j in range(len(vx)):
         fx, fy, ex, ey, base = stencil_origin(j, vx, vy, c0x, c0y, sbx, sby, reg, ibx, iby, nbx, nby, pny)
-        for a in range(kx[j]):
-            ox = min(a + 1.0, ex) - max(a * 1.0, fx)
-            if ox <= 0:
-                continue
-            ox *= sa[j]
-            for b in range(ky[j]):
-                oy = min(b + 1.0, ey) - max(b * 1.0, fy)
-                if oy > 0:
-                    buf[base + a * pny + b] += ox * oy
+        _scatter_node(fx, fy, ex, ey, base, sa[j], kx[j], ky[j], pny, buf, 0, len(buf))
 
 
 def _density_gather_serial(vx, vy, c0x, c0y, sbx, sby, sa, reg, kx, ky, ibx, iby, nbx, nby, pny, fxb, fyb, gx, gy):
     """`_density_gather` on one thread, its stencil origins computed again (the serial scatter keeps none)."""
     for j in range(len(vx)):
         fx, fy, ex, ey, base = stencil_origin(j, vx, vy, c0x, c0y, sbx, sby, reg, ibx, iby, nbx, nby, pny)
-        sx = 0.0
-        sy = 0.0
-        for a in range(kx[j]):
-            ox = min(a + 1.0, ex) - max(a * 1.0, fx)
-            if ox <= 0:
-                continue
-            ox *= sa[j]
-            for b in range(ky[j]):
-                oy = min(b + 1.0, ey) - max(b * 1.0, fy)
-                if oy > 0:
-                    k = base + a * pny + b
-                    sx += ox * oy * fxb[k]
-                    sy += ox * oy * fyb[k]
+        sx, sy = _gather_node(fx, fy, ex, ey, base, sa[j], kx[j], ky[j], pny, fxb, fyb)
         gx[j] = -sx
         gy[j] = -sy
 

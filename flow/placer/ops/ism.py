@@ -42,14 +42,6 @@ def slot_x(x, sl, sr, w, site, multi, w_slot=None):
     return np.where(fits, tx, x), fits
 
 
-def _members(nl: CellNets, sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The (cell, net) pairs of the members `sel`: their mask over the pairs, member, net and weight."""
-    cpos = np.full(nl.n_cells, -1, np.int64)
-    cpos[sel] = np.arange(len(sel))
-    pk = cpos[nl.pair_cell] >= 0
-    return pk, cpos[nl.pair_cell[pk]], nl.pair_net[pk], nl.pair_w[pk]
-
-
 def ism_cost_numpy(nl: CellNets, sel: np.ndarray, box: Box, xs: np.ndarray, ys: np.ndarray,
                    space: tuple[np.ndarray, np.ndarray], w: np.ndarray, site: float, multi: np.ndarray,
                    first_of: np.ndarray, length: np.ndarray, size: int) -> np.ndarray:
@@ -57,7 +49,7 @@ def ism_cost_numpy(nl: CellNets, sel: np.ndarray, box: Box, xs: np.ndarray, ys: 
     spaces) with i at slot j of its chunk (its x by `slot_x`; slots past the chunk: its first), the slot's y;
     `box`: the other pins' bbox per net."""
     lox, hix, loy, hiy = box
-    pk, m, pn, pw = _members(nl, sel)
+    pk, m, pn, pw = nl.pairs_of(sel)
     jpos = np.arange(size)
     cand = first_of[:, None] + np.where(jpos[None, :] < length[:, None], jpos[None, :], 0)
     tx, _ = slot_x(xs[cand], space[0][cand], space[1][cand], w[:, None], site, multi[:, None], w[cand])
@@ -73,7 +65,7 @@ def ism_cost_numba(nl: CellNets, sel: np.ndarray, box: Box, xs: np.ndarray, ys: 
                    first_of: np.ndarray, length: np.ndarray, size: int) -> np.ndarray:
     """`ism_cost_numpy` by the kernel."""
     lox, hix, loy, hiy = box
-    pk, m, pn, pw = _members(nl, sel)
+    pk, m, pn, pw = nl.pairs_of(sel)
     cost = np.zeros((len(sel), size))
     _ism_cost(m, pn, pw, lox, hix, loy, hiy, nl.pair_xmin[pk], nl.pair_xmax[pk], nl.pair_ymin[pk],
               nl.pair_ymax[pk], first_of[m], length[m], xs, ys, space[0], space[1], w, multi, site, cost)

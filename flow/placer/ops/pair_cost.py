@@ -13,15 +13,11 @@ from flow.placer.ops.jit import kernel, prange
 def pair_cost_numpy(nl: CellNets, cells_sel: np.ndarray, X: np.ndarray, Y: np.ndarray, lox: np.ndarray,
                     hix: np.ndarray, loy: np.ndarray, hiy: np.ndarray) -> np.ndarray:
     """HPWL of the nets of each selected cell slot with its lower-left at X, Y (n x k candidates)."""
-    pos = np.full(nl.n_cells, -1, np.int64)
-    pos[cells_sel] = np.arange(len(cells_sel))
-    pk = pos[nl.pair_cell] >= 0
-    j = pos[nl.pair_cell[pk]]
-    pn = nl.pair_net[pk]
+    pk, j, pn, pw = nl.pairs_of(cells_sel)
     xj, yj = X[j], Y[j]
     c = (span(lox[pn][:, None], hix[pn][:, None], xj + nl.pair_xmin[pk][:, None], xj + nl.pair_xmax[pk][:, None])
          + span(loy[pn][:, None], hiy[pn][:, None], yj + nl.pair_ymin[pk][:, None],
-                yj + nl.pair_ymax[pk][:, None])) * nl.pair_w[pk][:, None]
+                yj + nl.pair_ymax[pk][:, None])) * pw[:, None]
     return sum_rows(j, c, len(cells_sel))
 
 

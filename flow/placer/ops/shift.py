@@ -47,13 +47,9 @@ def median_numpy(nl: CellNets, sel: np.ndarray, lo_n: np.ndarray, hi_n: np.ndarr
 def gain_x_numpy(nl: CellNets, cells_sel: np.ndarray, old_x: np.ndarray, new_x: np.ndarray, lox: np.ndarray,
                  hix: np.ndarray) -> np.ndarray:
     """HPWL gain in x of moving each selected cell slot from old_x to new_x (others fixed)."""
-    pos = np.full(nl.n_cells, -1, np.int64)
-    pos[cells_sel] = np.arange(len(cells_sel))
-    pk = pos[nl.pair_cell] >= 0
-    j = pos[nl.pair_cell[pk]]
-    pn = nl.pair_net[pk]
+    pk, j, pn, pw = nl.pairs_of(cells_sel)
     lo, hi = lox[pn], hix[pn]
-    omin, omax, pw = nl.pair_xmin[pk], nl.pair_xmax[pk], nl.pair_w[pk]
+    omin, omax = nl.pair_xmin[pk], nl.pair_xmax[pk]
     before = span(lo, hi, old_x[j] + omin, old_x[j] + omax) * pw
     after = span(lo, hi, new_x[j] + omin, new_x[j] + omax) * pw
     return np.bincount(j, weights=before - after, minlength=len(cells_sel))

@@ -83,10 +83,9 @@ def wa_wirelength_pins(p: torch.Tensor, seg: torch.Tensor, n: int, gamma: float,
 # ----- numba
 
 
-def _wa_net(allc, slot, off, a, b, wk, inv, pv, pa, pb, pg):
-    """One net of `_wa_flat_grad` (pins a:b): writes each pin's dWA/dc into pg[a:b]; returns (weighted WA,
-    weighted HPWL). pv, pa, pb: scratch of at least the net's size."""
-    m = b - a
+def _wa_net_sums(allc, slot, off, a, m, inv, pv, pa, pb):
+    """One net's WA sums (pins a:a+m): its pin positions into pv and the two exponentials into pa / pb;
+    returns (max, min, WA+ centre, WA- centre, sum of pa, sum of pb)."""
     mx = -math.inf
     mn = math.inf
     for t in range(m):
@@ -112,13 +111,29 @@ def _wa_net(allc, slot, off, a, b, wk, inv, pv, pa, pb, pg):
         sb += eb
         xa += v * ea
         xb += v * eb
-    wp = xa / sa
-    wm = xb / sb
+    return mx, mn, xa / sa, xb / sb, sa, sb
+
+
+_wa_net_sums_c = kernel(_wa_net_sums, inline=True)
+
+
+def _wa_pin_grad(t, inv, pv, pa, pb, wp, wm, ca, cb):
+    """dWA/dc of pin t of the net whose sums `_wa_net_sums` left in pv, pa, pb."""
+    v = pv[t]
+    return pa[t] * ca * (1.0 + (v - wp) * inv) - pb[t] * cb * (1.0 - (v - wm) * inv)
+
+
+_wa_pin_grad_c = kernel(_wa_pin_grad, inline=True)
+
+
+def _wa_net(allc, slot, off, a, b, wk, inv, pv, pa, pb, pg):
+    """One net of `_wa_flat_grad` (pins a:b): writes each pin's dWA/dc into pg[a:b]; returns (weighted WA,
+    weighted HPWL). pv, pa, pb: scratch of at least the net's size."""
+    mx, mn, wp, wm, sa, sb = _wa_net_sums_c(allc, slot, off, a, b - a, inv, pv, pa, pb)
     ca = wk / sa
     cb = wk / sb
-    for t in range(m):
-        v = pv[t]
-        pg[a + t] = pa[t] * ca * (1.0 + (v - wp) * inv) - pb[t] * cb * (1.0 - (v - wm) * inv)
+    for t in range(b - a):
+        pg[a + t] = _wa_pin_grad_c(t, inv, pv, pa, pb, wp, wm, ca, cb)
     return wk * (wp - wm), wk * (mx - mn)
 
 
@@ -172,44 +187,16 @@ def _wa_flat_grad_serial(allc, slot, off, start, weight, inv, grad, pv, pa, pb):
     span = 0.0
     for k in range(len(start) - 1):
         a, b = start[k], start[k + 1]
-        m = b - a
-        if m < 1:
+        if b - a < 1:
             continue
-        mx = -math.inf
-        mn = math.inf
-        for t in range(m):
-            v = allc[slot[a + t]] + off[a + t]
-            pv[t] = v
-            mx = max(mx, v)
-            mn = min(mn, v)
-        sa = 0.0
-        sb = 0.0
-        xa = 0.0
-        xb = 0.0
-        # exp((mn - v) / gamma) = exp((mn - mx) / gamma) / exp((v - mx) / gamma): one exponential per
-        # pin, where the quotient cannot overflow (every exp((v - mx) / gamma) above e^-500)
-        wide = (mx - mn) * inv > 500.0
-        e_span = math.exp((mn - mx) * inv)
-        for t in range(m):
-            v = pv[t]
-            ea = math.exp((v - mx) * inv)
-            eb = math.exp((mn - v) * inv) if wide else e_span / ea
-            pa[t] = ea
-            pb[t] = eb
-            sa += ea
-            sb += eb
-            xa += v * ea
-            xb += v * eb
-        wp = xa / sa
-        wm = xb / sb
+        mx, mn, wp, wm, sa, sb = _wa_net_sums_c(allc, slot, off, a, b - a, inv, pv, pa, pb)
         wk = weight[k]
         val += wk * (wp - wm)
         span += wk * (mx - mn)
         ca = wk / sa
         cb = wk / sb
-        for t in range(m):
-            v = pv[t]
-            grad[slot[a + t]] += pa[t] * ca * (1.0 + (v - wp) * inv) - pb[t] * cb * (1.0 - (v - wm) * inv)
+        for t in range(b - a):
+            grad[slot[a + t]] += _wa_pin_grad_c(t, inv, pv, pa, pb, wp, wm, ca, cb)
     return val, span
 
 
