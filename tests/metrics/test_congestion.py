@@ -153,7 +153,7 @@ def _nets_with_area(px: np.ndarray, py: np.ndarray, net_start: np.ndarray) -> tu
     wide[live] = ((np.maximum.reduceat(px, ss) > np.minimum.reduceat(px, ss))
                   & (np.maximum.reduceat(py, ss) > np.minimum.reduceat(py, ss)))
     deg = np.diff(net_start)[wide]
-    pins = np.concatenate([np.arange(a, b) for a, b in zip(s[wide], net_start[1:][wide], strict=True)])
+    pins = np.flatnonzero(np.repeat(wide, np.diff(net_start)))
     return np.concatenate([[0], np.cumsum(deg)]), pins
 
 
