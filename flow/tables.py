@@ -185,7 +185,8 @@ def _context(summary: pd.DataFrame, latex: bool) -> dict:
                "repaired": r.repaired,
                "mean": _num(r.mean, scale, 3), "std": _num(r.std, scale, 3), "best": _num(r.best, scale, 3),
                "worst": _num(r.worst, scale, 3), "median": _num(r.median, scale, 3), "placer": r.placer,
-               "times": [_num(getattr(r, f"time_{st}_mean"), 1.0, 2) for st in STAGE_NAMES]}
+               "times": [_num(getattr(r, f"time_{st}_mean"), 1.0, 2) for st in STAGE_NAMES],
+               "ace_10": congestion_cell(getattr(r, "ace_10_mean", None), getattr(r, "ace_10_std", None))}
               for r in summary.itertuples()]
     placers = ", ".join(sorted({p for p in summary["placer"] if p and p != "-"})) or "-"
     return {"title": "HPWL comparison (shaped like the MacroDiff+ paper's Table 1)", "exponent": exponent,

@@ -38,7 +38,9 @@ from macrodiff.sampler import macro_overlap_pct
 DIRECT_COLUMNS = ("unguided", "macro-guidance-only")  # computed here, not flow runs
 # the flow columns are MACRODIFF_BENCH's (flow.presets.definitions), with their letter in the table
 FLOW_COLUMNS = {"macrodiff": "b", "macrodiff-paper": "b", "guidance-only": "c", "initial": "d",
-                "chipdiffusion": "e", "mixed": "f"}
+                "chipdiffusion": "e", "mixed": "f", "macrodiff-congestion": "b"}
+OPTIONAL_COLUMNS = ("macrodiff-congestion",)  # run only when asked for (--columns)
+DEFAULT_COLUMNS = (*DIRECT_COLUMNS, *(c for c in FLOW_COLUMNS if c not in OPTIONAL_COLUMNS))
 
 
 @dataclass
@@ -53,7 +55,7 @@ class BenchConfig:
     benchmarks: str | None = None
     device: str | None = None
     ckpt: str | None = None
-    columns: list[str] = field(default_factory=lambda: [*DIRECT_COLUMNS, *FLOW_COLUMNS])
+    columns: list[str] = field(default_factory=lambda: list(DEFAULT_COLUMNS))
     force: bool = False  # rerun the finished flow seeds too
 
 

@@ -95,6 +95,17 @@ class CellGuidanceConfig(StrictConfig):
     # the flat mode (clusters -1) returns the least-overflow iterate when the stop rule never held, as the
     # flow's mixed-size first leg does (flow.placer.global_place.GlobalPlacer.result)
     least_overflow: bool = True
+    # routability (off by default): rounds of DREAMPlace-style cell inflation (flow.placer.routability) by the
+    # RUDY congestion of the placement in progress, in the last leg: each round when the overflow first falls
+    # to congestion_overflow (DREAMPlace's node_area_adjust_overflow 0.15; at most 3 rounds there), its growth
+    # at most congestion_budget of the fillers' area then (DREAMPlace: 10 % of the whitespace); no further
+    # round once a round asks for less than 1 % of the cells' area (its route_area_adjust_stop_ratio).
+    # Figures in benchmarks/results/README.md (Routability beside HPWL)
+    congestion_rounds: int = 0
+    congestion_overflow: float = 0.15
+    congestion_exponent: float = 2.0
+    congestion_max_rate: float = 2.0
+    congestion_budget: float = 0.1
 
 
 class CellGuidance:
@@ -128,6 +139,9 @@ class CellGuidance:
             movable[cd.cluster_nodes] = True
             movable[c_nodes] = True
         self.placer = GlobalPlacer(c, start, movable, params, seed=seed, device=torch.device(device))
+        self.placed_design, self.placed_start = c, start  # the placer's netlist (for the congestion map)
+        self.inflations: list[dict] = []  # one entry per inflation round
+        self.area_ratio: np.ndarray | float = 1.0  # the std cells' density-area ratios so far
         # the flat netlist throughout places the macros in orientation N (their pins as N): keep N
         self.macros_in_n = cfg.clusters < 0
         self.macros: Selection = self.placer.select(c_nodes)
@@ -160,12 +174,17 @@ class CellGuidance:
             gp.move(self.macros, tx, ty)
         pull = self.pulls(tx, ty) if cfg.anchor > 0 or cfg.edge_pull > 0 else None
         t0 = time.process_time()
-        ran = gp.run(max(budget, 1), on_step=pull)  # a leg here has budget > 0 unless it is the last
+        if last and cfg.congestion_rounds > 0:
+            ran = self.run_inflating(max(budget, 1), pull)
+        else:
+            ran = gp.run(max(budget, 1), on_step=pull)  # a leg here has budget > 0 unless it is the last
         self.cpu["clustered_s"] = self.cpu.get("clustered_s", 0.0) + time.process_time() - t0
         flat_result = last and self.clustered is None and cfg.least_overflow  # as the flow's mixed-size first leg
         c = self.least_overflow_centres() if flat_result else gp.positions(self.macros)
         info = {"steps": ran, "iterations": gp.iterations, "overflow": round(gp.overflow, 4),
                 "clusters": self.clustered.num_clusters if self.clustered else 0}
+        if self.inflations:
+            info["inflation"] = self.inflations
         if last and cfg.flat_finish and self.clustered is not None:
             t0 = time.process_time()
             cx, cy, flat_its = self.finish_flat(c[0], c[1])
@@ -176,6 +195,57 @@ class CellGuidance:
         if last:
             self.summary = {**info, "cpu": {k: round(v, 3) for k, v in self.cpu.items()}}
         return self.from_core(c[0], c[1], x0), info
+
+    def run_inflating(self, budget: int, pull) -> int:
+        """The last leg with up to ``congestion_rounds`` inflation rounds: run until the overflow falls to
+        ``congestion_overflow``, inflate the cells by the congestion there, go on; returns the iterations."""
+        cfg, gp = self.config, self.placer
+        ran, rounds = 0, 0
+        while ran < budget:
+            trigger = rounds < cfg.congestion_rounds
+            ran += gp.run(budget - ran, on_step=self.until_overflow(pull) if trigger else pull)
+            if not trigger or gp.overflow > cfg.congestion_overflow or ran >= budget:
+                break
+            rounds += 1
+            if not self.inflate_congested(gp.iterations):
+                rounds = cfg.congestion_rounds  # the map asks for too little: no more rounds
+        return ran
+
+    def until_overflow(self, pull):
+        """``pull`` (may be None), then the leg ends once the overflow is at ``congestion_overflow``."""
+        limit, gp = self.config.congestion_overflow, self.placer
+
+        def step(ctrl: StepControl) -> None:
+            if pull is not None:
+                pull(ctrl)
+            if gp.overflow <= limit:
+                ctrl.stop()
+
+        return step
+
+    def inflate_congested(self, iteration: int) -> bool:
+        """One inflation round of the std cells (clusters) from the RUDY map of the placement now; False
+        when it asked for less than 1 % of their area (DREAMPlace's stop ratio)."""
+        from flow.metrics.congestion import congestion_maps
+        from flow.placer.routability import inflation
+
+        cfg, gp, d = self.config, self.placer, self.placed_design
+        mov = gp.select(gp.movable_nodes)
+        p = self.placed_start.copy()
+        c, size = gp.positions(mov), gp.sizes(mov)
+        p.x[mov.nodes], p.y[mov.nodes] = c[0] - 0.5 * size[0], c[1] - 0.5 * size[1]
+        maps = congestion_maps(d, p)
+        cells = np.setdiff1d(mov.nodes, self.macros.nodes)
+        sel = gp.select(cells)
+        cc, cs = gp.positions(sel), gp.sizes(sel)
+        area = cs[0] * cs[1] * self.area_ratio
+        inf = inflation(maps.congestion, maps.box, cc[0], cc[1], area, budget=cfg.congestion_budget * gp.spare_area,
+                        exponent=cfg.congestion_exponent, max_rate=cfg.congestion_max_rate)
+        gp.inflate(sel, inf.ratio)
+        self.area_ratio = self.area_ratio * inf.ratio
+        self.inflations.append({"iteration": iteration, "wanted": round(inf.wanted / area.sum(), 4),
+                                "granted": round(inf.granted / area.sum(), 4)})
+        return inf.wanted >= 0.01 * area.sum()
 
     def least_overflow_centres(self) -> np.ndarray:
         """The macros' centres at the placer's least-overflow iterate (GlobalPlacer.result's rule)."""

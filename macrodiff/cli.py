@@ -170,7 +170,8 @@ def _check_baselines(folder: str | None) -> None:
 @click.option("--mixed-seeds", default=1, show_default=True, help="Seeds of the mixed-size column (slow).")
 @click.option("--columns", default=None,
               help="Comma-separated subset of unguided,macro-guidance-only,macrodiff,macrodiff-paper,"
-                   "guidance-only,initial,chipdiffusion,mixed (default: all).")
+                   "guidance-only,initial,chipdiffusion,mixed, and macrodiff-congestion (macrodiff with "
+                   "congestion_rounds=3: only when named; default: all the others).")
 @click.option("--runs", default="runs/bench", show_default=True, type=click.Path(file_okay=False),
               help="Runs folder of the flow columns (resumable).")
 @click.option("--out", "out", default="runs/bench/macrodiff_bench.csv", show_default=True,
@@ -190,9 +191,9 @@ def bench_cmd(designs, seeds, mixed_seeds, columns, runs, out, placer, jobs, bas
 
     The flow columns are the preset macrodiff-bench run through the flow's grid planner: a seed with a
     finished metrics.json (same placer) is read back, not run again (--force reruns it)."""
-    from macrodiff.bench import DIRECT_COLUMNS, FLOW_COLUMNS, BenchConfig, run_bench
+    from macrodiff.bench import DEFAULT_COLUMNS, DIRECT_COLUMNS, FLOW_COLUMNS, BenchConfig, run_bench
 
-    cols = [c.strip() for c in columns.split(",")] if columns else [*DIRECT_COLUMNS, *FLOW_COLUMNS]
+    cols = [c.strip() for c in columns.split(",")] if columns else list(DEFAULT_COLUMNS)
     bad = set(cols) - {*DIRECT_COLUMNS, *FLOW_COLUMNS}
     if bad:
         raise click.BadParameter(f"unknown columns {sorted(bad)}", param_hint="--columns")

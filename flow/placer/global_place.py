@@ -79,6 +79,11 @@ class StepControl:
 
     def __init__(self, opt, iteration: int):
         self._opt, self.iteration = opt, iteration
+        self.stopped = False
+
+    def stop(self) -> None:
+        """End the leg after this iteration (the placer's state stays where this iteration left it)."""
+        self.stopped = True
 
     def centres(self, sel: Selection) -> torch.Tensor:
         """Centres [2, n] of the selected nodes (the placer's dtype and device)."""
@@ -103,12 +108,13 @@ class GlobalPlacer:
     positions; `lam_init` then sets the starting density weight (for a placement already spread).
 
     The hook API (what a method such as MacroDiff+ may use; nothing else of the placer's state is
-    public): :meth:`select` a subset of the movable nodes once, then read or set its centres
-    (:meth:`positions`, :meth:`move`) and sizes (:meth:`sizes`) between legs; ``run(n, on_step=hook)``
-    calls ``hook(StepControl)`` after every iteration, which may read the subset's centres and pull it
-    toward goals (:class:`StepControl`); :attr:`density_weight`, :attr:`overflow`, :attr:`hpwl` and
-    ``iterations`` say where the run stands; :func:`second_leg` goes on from a placement on another
-    netlist (declustered cells, legal macros) at a given density weight.
+    public): :meth:`select` a subset of the movable nodes (:attr:`movable_nodes`) once, then read or set
+    its centres (:meth:`positions`, :meth:`move`) and sizes (:meth:`sizes`) between legs, or grow its
+    density areas (:meth:`inflate`, routability-driven inflation); ``run(n, on_step=hook)`` calls
+    ``hook(StepControl)`` after every iteration, which may read the subset's centres, pull it toward goals
+    or end the leg (:class:`StepControl`); :attr:`density_weight`, :attr:`overflow`, :attr:`hpwl`,
+    :attr:`spare_area` and ``iterations`` say where the run stands; :func:`second_leg` goes on from a
+    placement on another netlist (declustered cells, legal macros) at a given density weight.
     """
 
     def __init__(self, design: Design, placement: Placement, movable: np.ndarray, params: PlacerParams, *,
@@ -150,6 +156,7 @@ class GlobalPlacer:
         w_all = torch.cat([nl.mov_w, torch.full((n_fill,), fw, dtype=dtype, device=device)])
         h_all = torch.cat([nl.mov_h, torch.full((n_fill,), fh, dtype=dtype, device=device)])
         dens.set_nodes(w_all, h_all, n_mov)
+        self.dens_w, self.dens_h = w_all, h_all  # the density sizes (:meth:`inflate` grows them)
         self.area_all = w_all * h_all
         self.pins_all = torch.cat([nl.mov_pins, torch.zeros(n_fill, dtype=dtype, device=device)])
         self.lo = torch.stack([xl + 0.5 * w_all, yl + 0.5 * h_all])
@@ -253,6 +260,36 @@ class GlobalPlacer:
         """Widths and heights [2, n] of the selected nodes (as this placer sees them: orientation N)."""
         return np.stack([self.w_np[sel.slots], self.h_np[sel.slots]])
 
+    def inflate(self, sel: Selection, ratio: np.ndarray) -> float:
+        """Multiply the selected nodes' density areas by ``ratio`` (>= 1 each; width and height by its
+        square root) before the next leg; the fillers' widths shrink by as much area, so the total charge
+        stays. Their real sizes (wirelength, bounds) do not change. The overflow is measured on the
+        inflated areas from here, so the least-overflow record restarts. Returns the area added."""
+        r = torch.as_tensor(np.sqrt(np.maximum(np.asarray(ratio, float), 1.0)), dtype=self.dtype, device=self.device)
+        w, h = self.dens_w.clone(), self.dens_h.clone()
+        grown = float(((r * r - 1.0) * w[sel.index] * h[sel.index]).sum())
+        w[sel.index] *= r
+        h[sel.index] *= r
+        fill = float((w[self.n_mov:] * h[self.n_mov:]).sum())
+        if fill > 0:
+            w[self.n_mov:] *= max(0.0, 1.0 - grown / fill)
+        self.dens.set_nodes(w, h, self.n_mov)
+        self.dens_w, self.dens_h = w, h
+        self.area_all = w * h
+        self.mov_area += grown
+        self.best, self.least = None, (math.inf, self.iterations)
+        return grown
+
+    @property
+    def movable_nodes(self) -> np.ndarray:
+        """The design nodes this placer moves (sorted)."""
+        return self.netlist.mov_idx
+
+    @property
+    def spare_area(self) -> float:
+        """The fillers' area: the room at the target density the movable nodes leave (0 without fillers)."""
+        return float(self.area_all[self.n_mov:].sum()) if self.n_mov else 0.0
+
     @property
     def device(self) -> torch.device:
         return self.netlist.mov_w.device
@@ -291,8 +328,9 @@ class GlobalPlacer:
             self.iterations = it = self.iterations + 1
             done += 1
             opt.step()
+            ctrl = StepControl(opt, it)
             if on_step is not None:
-                on_step(StepControl(opt, it))
+                on_step(ctrl)
             hp, ov = state["hpwl"], state["overflow"]
             if not math.isfinite(hp) or not math.isfinite(ov):
                 raise PlacementError(f"global placement diverged at iteration {it} (HPWL {hp}, overflow {ov})")
@@ -307,7 +345,7 @@ class GlobalPlacer:
                 self.best = (ov, opt.u.clone())
             if ov < self.least[0]:
                 self.least = (ov, it)
-            if ov <= p.stop_overflow and it >= p.min_iterations:
+            if ctrl.stopped or (ov <= p.stop_overflow and it >= p.min_iterations):
                 break
             if p.stall_iterations and self.least[0] < 0.5 and it - self.least[1] >= p.stall_iterations:
                 break  # stalled: the least-overflow iterate (under 0.3; else the last) is the result

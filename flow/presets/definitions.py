@@ -176,7 +176,9 @@ MACRODIFF_BENCH = Preset(
      Variant("chipdiffusion", CHIPDIFFUSION, note="(e) ChipDiffusion's published placement, where the baselines "
                                                     "folder has one"),
      Variant("mixed", "dreamplace-mixed", note="(f) one mixed-size placement run; its own seed count "
-                                               "(--mixed-seeds)")),
+                                               "(--mixed-seeds)"),
+     Variant("macrodiff-congestion", "macrodiff", tag="congestion", options={"congestion_rounds": 3},
+             note="(b) macrodiff with the routability option: 3 rounds of RUDY-driven cell inflation")),
     ("hpwl",), seeds=5, description="macro-level HPWL and overlap of each sample, final HPWL after the flow")
 
 

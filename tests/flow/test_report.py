@@ -79,6 +79,9 @@ def test_report_content(table_dir, report):
     pl = table_dir / "runs/adaptec1/initial" / f"seed{best}" / "01-sample.pl"
     assert f"<b>1. sample</b>: HPWL {hpwl(design, read_placement(pl, design)):,.0f}" in html
     assert f"initial: adaptec1 seed {best}" in html
+    # the per-method table has the congestion beside the HPWL: initial's top-10 % ACE, mean ± std of its seeds
+    ace = [s["congestion"]["ace_10"] for s in seeds]
+    assert "top-10 % ACE</th>" in html and f"<td>{np.mean(ace):.4f} ± {np.std(ace, ddof=1):.4f}</td>" in html
     # random ran without pictures: the report drew them from its placement files
     assert "drawn by the report from the seed's placement" in html
     # the failure with its reason, versions and input hashes

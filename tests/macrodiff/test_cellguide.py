@@ -143,3 +143,20 @@ def test_edge_pull_brings_big_macros_to_the_core_edge(small_design):
         gap[pull] = min(p.x[big] - xl, p.y[big] - yl, xh - p.x[big] - w[big], yh - p.y[big] - h[big])
     assert gap[0.0] > 0.1 * (xh - xl)  # without the pull it sits well inside the core
     assert gap[0.3] < 0.2 * gap[0.0]
+
+
+def test_cells_guidance_inflates_the_congested_cells(small_design):
+    """The routability option: inflation rounds in the last leg, each at the overflow trigger, each
+    granted at most its budget; the macros still come back inside the core at the stop rule."""
+    d = small_design
+    g, start = _random_start(d)
+    guide = make_guidance(d, g, "cells", seed=0, congestion_rounds=2, congestion_overflow=0.6, congestion_budget=0.05)
+    spare = guide.placer.spare_area
+    out = guide_from_random(g, guide, num_steps=2, generator=torch.Generator().manual_seed(0))
+    rounds = guide.summary["inflation"]
+    assert 1 <= len(rounds) <= 2
+    assert rounds[0]["granted"] > 0  # the clump at overflow 0.6 is congested
+    cells_area = float((d.width * d.height)[d.cell_mask & d.movable].sum())
+    assert rounds[0]["granted"] * cells_area <= 0.05 * spare * (1 + 1e-9)
+    assert out.positions.abs().max() <= 1.0
+    assert guide.placer.overflow <= guide.placer.params.stop_overflow

@@ -73,3 +73,34 @@ def test_second_leg_goes_on_from_the_given_positions():
     assert leg.density_weight == pytest.approx(gp.density_weight)
     sel = leg.select(np.flatnonzero(movable))
     assert np.allclose(leg.positions(sel)[0], p.x[movable] + 0.5 * d.width[movable], atol=1e-2)
+
+
+def test_a_hook_may_end_the_leg():
+    d, movable, gp = _setup()
+
+    def stop_at_5(ctrl):
+        if ctrl.iteration == 5:
+            ctrl.stop()
+
+    assert gp.run(50, on_step=stop_at_5) == 5
+    assert gp.iterations == 5
+    assert gp.run(3) == 3  # the next leg goes on from there
+
+
+def test_inflate_grows_the_density_area_the_fillers_give_back():
+    d, movable, gp = _setup()
+    gp.run(20)
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    sel = gp.select(cells)
+    total, spare = float(gp.area_all.sum()), gp.spare_area
+    ratio = np.where(np.arange(len(cells)) % 2 == 0, 2.0, 1.0)
+    grown = gp.inflate(sel, ratio)
+    assert grown == pytest.approx(float((d.width[cells] * d.height[cells])[::2].sum()), rel=1e-6)
+    assert float(gp.area_all.sum()) == pytest.approx(total, rel=1e-6)  # the total charge stays
+    assert gp.spare_area == pytest.approx(spare - grown, rel=1e-6)
+    assert np.allclose(gp.sizes(sel), np.stack([d.width[cells], d.height[cells]]))  # the real sizes stay
+    before = gp.overflow
+    gp.run(5)
+    assert gp.overflow >= 0 and np.isfinite(before)
+    ratio_again = np.full(len(cells), 1.5)
+    assert gp.inflate(sel, ratio_again) == pytest.approx(0.5 * float((gp.area_all[sel.index]).sum()) / 1.5, rel=1e-6)
