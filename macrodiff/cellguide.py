@@ -98,14 +98,16 @@ class CellGuidanceConfig(StrictConfig):
     # routability (off by default): rounds of DREAMPlace-style cell inflation (flow.placer.routability) by the
     # RUDY congestion of the placement in progress, in the last leg: each round when the overflow first falls
     # to congestion_overflow (DREAMPlace's node_area_adjust_overflow 0.15; at most 3 rounds there), its growth
-    # at most congestion_budget of the fillers' area then (DREAMPlace: 10 % of the whitespace); no further
-    # round once a round asks for less than 1 % of the cells' area (its route_area_adjust_stop_ratio).
+    # at most congestion_budget of the fillers' area then (DREAMPlace: 10 % of the whitespace); none (and no
+    # further round) when the map asks for less than 1 % of the cells' area (its route_area_adjust_stop_ratio),
+    # and then the leg goes on undisturbed.
     # Figures in benchmarks/results/README.md (Routability beside HPWL)
     congestion_rounds: int = 0
     congestion_overflow: float = 0.15
     congestion_exponent: float = 2.0
     congestion_max_rate: float = 2.0
     congestion_budget: float = 0.1
+    congestion_tracks: float = 20.0  # routing tracks per row height and direction (flow.metrics.congestion)
 
 
 class CellGuidance:
@@ -197,55 +199,65 @@ class CellGuidance:
         return self.from_core(c[0], c[1], x0), info
 
     def run_inflating(self, budget: int, pull) -> int:
-        """The last leg with up to ``congestion_rounds`` inflation rounds: run until the overflow falls to
-        ``congestion_overflow``, inflate the cells by the congestion there, go on; returns the iterations."""
-        cfg, gp = self.config, self.placer
-        ran, rounds = 0, 0
+        """The last leg with up to ``congestion_rounds`` inflation rounds. Once the overflow falls to
+        ``congestion_overflow`` the RUDY map of the placement there is read: when it asks for 1 % of the
+        cells' area or more (DREAMPlace's stop ratio) the leg ends, the cells inflate and the next leg goes
+        on; else no round follows and the leg goes on as it was, so a design without congested g-cells is
+        placed as without the option. Returns the iterations."""
+        gp, ran = self.placer, 0
+        self.pending, self.checks_done = None, False
         while ran < budget:
-            trigger = rounds < cfg.congestion_rounds
-            ran += gp.run(budget - ran, on_step=self.until_overflow(pull) if trigger else pull)
-            if not trigger or gp.overflow > cfg.congestion_overflow or ran >= budget:
+            armed = len(self.inflations) < self.config.congestion_rounds and not self.checks_done
+            ran += gp.run(budget - ran, on_step=self.inflation_check(pull) if armed else pull)
+            if self.pending is None:
                 break
-            rounds += 1
-            if not self.inflate_congested(gp.iterations):
-                rounds = cfg.congestion_rounds  # the map asks for too little: no more rounds
+            gp.inflate(*self.pending)
+            self.pending = None
         return ran
 
-    def until_overflow(self, pull):
-        """``pull`` (may be None), then the leg ends once the overflow is at ``congestion_overflow``."""
-        limit, gp = self.config.congestion_overflow, self.placer
+    def inflation_check(self, pull):
+        """``pull`` (may be None), then at the overflow trigger one check of the congestion map; a round
+        it grants ends the leg (:meth:`run_inflating` applies it)."""
+        cfg, gp = self.config, self.placer
 
         def step(ctrl: StepControl) -> None:
             if pull is not None:
                 pull(ctrl)
-            if gp.overflow <= limit:
+            if self.checks_done or gp.overflow > cfg.congestion_overflow:
+                return
+            sel, ratio, wanted, granted = self.congested_inflation(ctrl)
+            applied = wanted >= 0.01
+            self.inflations.append({"iteration": ctrl.iteration, "wanted": round(wanted, 4),
+                                    "granted": round(granted if applied else 0.0, 4)})
+            if applied:
+                self.pending = (sel, ratio)
+                self.area_ratio = self.area_ratio * ratio
                 ctrl.stop()
+            else:
+                self.checks_done = True
 
         return step
 
-    def inflate_congested(self, iteration: int) -> bool:
-        """One inflation round of the std cells (clusters) from the RUDY map of the placement now; False
-        when it asked for less than 1 % of their area (DREAMPlace's stop ratio)."""
+    def congested_inflation(self, ctrl: StepControl):
+        """The std cells (clusters) and their area ratios from the RUDY map of the placement at this
+        iteration (flow.placer.routability), with what they asked for and got, as shares of their area."""
         from flow.metrics.congestion import congestion_maps
         from flow.placer.routability import inflation
 
-        cfg, gp, d = self.config, self.placer, self.placed_design
+        cfg, gp = self.config, self.placer
         mov = gp.select(gp.movable_nodes)
         p = self.placed_start.copy()
-        c, size = gp.positions(mov), gp.sizes(mov)
+        c, size = ctrl.centres(mov).detach().cpu().double().numpy(), gp.sizes(mov)
         p.x[mov.nodes], p.y[mov.nodes] = c[0] - 0.5 * size[0], c[1] - 0.5 * size[1]
-        maps = congestion_maps(d, p)
-        cells = np.setdiff1d(mov.nodes, self.macros.nodes)
-        sel = gp.select(cells)
-        cc, cs = gp.positions(sel), gp.sizes(sel)
-        area = cs[0] * cs[1] * self.area_ratio
-        inf = inflation(maps.congestion, maps.box, cc[0], cc[1], area, budget=cfg.congestion_budget * gp.spare_area,
-                        exponent=cfg.congestion_exponent, max_rate=cfg.congestion_max_rate)
-        gp.inflate(sel, inf.ratio)
-        self.area_ratio = self.area_ratio * inf.ratio
-        self.inflations.append({"iteration": iteration, "wanted": round(inf.wanted / area.sum(), 4),
-                                "granted": round(inf.granted / area.sum(), 4)})
-        return inf.wanted >= 0.01 * area.sum()
+        maps = congestion_maps(self.placed_design, p, tracks=cfg.congestion_tracks)
+        cells = ~np.isin(mov.nodes, self.macros.nodes)
+        sel = gp.select(mov.nodes[cells])
+        area = size[0, cells] * size[1, cells] * self.area_ratio
+        inf = inflation(maps.congestion, maps.box, c[0, cells], c[1, cells], area,
+                        budget=cfg.congestion_budget * gp.spare_area, exponent=cfg.congestion_exponent,
+                        max_rate=cfg.congestion_max_rate)
+        total = float(area.sum())
+        return sel, inf.ratio, inf.wanted / total, inf.granted / total
 
     def least_overflow_centres(self) -> np.ndarray:
         """The macros' centres at the placer's least-overflow iterate (GlobalPlacer.result's rule)."""

@@ -158,6 +158,7 @@ class GlobalPlacer:
         dens.set_nodes(w_all, h_all, n_mov)
         self.dens_w, self.dens_h = w_all, h_all  # the density sizes (:meth:`inflate` grows them)
         self.area_all = w_all * h_all
+        self.pre_area = self.preconditioner_area(self.area_all)
         self.pins_all = torch.cat([nl.mov_pins, torch.zeros(n_fill, dtype=dtype, device=device)])
         self.lo = torch.stack([xl + 0.5 * w_all, yl + 0.5 * h_all])
         self.hi = torch.maximum(torch.stack([xh - 0.5 * w_all, yh - 0.5 * h_all]), self.lo)
@@ -211,6 +212,10 @@ class GlobalPlacer:
         raise PlacementError(f"movable area {self.mov_area:.6g} exceeds target density x free area "
                              f"{room:.6g}: no placement can meet the density target")
 
+    def preconditioner_area(self, area: torch.Tensor) -> torch.Tensor:
+        """The preconditioner's density term per node before the weight (``precond_density``)."""
+        return area / self.dens.bin_area if self.params.precond_density == "charge" else area
+
     def project(self, v: torch.Tensor) -> torch.Tensor:
         return torch.minimum(torch.maximum(v, self.lo), self.hi)
 
@@ -225,7 +230,7 @@ class GlobalPlacer:
         g = gd.mul_(lam)
         g[0, : self.n_mov] += gwx
         g[1, : self.n_mov] += gwy
-        pre = torch.add(self.pins_all, self.area_all, alpha=lam).clamp_(min=1.0)
+        pre = torch.add(self.pins_all, self.pre_area, alpha=lam).clamp_(min=1.0)
         self.state["hpwl"] = hp
         self.state["overflow"] = self.dens.overflow(mreal, self.mov_area)
         return g.div_(pre)
@@ -276,6 +281,7 @@ class GlobalPlacer:
         self.dens.set_nodes(w, h, self.n_mov)
         self.dens_w, self.dens_h = w, h
         self.area_all = w * h
+        self.pre_area = self.preconditioner_area(self.area_all)
         self.mov_area += grown
         self.best, self.least = None, (math.inf, self.iterations)
         return grown

@@ -48,6 +48,10 @@ class PlacerParams(StrictConfig):
     # "dreamplace" (DREAMPlace 4.x PlaceObj): mu_upper * clamp(mu_upper^(-dh/ref_hpwl), mu_lower, mu_upper);
     # either way the weight never falls below its start (flow.placer.global_place.GlobalPlacer.run)
     mu_rule: str = "replace"
+    # the density term of the Jacobi preconditioner (grad / (pins + lambda * a)): "area": a is each node's
+    # area; "charge": its charge as the density gradient counts it (area / bin area), DREAMPlace's balance of
+    # the two terms in this placer's units (DREAMPlace's density weight is the bin area times smaller)
+    precond_density: str = "area"
     ignore_net_degree: int = 100
     init_noise: float = 0.001  # std of the centre init, fraction of the core size
     enable_fillers: bool = True
@@ -135,7 +139,7 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "mixed_density_weight_factor": (0.0, INF, True), "mixed_macro_halo": (0.0, 16.0, False),
 }
 CHOICES: dict[str, tuple[str, ...]] = {
-    "mu_rule": ("replace", "dreamplace"), "kernels": ("auto", "numba", "torch"),
+    "mu_rule": ("replace", "dreamplace"), "precond_density": ("area", "charge"), "kernels": ("auto", "numba", "torch"),
     "lg_cost": ("quadratic", "displacement"), "lg_order": ("best", "center", "left"),
     "dtype": ("float32", "float64"),
 }

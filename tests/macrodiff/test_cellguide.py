@@ -160,3 +160,17 @@ def test_cells_guidance_inflates_the_congested_cells(small_design):
     assert rounds[0]["granted"] * cells_area <= 0.05 * spare * (1 + 1e-9)
     assert out.positions.abs().max() <= 1.0
     assert guide.placer.overflow <= guide.placer.params.stop_overflow
+
+
+def test_cells_guidance_without_congestion_places_as_without_the_option(small_design):
+    """Where no g-cell is congested (a million tracks), the one check asks for nothing and the leg goes
+    on undisturbed: the same macros as without the option, bit for bit."""
+    d = small_design
+    outs = []
+    for extra in ({}, {"congestion_rounds": 3, "congestion_tracks": 1e6}):
+        g, _ = _random_start(d)
+        guide = make_guidance(d, g, "cells", seed=0, **extra)
+        outs.append((guide_from_random(g, guide, num_steps=2, generator=torch.Generator().manual_seed(0)), guide))
+    assert torch.equal(outs[0][0].positions, outs[1][0].positions)
+    checks = outs[1][1].summary["inflation"]
+    assert len(checks) == 1 and checks[0]["wanted"] == 0.0 and checks[0]["granted"] == 0.0
