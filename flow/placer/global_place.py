@@ -135,6 +135,7 @@ class GlobalPlacer:
         self.fnets = FlatNets(nl, backend)
         self.iterations, self.history, self.best, self.prev_hpwl = 0, [], None, None
         self.least = (math.inf, 0)  # the least overflow so far and its iteration (the stall stop)
+        self.restarts = 0  # momentum restarts (stall_restart)
         self.state = {"gamma": 0.0, "lam": 0.0, "hpwl": 0.0, "overflow": 1.0}
         if n_mov == 0:
             return
@@ -329,7 +330,7 @@ class GlobalPlacer:
             return 0
         opt = Nesterov(self.v, self._grad_fn, self.project,
                        init_step=0.1 * self.bin_size * math.sqrt(2 * self.n_all), max_backtracks=p.max_backtracks)
-        done = 0
+        done, restarted = 0, 0
         for _ in range(iterations):
             self.iterations = it = self.iterations + 1
             done += 1
@@ -355,6 +356,10 @@ class GlobalPlacer:
                 break
             if p.stall_iterations and self.least[0] < 0.5 and it - self.least[1] >= p.stall_iterations:
                 break  # stalled: the least-overflow iterate (under 0.3; else the last) is the result
+            if p.stall_restart and self.least[0] < 0.5 and it - max(self.least[1], restarted) >= p.stall_restart:
+                opt.restart()  # stalled: drop the momentum
+                restarted = it
+                self.restarts += 1
             # density weight (ePlace mu rule) and gamma (overflow driven)
             if self.prev_hpwl is not None:
                 # floored at the start: from a centre start on a 1M-cell design the HPWL grows for hundreds

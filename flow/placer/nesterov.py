@@ -40,6 +40,14 @@ class Nesterov:
         self.g = self.grad_fn(self.v)
         self.evaluations += 1
 
+    def restart(self) -> None:
+        """Drop the momentum (a = 1, the look-ahead point back on the iterate): the next step is a plain
+        gradient step, the momentum builds up again from there."""
+        self.a = 1.0
+        if not torch.equal(self.v, self.u):
+            self.v = self.u.clone()
+            self.refresh()
+
     def step(self) -> None:
         alpha = self.alpha
         a_new = 0.5 * (1.0 + math.sqrt(4.0 * self.a * self.a + 1.0))

@@ -36,6 +36,12 @@ class PlacerParams(StrictConfig):
     # ICCAD04 mixed-size the first leg's plateau at overflow 0.35 still gains 3 % HPWL, so off); the
     # result is then what it is at max_iterations: the least-overflow iterate under 0.3, else the last
     stall_iterations: int = 0
+    # restart Nesterov's momentum (flow.placer.nesterov.Nesterov.restart) when the overflow, once under 0.5,
+    # has made no new low for this many iterations (0: never). It ends the mixed-size plateau, but the
+    # plateau's result is the better one: ICCAD04 ibm06 mixed, seed 0, 1 thread, the first leg 1,000 / 697 /
+    # 773 iterations at 0 / 50 / 100, final HPWL 5.5449e6 / 5.7216e6 / 5.8247e6 (DREAMPlace's own mixed-size
+    # run, converged at 460 iterations: 5.6928e6), so off
+    stall_restart: int = 0
     min_iterations: int = 30
     density_weight: float = 8e-5  # lambda0 = density_weight * |grad WL|_1 / |grad D|_1
     gamma: float = 4.0  # base gamma in bins: gamma = gamma * bin * 10^(k*overflow + b)
@@ -50,7 +56,9 @@ class PlacerParams(StrictConfig):
     mu_rule: str = "replace"
     # the density term of the Jacobi preconditioner (grad / (pins + lambda * a)): "area": a is each node's
     # area; "charge": its charge as the density gradient counts it (area / bin area), DREAMPlace's balance of
-    # the two terms in this placer's units (DREAMPlace's density weight is the bin area times smaller)
+    # the two terms in this placer's units (DREAMPlace's density weight is the bin area times smaller). Not
+    # the mixed-size plateau's cause: ibm06 mixed seed 0 plateaus at overflow 0.35 either way (5.5449e6
+    # "area", 5.4948e6 "charge", one seed: not enough to change the default every table stands on)
     precond_density: str = "area"
     ignore_net_degree: int = 100
     init_noise: float = 0.001  # std of the centre init, fraction of the core size
@@ -128,7 +136,8 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "bins_x": (0, 8192, False), "bins_y": (0, 8192, False), "target_density": (0.0, 1.0, True),
     "macro_halo": (0.0, 16.0, False), "stop_overflow": (0.0, 1.0, False),
     "gp_fail_overflow": (0.0, 1.0, True), "max_iterations": (1, 10**6, False),
-    "stall_iterations": (0, 10**6, False), "min_iterations": (0, 10**6, False), "density_weight": (0.0, INF, True),
+    "stall_iterations": (0, 10**6, False), "stall_restart": (0, 10**6, False), "min_iterations": (0, 10**6, False),
+    "density_weight": (0.0, INF, True),
     "gamma": (0.0, INF, True), "gamma_k": (-INF, INF, False), "gamma_b": (-INF, INF, False),
     "mu_upper": (1.0, 10.0, False), "mu_lower": (0.0, 1.0, True), "ref_hpwl": (0.0, INF, True),
     "ignore_net_degree": (2, 10**9, False), "init_noise": (0.0, 1.0, False), "max_backtracks": (0, 1000, False),

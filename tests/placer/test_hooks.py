@@ -104,3 +104,15 @@ def test_inflate_grows_the_density_area_the_fillers_give_back():
     assert gp.overflow >= 0 and np.isfinite(before)
     ratio_again = np.full(len(cells), 1.5)
     assert gp.inflate(sel, ratio_again) == pytest.approx(0.5 * float((gp.area_all[sel.index]).sum()) / 1.5, rel=1e-6)
+
+
+def test_stall_restart_drops_the_momentum_and_still_converges():
+    d = tiny_design(cells=300, macros=3, pads=12, util=0.6, seed=4)
+    movable = (d.cell_mask | d.macro_mask) & d.movable
+    gp = GlobalPlacer(d, d.placement.copy(), movable, PlacerParams(max_iterations=600, stall_restart=1), seed=0,
+                      device=CPU)
+    gp.run(600)
+    assert gp.restarts > 0 and gp.converged
+    plain = GlobalPlacer(d, d.placement.copy(), movable, PlacerParams(max_iterations=600), seed=0, device=CPU)
+    plain.run(600)
+    assert plain.restarts == 0
