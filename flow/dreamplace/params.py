@@ -5,7 +5,10 @@ Bins (`num_bins_x = num_bins_y`, also in the global-placement stage), see :func:
 - the eight ISPD2005 designs get their upstream test setting (512: adaptec1, bigblue1; 1024:
   adaptec2-4, bigblue2; 2048: bigblue3, bigblue4);
 - any other design by node count: <= 100,000 nodes -> 256 (ICCAD04/ISPD02 IBM designs, as in the
-  reference runs), <= 350,000 -> 512, <= 1,000,000 -> 1024, larger -> 2048.
+  reference runs), <= 350,000 -> 512, <= 2,097,152 (2^21: where sqrt(nodes) is nearer 2048 than 1024)
+  -> 1024, larger -> 2048. The last bound was 1,000,000 until the generated 1M-cell design (1,000,060
+  nodes) was checked: at 2048 bins DREAMPlace ended at HPWL 3.0734e7 in 1,049 s CPU, at 1024 at 2.7616e7 in
+  864 s (global placement converged at iteration 794 / 746, under the 1,000 cap, so that cap is no handicap).
 Seed: `random_seed = 1000 + seed`, so flow seed 0 is DREAMPlace's own test seed 1000.
 """
 
@@ -34,7 +37,7 @@ ISPD2005_BINS = {
     "bigblue3": 2048,
     "bigblue4": 2048,
 }
-SIZE_BINS = ((100_000, 256), (350_000, 512), (1_000_000, 1024))
+SIZE_BINS = ((100_000, 256), (350_000, 512), (2**21, 1024))
 
 # keys the adapter manages itself: an override of these would break reading the result back
 # (`aux_input` names the design and so the result file; a `def_input` that exists makes DREAMPlace write
