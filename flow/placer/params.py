@@ -103,7 +103,9 @@ class PlacerParams(StrictConfig):
     dp_shift_passes: int = 4
     dp_swap_passes: int = 3
     # mixed-size: the first leg (cells and macros) stops here (or at max_iterations): it plateaus near
-    # overflow 0.3 on ICCAD04, still gaining HPWL, and the macro legalization follows it
+    # overflow 0.3 on ICCAD04, still gaining HPWL, and the macro legalization follows it. At 500 (ICCAD04,
+    # seeds 0 / 1, 1 thread, 2026-12-23) the CPU falls 25-35 % but the final HPWL moves by ibm01 0 / 0 %
+    # (done by 540), ibm02 -0.7 / -0.6 %, ibm03 -1.8 / +1.5 %, ibm04 +2.3 / +2.2 %, ibm06 -1.1 / +4.2 %
     mixed_max_iterations: int = 1000
     # mixed-size: the cells' GP leg after macro legalization
     mixed_cells_restart: bool = False  # True: it starts with the initial density weight
