@@ -169,6 +169,9 @@ def run_dreamplace(
         raise ExternalToolError("DREAMPlace's log holds no wHPWL line", log_path, tail)
     for note in report.notes[:3]:
         log.info("DREAMPlace (not a failure): %s", note)
+    if report.rolled_back:
+        log.warning("DREAMPlace stopped its global placement early: its divergence check fired and it rolled "
+                    "back to its best iterate, then legalized and detail-placed that as usual (%s)", log_path)
     placed = _read_back(design, placement, fixed | design.terminal, out_pl, log_path, tail)
     seconds = time.perf_counter() - t0
     log.info("DREAMPlace: wHPWL %.6e in %.1f s (%s)", report.whpwl, seconds, log_path)

@@ -31,8 +31,13 @@ What the parser reads:
   %g`, `... failed to align to row ...`, `... out of fence region ...`, `[DEBUG  ] node %d (...) out of
   boundary`): printed for whichever check failed, including the Abacus check whose result is then discarded,
   so they are kept as `check_errors` (evidence quoted in a failure message), not a verdict by themselves.
-- divergence: `possible DIVERGENCE detected, roll back to the best position recorded` (ERROR) and the
-  `Divergence detected: ...` warnings before it, or a NaN/inf wHPWL or overflow in an iteration line.
+- divergence: a NaN/inf wHPWL or overflow in an iteration line: a failure.
+- roll-back (`rolled_back`, NOT a failure): `possible DIVERGENCE detected, roll back to the best position
+  recorded` (ERROR) is DREAMPlace's own early stop (NonLinearPlace.py): its divergence check fired while the
+  overflow was between 1.1x and 4x stop_overflow, so it restores its best iterate, ends global placement and
+  goes on to legalization and detailed placement as after any other run. The `Divergence detected: ...`
+  warnings are that check's reasons; without the roll-back line (the overflow outside that band) nothing
+  happens and placement goes on, so they are notes.
 - steps seen: `Start legalization` / `legalization takes %.3f seconds`, `Start ABCDPlace for refinement` /
   `detailed placement takes ...` (so the adapter can tell a log that never reached legalization).
 - fatal lines kept for messages: `CANNOT enable GPU without CUDA compiled` (an AssertionError of a CPU-only
@@ -65,7 +70,8 @@ _CHECK_ERRORS = (
     re.compile(r"\bnode \d+ \(.*\) out of boundary\b"),
     re.compile(r"\bdetect overlap at site\b"),
 )
-_DIVERGED = re.compile(r"possible DIVERGENCE detected|\bDivergence detected:", re.IGNORECASE)
+_ROLLBACK = re.compile(r"possible DIVERGENCE detected, roll back to the best position", re.IGNORECASE)
+_DIVERGENCE_CHECK = re.compile(r"\bDivergence detected:", re.IGNORECASE)
 _LEGALIZE = re.compile(r"\bStart legalization\b|\blegalization takes [\d.]+ seconds")
 _DETAILED = re.compile(r"\bStart ABCDPlace for refinement\b|\bdetailed placement takes [\d.]+ seconds")
 _FATAL = (
@@ -85,7 +91,8 @@ class LogReport:
     overflow: float | None = None
     iterations: int = 0
     illegal: list[str] = field(default_factory=list)  # "kind: line", each a verdict of an illegal result
-    diverged: list[str] = field(default_factory=list)
+    diverged: list[str] = field(default_factory=list)  # non-finite values: a failure
+    rolled_back: list[str] = field(default_factory=list)  # DREAMPlace's early stop to its best iterate
     legal_flags: list[tuple[str, int]] = field(default_factory=list)  # (detailed-placement step, flag)
     check_errors: list[str] = field(default_factory=list)  # C++ legality-check lines (evidence only)
     notes: list[str] = field(default_factory=list)  # non-fatal: Abacus fallback, intermediate macro overlaps
@@ -132,8 +139,10 @@ def parse_log(text: str) -> LogReport:
                 rep.diverged.append(f"non-finite overflow: {line}")
         if m:
             rep.iterations = max(rep.iterations, int(m.group(1)) + 1)
-        if _DIVERGED.search(line):
-            rep.diverged.append(line)
+        if _ROLLBACK.search(line):
+            rep.rolled_back.append(line)
+        elif _DIVERGENCE_CHECK.search(line):
+            rep.notes.append(line)
         if _LEGALIZE.search(line):
             rep.legalized = True
         if _DETAILED.search(line):

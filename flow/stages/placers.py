@@ -67,10 +67,17 @@ def _dreamplace(design: Design, placement: Placement, *, mixed: bool, seed: int,
         info["gp_overflow"] = float(res.report.overflow)
         info["gp_overflow_limit"] = gp_limit(float(res.params.get("stop_overflow", 0.1)),
                                              PlacerParams().gp_fail_overflow)
+    warnings = []
+    if res.report.rolled_back:
+        info["dreamplace_rolled_back"] = list(res.report.rolled_back)
+        warnings.append(f"DREAMPlace stopped its global placement early at its divergence check and rolled back "
+                        f"to its best iterate (log: {res.log_path}), as its own flow does; not a failure")
     if res.illegal:
         info["dreamplace_illegal"] = list(res.illegal)
-        info["warnings"] = [f"DREAMPlace reported its mixed-size result illegal ({res.illegal[0]}; log: "
+        warnings += [f"DREAMPlace reported its mixed-size result illegal ({res.illegal[0]}; log: "
                             f"{res.log_path}); the finalize stage checks it and repairs what it can"]
+    if warnings:
+        info["warnings"] = warnings
     return out, params, info
 
 

@@ -156,7 +156,6 @@ def test_standin_is_as_strict_as_dreamplace(tmp_path, ext, old, new, error):
         ("illegal", "illegal result.*greedy legalization failed.*legality check: .*row 77"),
         ("legal0", "illegal result.*legal flag 0.*K-Reorder legal flag = 0"),
         ("macro_overlap", "macro overlap.*macro legalization failed"),
-        ("diverge", "diverged.*Divergence detected"),
         ("nan", "diverged.*non-finite wHPWL"),
         ("crash", "exited with status 1"),
         ("abort", "killed by SIGABRT.*ASSERT"),
@@ -185,6 +184,24 @@ def test_recovered_legalization_is_not_a_failure(standin, monkeypatch, tmp_path,
     assert [f for _, f in res.report.legal_flags] == [1, 1, 1, 1, 1]
     if mode == "abacus_fallback":
         assert res.report.check_errors and res.report.check_errors[0].startswith("[ERROR  ] row 77")
+
+
+def test_a_roll_back_is_dreamplaces_early_stop_not_a_failure(standin, monkeypatch, tmp_path, caplog):
+    """`possible DIVERGENCE detected, roll back ...`: DREAMPlace restored its best iterate and went on to
+    legalization and detailed placement. The run succeeds; the adapter warns and the cell-placement stage
+    hands the user a warning (what a stage repairs or works around, the user sees)."""
+    from flow.stages.placers import PLACERS
+
+    d = tiny_design(tmp_path)
+    monkeypatch.setenv("DREAMPLACE_STANDIN_MODE", "diverge")
+    with caplog.at_level("WARNING", logger="flow.dreamplace"):
+        res = run(d, tmp_path)
+    assert res.report.ok and res.report.rolled_back and not res.report.diverged
+    assert any("Divergence detected" in n for n in res.report.notes)
+    assert any("rolled back to its best iterate" in r.getMessage() for r in caplog.records)
+    _, _, info = PLACERS["dreamplace"](d, d.placement, mixed=False, seed=0, device="cpu", work_dir=tmp_path / "st",
+                                       placer_params={}, timeout=120)
+    assert info["dreamplace_rolled_back"] and "rolled back to its best iterate" in info["warnings"][0]
 
 
 def test_gpu_on_a_cpu_only_build(standin, tmp_path):
@@ -312,7 +329,8 @@ def test_parse_log_real_lines():
     nan = parse_log("[INFO   ] DREAMPlace - iteration   12, (  12,  0,  0), Obj NAN, DensityWeight 1.0E-04, "
                     "wHPWL NAN, Overflow NAN, MaxDensity NAN, gamma 8.0E+01, time 1.0ms\n"
                     "[ERROR  ] DREAMPlace - possible DIVERGENCE detected, roll back to the best position recorded")
-    assert len(nan.diverged) == 3 and parse_log("[INFO   ] DREAMPlace - Start legalization").legalized
+    assert len(nan.diverged) == 2 and len(nan.rolled_back) == 1
+    assert parse_log("[INFO   ] DREAMPlace - Start legalization").legalized
     assert not parse_log("[INFO   ] DREAMPlace - Start ABCDPlace for refinement").legalized
     fatal = parse_log("[ASSERT ] x.cpp:1: f: Assertion `a' failed\n[ERROR  ] unable to open r/d/d.gp.pl for write")
     assert len(fatal.fatal) == 2 and fatal.ok
