@@ -25,3 +25,16 @@ class StrictConfig:
         if bad:
             raise cls.error_type(f"unknown {cls.what}(s): {', '.join(bad)} (known: {', '.join(sorted(names))})")
         return cls(**data)
+
+    def check_types(self) -> None:
+        """Each field whose default is a bool, int, float or str holds one (an int where a float is
+        expected is fine); else `error_type` names the key and the value."""
+        for f in fields(self):  # type: ignore[arg-type]
+            want, v = type(f.default), getattr(self, f.name)
+            if want not in (bool, int, float, str):
+                continue
+            ok = isinstance(v, bool) if want is bool else (
+                isinstance(v, want) and not isinstance(v, bool) if want is not float
+                else isinstance(v, int | float) and not isinstance(v, bool))
+            if not ok:
+                raise self.error_type(f"{self.what} {f.name}: expected {want.__name__}, got {v!r}")

@@ -109,6 +109,13 @@ class CellGuidanceConfig(StrictConfig):
     congestion_budget: float = 0.1
     congestion_tracks: float = 20.0  # routing tracks per row height and direction (flow.metrics.congestion)
 
+    def __post_init__(self) -> None:
+        self.check_types()
+        if self.congestion_rounds < 0 or not 0.0 < self.congestion_overflow < 1.0 or self.congestion_budget < 0 \
+                or self.congestion_max_rate < 1.0 or self.congestion_tracks <= 0:
+            raise MacroDiffError("cell guidance: congestion_rounds >= 0, 0 < congestion_overflow < 1, "
+                                 "congestion_budget >= 0, congestion_max_rate >= 1 and congestion_tracks > 0")
+
 
 class CellGuidance:
     """Callable ``(data, x0, step, num_steps) -> (x0_guided, info)`` for one design."""

@@ -174,3 +174,16 @@ def test_cells_guidance_without_congestion_places_as_without_the_option(small_de
     assert torch.equal(outs[0][0].positions, outs[1][0].positions)
     checks = outs[1][1].summary["inflation"]
     assert len(checks) == 1 and checks[0]["wanted"] == 0.0 and checks[0]["granted"] == 0.0
+
+
+@pytest.mark.parametrize(("key", "value", "match"), [
+    ("congestion_rounds", "abc", "congestion_rounds: expected int, got 'abc'"),
+    ("anchor", "abc", "anchor: expected float, got 'abc'"),
+    ("congestion_overflow", 1.5, "0 < congestion_overflow < 1"),
+])
+def test_a_bad_cell_guidance_option_is_named(small_design, key, value, match):
+    """A method option of the wrong type or range (`--method-option KEY=VALUE`) is a clear error naming
+    the key, not an internal error in the middle of sampling."""
+    g, _ = _random_start(small_design)
+    with pytest.raises(MacroDiffError, match=match):
+        make_guidance(small_design, g, "cells", seed=0, **{key: value})
