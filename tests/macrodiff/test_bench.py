@@ -75,3 +75,17 @@ def test_bench_is_a_preset_of_the_planner(tmp_path, monkeypatch):
     assert [c.skip for c in cells] == [f"no placement file {bl}/mdplan.macros.pl"]
     assert said == [f"mdplan: column chipdiffusion left out (no placement file {bl}/mdplan.macros.pl)",
                     "0 flow seeds to run, 0 finished (1 jobs)"]
+
+
+def test_the_congestion_column_runs_only_when_named(tmp_path):
+    """macrodiff-congestion is macrodiff with congestion_rounds=3 in its own folder (macrodiff@congestion),
+    left out of the default columns."""
+    from macrodiff.bench import DEFAULT_COLUMNS
+
+    assert "macrodiff-congestion" not in DEFAULT_COLUMNS and "macrodiff" in DEFAULT_COLUMNS
+    d, ref = generate_design(cells=200, macros=4, pads=8, seed=3, name="mdcong")
+    aux = write_generated(tmp_path / "design", d, ref)
+    cfg = BenchConfig(designs=[str(aux)], seeds=1, runs=tmp_path / "runs", device="cpu",
+                      columns=["macrodiff-congestion"])
+    (cell,) = plan_bench(cfg)
+    assert cell.method == "macrodiff@congestion" and cell.cfg.options == {"congestion_rounds": 3}
