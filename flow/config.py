@@ -33,8 +33,9 @@ class StrictConfig:
             want, v = type(f.default), getattr(self, f.name)
             if want not in (bool, int, float, str):
                 continue
-            ok = isinstance(v, bool) if want is bool else (
-                isinstance(v, want) and not isinstance(v, bool) if want is not float
-                else isinstance(v, int | float) and not isinstance(v, bool))
+            if want is bool:
+                ok = isinstance(v, bool)
+            else:
+                ok = isinstance(v, int | float if want is float else want) and not isinstance(v, bool)
             if not ok:
                 raise self.error_type(f"{self.what} {f.name}: expected {want.__name__}, got {v!r}")

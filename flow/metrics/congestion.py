@@ -71,6 +71,14 @@ def default_gcells(design: Design) -> int:
     return int(min(256, max(16, 2 ** int(np.ceil(np.log2(rows / 4.0))))))
 
 
+def gcell_of(box, shape: tuple[int, int], x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The g-cell (column, row) of each point on a ``shape`` grid over ``box`` (clipped to the grid)."""
+    nbx, nby = shape
+    ix = np.floor((np.asarray(x) - box[0]) / ((box[2] - box[0]) / nbx)).astype(np.int64)
+    iy = np.floor((np.asarray(y) - box[1]) / ((box[3] - box[1]) / nby)).astype(np.int64)
+    return np.clip(ix, 0, nbx - 1), np.clip(iy, 0, nby - 1)
+
+
 def _overlaps(lo: np.ndarray, hi: np.ndarray, start: float, size: float, nbins: int) -> sparse.csr_matrix:
     """[nets, nbins] sparse matrix of each interval's overlap with each bin (bins clipped to the grid)."""
     i0 = np.clip(np.floor((lo - start) / size).astype(np.int64), 0, nbins - 1)
@@ -123,8 +131,7 @@ def congestion_maps(design: Design, placement: Placement | None = None, *, bins:
     cap = np.maximum(cap, 1e-12)
     horizontal, vertical = h_dem / cap, v_dem / cap
     inside = (px >= box[0]) & (px <= box[2]) & (py >= box[1]) & (py <= box[3])
-    ix = np.clip(((px[inside] - box[0]) / gw).astype(np.int64), 0, nb - 1)
-    iy = np.clip(((py[inside] - box[1]) / gh).astype(np.int64), 0, nb - 1)
+    ix, iy = gcell_of(box, (nb, nb), px[inside], py[inside])
     pins = np.bincount(ix * nb + iy, minlength=nb * nb).reshape(nb, nb) / (gw * gh)
     return CongestionMaps(horizontal, vertical, np.maximum(horizontal, vertical), pins, cap, box, tracks,
                           macro_blockage)

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flow.metrics.congestion import gcell_of
+
 
 @dataclass(frozen=True)
 class Inflation:
@@ -22,14 +24,6 @@ class Inflation:
     ratio: np.ndarray
     wanted: float  # the growth before the budget (DREAMPlace's route area increment)
     granted: float  # after it
-
-
-def gcell_of(box, shape: tuple[int, int], cx: np.ndarray, cy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The g-cell (column, row) of each centre on a ``shape`` grid over ``box`` (clipped to the grid)."""
-    nbx, nby = shape
-    ix = np.floor((np.asarray(cx) - box[0]) / (box[2] - box[0]) * nbx).astype(np.int64)
-    iy = np.floor((np.asarray(cy) - box[1]) / (box[3] - box[1]) * nby).astype(np.int64)
-    return np.clip(ix, 0, nbx - 1), np.clip(iy, 0, nby - 1)
 
 
 def inflation(congestion: np.ndarray, box, cx: np.ndarray, cy: np.ndarray, area: np.ndarray, *, budget: float,

@@ -74,8 +74,8 @@ def _dreamplace(design: Design, placement: Placement, *, mixed: bool, seed: int,
                         f"to its best iterate (log: {res.log_path}), as its own flow does; not a failure")
     if res.illegal:
         info["dreamplace_illegal"] = list(res.illegal)
-        warnings += [f"DREAMPlace reported its mixed-size result illegal ({res.illegal[0]}; log: "
-                            f"{res.log_path}); the finalize stage checks it and repairs what it can"]
+        warnings.append(f"DREAMPlace reported its mixed-size result illegal ({res.illegal[0]}; log: "
+                        f"{res.log_path}); the finalize stage checks it and repairs what it can")
     if warnings:
         info["warnings"] = warnings
     return out, params, info

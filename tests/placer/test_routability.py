@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flow.placer.routability import gcell_of, inflation
+from flow.metrics.congestion import gcell_of
+from flow.placer.routability import inflation
 
 BOX = (0.0, 0.0, 4.0, 4.0)
 
