@@ -29,7 +29,8 @@ def load_checkpoint(path: Path, device: str | torch.device = "cpu", use_ema: boo
     if not isinstance(ck, dict) or ck.get("format") != FORMAT or "config" not in ck:
         raise CheckpointError(f"{path}: not a {FORMAT} checkpoint (no config inside)")
     model = MacroDiffModel.from_config(ck["config"]["model"])
-    state = ck.get("ema") if use_ema and ck.get("ema") is not None else ck["model"]
+    # an exported checkpoint has only the EMA weights: training resumes from them
+    state = ck.get("ema") if (use_ema or ck.get("model") is None) and ck.get("ema") is not None else ck["model"]
     state = {k: v.float() for k, v in state.items()}
     try:
         model.load_state_dict(state)

@@ -43,13 +43,17 @@ def dataset() -> None:
 @click.option("--variants", default=8, show_default=True, help="Variants per design (variant 0 = the design).")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False), help="Dataset folder.")
 @click.option("--jobs", default=1, show_default=True, help="Parallel worker processes.")
-@click.option("--reference", type=click.Choice(["auto", "placer", "clustered", "guided", "pl"]), default="auto",
-              show_default=True,
-              help="Reference placement of each variant (auto: the flow placer when available, else guided).")
+@click.option("--reference", type=click.Choice(["auto", "placer", "clustered", "guided", "pl", "expert"]),
+              default="auto", show_default=True,
+              help="Reference placement of each variant (auto: the flow placer when available, else guided; "
+                   "expert: the better of that and the macrodiff pipeline's best candidate with --ckpt).")
+@click.option("--ckpt", default=None, type=click.Path(exists=True, dir_okay=False),
+              help="Checkpoint the expert reference samples with.")
+@click.option("--candidates", default=2, show_default=True, help="Model candidates per variant (expert).")
 @click.option("--benchmarks", default=None, type=click.Path(file_okay=False), help="Default: $FLOW_BENCHMARKS.")
 @click.option("--placer-params", default=None, help='PlacerParams overrides as JSON, e.g. \'{"max_iterations": 500}\'.')
-def dataset_build(designs: str, variants: int, out: str, jobs: int, reference: str, benchmarks: str | None,
-                  placer_params: str | None) -> None:
+def dataset_build(designs: str, variants: int, out: str, jobs: int, reference: str, ckpt: str | None,
+                  candidates: int, benchmarks: str | None, placer_params: str | None) -> None:
     """Build (or resume) a dataset."""
     import json
 
@@ -61,8 +65,9 @@ def dataset_build(designs: str, variants: int, out: str, jobs: int, reference: s
         raise click.BadParameter(f"not JSON: {exc}", param_hint="--placer-params") from None
 
     names = [d.strip() for d in designs.split(",") if d.strip()]
+    expert = {"ckpt": ckpt, "candidates": candidates} if ckpt else None
     res = build_dataset(names, variants, Path(out), jobs=jobs, reference=reference, benchmarks=benchmarks,
-                        placer_params=pp, log=click.echo)
+                        placer_params=pp, expert=expert, log=click.echo)
     built = sum(not r.get("skipped") for r in res)
     click.echo(f"{len(res)} variants in {out} ({built} built, {len(res) - built} cached)")
 

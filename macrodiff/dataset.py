@@ -17,7 +17,11 @@ Reference placements (``reference``) of benchmark variants:
 - ``guided``: the design's own .pl macro positions refined for the rewired netlist by the physics
   guidance (HPWL + overlap, Adam) -- a fast macro-level stand-in when the placer is absent or slow;
 - ``pl``: the design's own .pl macro positions unchanged;
-- ``auto``: ``placer`` when ``flow.placer`` imports, else ``guided``.
+- ``auto``: ``placer`` when ``flow.placer`` imports, else ``guided``;
+- ``expert`` (expert iteration, :func:`expert_reference`): the best, by the pipeline's ``place`` proxy, of the
+  variant's own reference (``placer`` for a benchmark variant, the hidden placement for a synthetic one) and
+  the ``macrodiff`` pipeline's candidates with a given checkpoint: the model learns from the placements its
+  own pipeline finds, and a round never makes a variant's reference worse.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ from macrodiff.files import atomic_save, safe_load
 from macrodiff.graph import build_graph, placement_from_positions
 from macrodiff.rewire import rewire
 
-REFERENCES = ("auto", "placer", "clustered", "guided", "pl")
+REFERENCES = ("auto", "placer", "clustered", "guided", "pl", "expert")
 SYNTHETIC = "synthetic"
 HELD_OUT = frozenset({"ibm06"})
 DATASET_FORMAT = "macrodiff-variant-2"  # plain dicts of tensors (HeteroData.to_dict), read with weights_only=True
@@ -54,6 +58,7 @@ class VariantTask:
     reference: str
     benchmarks: str | None
     placer_params: dict | None
+    expert: dict | None = None  # reference expert: {"ckpt": path, "candidates": K}
 
 
 def design_key(design: str) -> str:
@@ -129,6 +134,25 @@ def synthetic_design(index: int) -> tuple[Design, Placement]:
                            name=f"synth{index:05d}")
 
 
+def expert_reference(design: Design, base: Placement, seed: int, ckpt: str, candidates: int = 2
+                     ) -> tuple[Placement, str, dict]:
+    """Expert iteration's reference: the best by the ``place`` proxy (exact HPWL once the built-in placer
+    has placed the std cells around the legalized macros) of ``base`` (a legal placement) and the best of
+    the ``macrodiff`` pipeline's ``candidates`` model samples with checkpoint ``ckpt``, legalized.
+    Returns (reference, ``base`` or ``macrodiff``, both scores)."""
+    from macrodiff.sampler import MacroDiffPipeline, legalize_candidate, placed_proxy
+
+    base_score = placed_proxy(design, base, seed, None, "cpu")
+    res = MacroDiffPipeline.from_pretrained(ckpt, "cpu").sample(
+        design, seed=seed, guidance="cells", candidates=candidates, centre_candidates=0, proxy="place",
+        record_path=False)
+    own = res.info["candidates"][res.info["chosen"]]["score"]
+    scores = {"base_proxy": base_score, "macrodiff_proxy": own}
+    if own < base_score:
+        return legalize_candidate(design, res.placement)[0], "macrodiff", scores
+    return base, "base", scores
+
+
 def reference_placement(design: Design, seed: int, reference: str, placer_params: dict | None = None
                         ) -> tuple[Placement, str]:
     """(reference placement, name of the method that made it)."""
@@ -156,36 +180,48 @@ def build_variant(task: VariantTask) -> dict:
         return {"path": str(path), "skipped": True}
     t0 = time.perf_counter()
     seed = variant_seed(design_key(task.design), task.index)
+    expert = task.reference == "expert"
     if task.design == SYNTHETIC:
         d, ref = synthetic_design(task.index)
         used = "generated"
     else:
         base = _load(task.design, task.benchmarks)
         d = base if task.index == 0 else rewire(base, seed=seed, name=f"{base.name}_rw{task.index}")
-        ref, used = reference_placement(d, seed, task.reference, task.placer_params)
+        ref, used = reference_placement(d, seed, "placer" if expert else task.reference, task.placer_params)
+    extra = {}
+    if expert:
+        ref, won, extra = expert_reference(d, ref, seed, task.expert["ckpt"], int(task.expert.get("candidates", 2)))
+        used = f"expert:{used if won == 'base' else 'macrodiff'}"
     from flow.metrics import hpwl
 
     graph = build_graph(d, ref)
-    meta = {"design": task.design, "index": task.index, "seed": seed, "reference": used,
-            "hpwl": hpwl(d, ref), "seconds": round(time.perf_counter() - t0, 3)}
+    # an expert reference's HPWL is its proxy score (its cells are not placed)
+    score = min(extra.values()) if extra else hpwl(d, ref)
+    meta = {"design": task.design, "index": task.index, "seed": seed, "reference": used, **extra,
+            "hpwl": score, "seconds": round(time.perf_counter() - t0, 3)}
     atomic_save({"format": DATASET_FORMAT, "graph": graph.to_dict(), "meta": meta}, path)
     return {"path": str(path), "skipped": False, **meta}
 
 
 def build_dataset(designs: list[str], variants: int, out: Path, *, jobs: int = 1, reference: str = "auto",
-                  benchmarks: str | None = None, placer_params: dict | None = None, log=print) -> list[dict]:
-    """Build ``variants`` variants of each design under ``out`` (resumable); writes ``out/index.json``."""
+                  benchmarks: str | None = None, placer_params: dict | None = None, expert: dict | None = None,
+                  log=print) -> list[dict]:
+    """Build ``variants`` variants of each design under ``out`` (resumable); writes ``out/index.json``.
+    ``expert`` ({"ckpt": path, "candidates": K}) is what the ``expert`` reference samples with."""
     if variants < 1:
         raise MacroDiffError("variants must be >= 1")
     if reference not in REFERENCES:
         raise MacroDiffError(f"reference must be one of {REFERENCES}, got {reference!r}")
+    if reference == "expert" and not (expert and expert.get("ckpt")):
+        raise MacroDiffError("the expert reference needs a checkpoint to sample with (--ckpt)")
     held = sorted({design_key(d) for d in designs} & HELD_OUT)
     if held:
         raise MacroDiffError(f"{', '.join(held)} is held out of every training set (the check that the model "
                              "does not only remember); leave it out of --designs")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    tasks = [VariantTask(d, k, out, reference, benchmarks, placer_params) for d in designs for k in range(variants)]
+    tasks = [VariantTask(d, k, out, reference, benchmarks, placer_params, expert)
+             for d in designs for k in range(variants)]
     results = []
     if jobs <= 1:
         for t in tasks:

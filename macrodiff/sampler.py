@@ -45,7 +45,7 @@ class DesignSample:
     info: dict
 
 
-PROXIES = ("place", "legal_macro_hpwl", "cells", "none")
+PROXIES = ("place", "warm", "legal_macro_hpwl", "cells", "none")
 
 
 def candidate_seed(seed: int, k: int) -> int:
@@ -78,6 +78,35 @@ def placed_proxy(design: Design, legal: Placement, seed: int, placer_params, dev
     base = placer_params or PlacerParams()
     params = replace(base, detailed=False, lg_order="center", stop_overflow=max(base.stop_overflow, 0.1))
     return place(design, legal, seed=seed, device=str(device), params=params).hpwl
+
+
+def warm_proxy(design: Design, legal: Placement, guide, seed: int, placer_params, device) -> float:
+    """Exact HPWL once the std cells, started where the candidate's flat guidance left them (its
+    least-overflow iterate), are placed on around the legal macros and legalized: the second leg of the
+    flow's mixed-size mode (its density weight carried over), to overflow 0.1, one legalization order, no
+    detailed placement. The candidate's own placement goes on instead of starting again: the
+    :func:`placed_proxy` at a fraction of its CPU."""
+    from dataclasses import replace
+
+    from flow.placer.api import pick_device, place_cells
+    from flow.placer.params import PlacerParams
+
+    if getattr(guide, "placer", None) is None or getattr(guide, "clustered", None) is not None:
+        raise MacroDiffError("the warm proxy needs the flat cell guidance (guidance cells, clusters -1)")
+    base = placer_params or PlacerParams()
+    params = replace(base, detailed=False, lg_order="center", stop_overflow=max(base.stop_overflow, 0.1),
+                     macro_halo=base.mixed_macro_halo)
+    gp = guide.placer
+    res = gp.result()
+    p = legal.copy()
+    cells = design.cell_mask[res.mov_idx] & design.movable[res.mov_idx]
+    p.x[res.mov_idx[cells]], p.y[res.mov_idx[cells]] = res.x[cells], res.y[cells]
+    lam = gp.density_weight * base.mixed_density_weight_factor
+    out, _, _ = place_cells(design, p, params, seed=seed, device=pick_device(str(device)), logf=None,
+                            progress=False, times={}, init=True, lam_init=lam)
+    from flow.metrics import hpwl
+
+    return hpwl(design, out)
 
 
 def macro_overlap_pct(design: Design, placement: Placement) -> float:
@@ -128,7 +157,6 @@ class MacroDiffPipeline:
         ``none``: the first), the best returned as sampled. Every candidate's CPU counts. The last
         ``centre_candidates`` of them start at the core centre without the model (cell guidance's
         ``start`` centre, no pull): a hedge for the designs where the model's start is the worse one."""
-        from macrodiff.guidance import make_guidance
 
         if candidates < 1:
             raise MacroDiffError(f"candidates must be >= 1, got {candidates}")
@@ -145,34 +173,28 @@ class MacroDiffPipeline:
         for k in range(candidates):
             ck0 = time.process_time()
             sk = candidate_seed(seed, k)
-            torch.manual_seed(sk)
-            guides = []
             from_centre = guidance == "cells" and k >= candidates - centre_candidates
-
-            def factory(graph, sk=sk, guides=guides, opts=centre if from_centre else options):
-                g = make_guidance(design, graph, guidance, seed=sk, device=str(self.device),
-                                  placer_params=placer_params, **opts)
-                guides.append(g)
-                return g
-
             use_model = self.model is not None and not from_centre
-            placed, out, graph = sample_design(design, self if use_model else None, seed=sk,
-                                               num_inference_steps=steps, guidance_factory=factory,
-                                               record_path=record_path)
-            row = {"candidate": k, "seed": sk, "model": use_model, **getattr(guides[0], "summary", {})}
+            placed, out, graph, guide = self.candidate(design, seed=sk, guidance=guidance,
+                                                       options=centre if from_centre else options,
+                                                       use_model=use_model, steps=steps,
+                                                       placer_params=placer_params, record_path=record_path)
+            row = {"candidate": k, "seed": sk, "model": use_model, **getattr(guide, "summary", {})}
             score = float(k)
             if proxy != "none":  # scored legalized; returned as sampled (the flow legalizes it)
                 legal_p, legal = legalize_candidate(design, placed)
                 row["legalization"] = legal
                 score = legal["macro_hpwl"]
                 if proxy == "cells":
-                    score = row["cells_hpwl"] = guides[0].cells_proxy(legal_p)
+                    score = row["cells_hpwl"] = guide.cells_proxy(legal_p)
                 elif proxy == "place":
                     score = row["placed_hpwl"] = placed_proxy(design, legal_p, sk, placer_params, self.device)
+                elif proxy == "warm":
+                    score = row["warm_hpwl"] = warm_proxy(design, legal_p, guide, sk, placer_params, self.device)
             row.update(score=score, cpu_s=round(time.process_time() - ck0, 3))
             rows.append(row)
             if best is None or score < best[0]:
-                best = (score, placed, out, graph, guides[0], k)
+                best = (score, placed, out, graph, guide, k)
         score, placed, out, graph, guide, k = best
         params = {"seed": int(seed), "ddim_steps": steps, "guidance_mode": guidance, "candidates": candidates,
                   "centre_candidates": centre_candidates,
@@ -182,6 +204,25 @@ class MacroDiffPipeline:
                 "times": {key: round(v, 3) for key, v in out.times.items()}, "model": self.model is not None,
                 "ckpt_step": self.checkpoint.get("step")}
         return DesignSample(placed, graph, out, params, info)
+
+    def candidate(self, design: Design, *, seed: int, guidance: str, options: dict, use_model: bool, steps: int,
+                  placer_params=None, record_path: bool = False):
+        """One candidate: (placement as sampled, output, graph, its guidance) from seed ``seed``, with the
+        model (``use_model``) or the guidance alone."""
+        from macrodiff.guidance import make_guidance
+
+        torch.manual_seed(seed)
+        guides = []
+
+        def factory(graph):
+            g = make_guidance(design, graph, guidance, seed=seed, device=str(self.device),
+                              placer_params=placer_params, **options)
+            guides.append(g)
+            return g
+
+        placed, out, graph = sample_design(design, self if use_model else None, seed=seed, num_inference_steps=steps,
+                                           guidance_factory=factory, record_path=record_path)
+        return placed, out, graph, guides[0]
 
     def model_config(self) -> dict | None:
         return self.checkpoint.get("config", {}).get("model") if self.checkpoint else None

@@ -48,3 +48,19 @@ def test_bad_requests_are_refused(small_design):
         pipe.sample(small_design, candidates=0)
     with pytest.raises(MacroDiffError, match="proxy"):
         pipe.sample(small_design, proxy="magic")
+
+
+def test_the_warm_proxy_scores_each_candidate(small_design):
+    """proxy warm: the candidate's own cells placed on around its legal macros; it needs the flat guidance."""
+    from macrodiff.sampler import warm_proxy
+
+    pipe = MacroDiffPipeline.from_pretrained(DEFAULT_CKPT, "cpu")
+    res = pipe.sample(small_design, seed=0, guidance_options={"max_iterations": 80}, steps=4, candidates=2,
+                      proxy="warm", record_path=False)
+    rows = res.info["candidates"]
+    assert all(r["score"] == r["warm_hpwl"] > 0 for r in rows)
+    assert res.info["chosen"] == int(np.argmin([r["score"] for r in rows]))
+    placed, _, _, guide = pipe.candidate(small_design, seed=0, guidance="cells", options=FAST, use_model=True,
+                                         steps=4)
+    with pytest.raises(MacroDiffError, match="flat cell guidance"):
+        warm_proxy(small_design, placed, guide, 0, None, "cpu")

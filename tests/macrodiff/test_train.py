@@ -106,3 +106,50 @@ def test_train_writes_the_holdout_curve(tmp_path, tiny_config, small_design):
     rows = ckpt.with_suffix(".eval.csv").read_text().splitlines()
     assert rows[0].startswith("step,design,unguided_macro_hpwl,guided_macro_hpwl")
     assert [r.split(",")[0] for r in rows[1:]] == ["0", "2"]
+
+
+def test_expert_reference_keeps_the_better_placement(tmp_path, small_design):
+    """Expert iteration's reference: the pipeline's best candidate or the placer's reference, whichever
+    places better by the place proxy; it needs a checkpoint; the CLI builds it."""
+    import pytest
+
+    from flow.bookshelf import write_design
+    from flow.metrics.legality import check_legality
+    from macrodiff.dataset import build_dataset, expert_reference
+    from macrodiff.errors import MacroDiffError
+    from macrodiff.method import DEFAULT_CKPT
+    from macrodiff.sampler import placed_proxy
+
+    base = small_design.placement  # the generator's legal placement
+    ref, won, scores = expert_reference(small_design, base, seed=0, ckpt=str(DEFAULT_CKPT), candidates=1)
+    assert won in ("base", "macrodiff")
+    assert scores["base_proxy"] == pytest.approx(placed_proxy(small_design, base, 0, None, "cpu"))
+    assert placed_proxy(small_design, ref, 0, None, "cpu") == pytest.approx(min(scores.values()))
+    rep = check_legality(small_design, ref)
+    assert rep.macro_macro_overlaps == 0 and rep.outside_core == 0
+    aux = write_design(small_design, tmp_path / "d")
+    with pytest.raises(MacroDiffError, match="needs a checkpoint"):
+        build_dataset([str(aux)], 1, tmp_path / "x", reference="expert", log=lambda *_: None)
+    r = CliRunner().invoke(main, ["dataset", "build", "--designs", str(aux), "--variants", "1", "--reference",
+                                  "expert", "--ckpt", str(DEFAULT_CKPT), "--candidates", "1",
+                                  "--out", str(tmp_path / "e")])
+    assert r.exit_code == 0, r.output
+    meta = torch.load(next((tmp_path / "e").glob("*/v0000.pt")), weights_only=True)["meta"]
+    assert meta["reference"] in ("expert:placer", "expert:macrodiff")
+    assert meta["hpwl"] == min(meta["base_proxy"], meta["macrodiff_proxy"])
+
+
+def test_training_resumes_from_an_exported_checkpoint(tmp_path, tiny_config):
+    """Fine-tuning starts from a shipped (exported, EMA-only) checkpoint."""
+    from macrodiff.checkpoint import export_checkpoint
+    from macrodiff.dataset import build_dataset
+    from macrodiff.train import TrainConfig, train
+
+    build_dataset(["synthetic"], 2, tmp_path / "syn", log=lambda *_: None)
+    train([tmp_path / "syn"], tmp_path / "a.pt", model_config=tiny_config, device="cpu", log=lambda *_: None,
+          config=TrainConfig(steps=2, batch_size=2))
+    export_checkpoint(tmp_path / "a.pt", tmp_path / "small.pt")
+    res = train([tmp_path / "syn"], tmp_path / "small.pt", device="cpu", log=lambda *_: None,
+                config=TrainConfig(steps=4, batch_size=2))
+    assert res["step"] == 4
+    assert load_checkpoint(tmp_path / "small.pt")[2]["optimizer"]
