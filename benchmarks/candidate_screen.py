@@ -8,6 +8,7 @@ placement around its legalized macros (what the place stage does). CPU seconds o
 candidate, appended (a rerun skips what is done).
 
     python benchmarks/candidate_screen.py --design ibm06 --seeds 0,1,2,3,4 --out runs/screen/ibm06.jsonl
+    python benchmarks/candidate_screen.py --report runs/screen/ibm06.jsonl   # what each score picks
 """
 
 from __future__ import annotations
@@ -19,20 +20,49 @@ from pathlib import Path
 
 import torch
 
+SCORES = ("macro_hpwl", "displacement", "warm", "place", "screen_wa_hpwl", "final")
+
+
+def report(paths: list[str]) -> None:
+    """Per file and seed group: the mean final HPWL of the candidate each score picks, and its CPU."""
+    import pandas as pd
+
+    df = pd.concat([pd.read_json(p, lines=True).assign(file=Path(p).stem) for p in paths], ignore_index=True)
+    for (_, design, its), g in df.groupby(["file", "design", "max_iterations"]):
+        seeds = g.groupby("seed")
+        scores = [s for s in SCORES if s in g and g[s].notna().all()]
+        picks = {s: seeds.apply(lambda c, s=s: c.loc[c[s].idxmin(), "final"]).mean() for s in scores}
+        model = g[g.model].groupby("seed")["final"].mean().mean()
+        print(f"{design} max_iterations {its} ({int(g.model.sum())} model candidates): {len(seeds)} seeds of "
+              f"{int(seeds.size().max())} candidates; "
+              f"mean final of the pick by " + ", ".join(f"{s} {v / 1e6:.4f}" for s, v in picks.items()) +
+              f"; a model candidate's mean {model / 1e6:.4f}; CPU s a candidate: " +
+              ", ".join(f"{c[:-4]} {g[c].mean():.1f}" for c in g.columns if c.endswith("_cpu")))
+
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--design", required=True)
+    ap.add_argument("--report", nargs="+", default=None, help="JSON-lines files of earlier runs: the table")
+    ap.add_argument("--design")
     ap.add_argument("--seeds", default="0,1,2,3,4")
     ap.add_argument("--candidates", type=int, default=4)
     ap.add_argument("--centre", type=int, default=1)
     ap.add_argument("--max-iterations", type=int, default=1000, help="the guidance leg's cap")
+    ap.add_argument("--continue-to", type=int, default=0,
+                    help="successive halving's data: after the scores at --max-iterations, the candidate's "
+                         "placement goes on to this many iterations and 'final' is that placement's")
+    ap.add_argument("--scores", default="warm,place", help="the costly scores to compute (empty: none)")
     ap.add_argument("--ckpt", default=None)
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--out")
     a = ap.parse_args()
+    if a.report:
+        return report(a.report)
+    if not a.design or not a.out:
+        ap.error("--design and --out (or --report)")
     torch.set_num_threads(1)
     from flow.bookshelf.locate import load_design
     from flow.placer.api import place
+    from macrodiff.graph import placement_from_positions
     from macrodiff.method import DEFAULT_CKPT
     from macrodiff.sampler import MacroDiffPipeline, candidate_seed, legalize_candidate, placed_proxy, warm_proxy
 
@@ -50,7 +80,7 @@ def main() -> None:
             opts = {"max_iterations": a.max_iterations, **({"anchor": 0.0, "start": "centre"} if from_centre else {})}
             sk = candidate_seed(seed, k)
             c0 = time.process_time()
-            placed, _, _, guide = pipe.candidate(design, seed=sk, guidance="cells", options=opts,
+            placed, _, graph, guide = pipe.candidate(design, seed=sk, guidance="cells", options=opts,
                                                  use_model=not from_centre, steps=20)
             row = {"design": design.name, "seed": seed, "candidate": k, "model": not from_centre,
                    "max_iterations": a.max_iterations, "iterations": guide.placer.iterations,
@@ -59,12 +89,25 @@ def main() -> None:
             legal_p, legal = legalize_candidate(design, placed)
             row.update(macro_hpwl=legal["macro_hpwl"], displacement=legal["displacement_total"],
                        legalize_cpu=time.process_time() - c0)
-            c0 = time.process_time()
-            row["warm"] = warm_proxy(design, legal_p, guide, sk, None, "cpu")
-            row["warm_cpu"] = time.process_time() - c0
-            c0 = time.process_time()
-            row["place"] = placed_proxy(design, legal_p, sk, None, "cpu")
-            row["place_cpu"] = time.process_time() - c0
+            costly = set(filter(None, a.scores.split(",")))
+            if "warm" in costly:
+                c0 = time.process_time()
+                row["warm"] = warm_proxy(design, legal_p, guide, sk, None, "cpu")
+                row["warm_cpu"] = time.process_time() - c0
+            if "place" in costly:
+                c0 = time.process_time()
+                row["place"] = placed_proxy(design, legal_p, sk, None, "cpu")
+                row["place_cpu"] = time.process_time() - c0
+            if a.continue_to > a.max_iterations:
+                row["screen_wa_hpwl"] = guide.placer.hpwl
+                c0 = time.process_time()
+                guide.placer.run(a.continue_to - guide.placer.iterations)
+                c = guide.least_overflow_centres()
+                placed = placement_from_positions(design, graph, guide.from_core(c[0], c[1], torch.zeros(1)),
+                                                  orient_n=True)
+                legal_p, _ = legalize_candidate(design, placed)
+                row.update(continued_cpu=time.process_time() - c0, continued_overflow=round(guide.placer.overflow, 4),
+                           continued_iterations=guide.placer.iterations)
             c0 = time.process_time()
             row["final"] = place(design, legal_p, seed=seed).hpwl
             row["final_cpu"] = time.process_time() - c0

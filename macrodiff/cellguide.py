@@ -205,6 +205,22 @@ class CellGuidance:
             self.summary = {**info, "cpu": {k: round(v, 3) for k, v in self.cpu.items()}}
         return self.from_core(c[0], c[1], x0), info
 
+    def continue_to(self, max_iterations: int, like: torch.Tensor) -> torch.Tensor:
+        """Successive halving's second half: the flat placement of a screened candidate goes on to
+        ``max_iterations`` in all (a fresh Nesterov from where it stopped, density weight and gamma carried
+        over); returns the macros' centres (normalized, as ``like``) at its least-overflow iterate."""
+        if self.clustered is not None:
+            raise MacroDiffError("only the flat cell guidance (clusters -1) can go on after a screen")
+        gp = self.placer
+        if max_iterations > gp.iterations and not gp.converged:
+            t0 = time.process_time()
+            gp.run(max_iterations - gp.iterations)
+            self.cpu["continued_s"] = time.process_time() - t0
+        c = self.least_overflow_centres() if self.config.least_overflow else gp.positions(self.macros)
+        self.summary.update(iterations=gp.iterations, overflow=round(gp.overflow, 4),
+                            cpu={k: round(v, 3) for k, v in self.cpu.items()})
+        return self.from_core(c[0], c[1], like)
+
     def run_inflating(self, budget: int, pull) -> int:
         """The last leg with up to ``congestion_rounds`` inflation rounds. Once the overflow falls to
         ``congestion_overflow`` the RUDY map of the placement there is read: when it asks for 1 % of the

@@ -172,8 +172,16 @@ def reference_placement(design: Design, seed: int, reference: str, placer_params
     raise MacroDiffError(f"reference must be one of {REFERENCES}, got {reference!r}")
 
 
-def build_variant(task: VariantTask) -> dict:
-    """Build and save one variant (skipped when its file exists); returns its metadata."""
+def build_variant(task: VariantTask, threads: int | None = None) -> dict:
+    """Build and save one variant (skipped when its file exists); returns its metadata. ``threads``: the
+    placer's (a worker of several gets 1, so they do not oversubscribe the cores)."""
+    from flow.placer.threads import placer_threads
+
+    with placer_threads(threads):
+        return _build_variant(task)
+
+
+def _build_variant(task: VariantTask) -> dict:
     torch.set_num_threads(1)
     path = variant_path(task.out, task.design, task.index)
     if path.exists():
@@ -229,7 +237,7 @@ def build_dataset(designs: list[str], variants: int, out: Path, *, jobs: int = 1
             log(f"{t.design} v{t.index}: {results[-1].get('seconds', 'cached')}")
     else:
         with ProcessPoolExecutor(max_workers=jobs) as ex:
-            futs = {ex.submit(build_variant, t): t for t in tasks}
+            futs = {ex.submit(build_variant, t, 1): t for t in tasks}
             for f in as_completed(futs):
                 t = futs[f]
                 results.append(f.result())

@@ -24,7 +24,7 @@ from flow.methods.base import MethodResult, macros_only
 DEFAULT_CKPT = Path(__file__).parent / "checkpoints" / "default.pt"
 PAPER_CKPT = Path(__file__).parent / "checkpoints" / "paper.pt"  # the paper's architecture (see checkpoints/README)
 KNOWN = {"ckpt", "guidance", "guidance_steps", "guidance_lr", "steps", "gif", "candidates", "centre_candidates",
-         "proxy", "placer_params"}
+         "proxy", "screen_iterations", "placer_params"}
 
 
 class MacroDiffMethod:
@@ -37,6 +37,7 @@ class MacroDiffMethod:
     candidates = 2  # samples drawn per seed, the best by the pipeline's proxy kept (see benchmarks/results)
     centre_candidates = 1  # of them, started at the core centre without the model (the hedge)
     proxy = "place"
+    screen_iterations = 0  # > 0: successive halving (the candidates stop there, the best goes on)
     guidance_defaults: dict = {}  # settings of this method's guidance (the user's options win)
 
     @property
@@ -62,6 +63,7 @@ class MacroDiffMethod:
         res = pipe.sample(design, seed=int(seed), guidance=mode, guidance_options=settings,
                           steps=int(opts.get("steps", 20)), candidates=k, centre_candidates=centre,
                           proxy=opts.get("proxy", self.proxy),
+                          screen_iterations=int(opts.get("screen_iterations", self.screen_iterations)),
                           placer_params=PlacerParams.from_dict(dict(pp)) if pp else None,
                           record_path=bool(opts.get("gif")))
         placed = macros_only(design, res.placement)

@@ -45,7 +45,7 @@ class DesignSample:
     info: dict
 
 
-PROXIES = ("place", "warm", "legal_macro_hpwl", "cells", "none")
+PROXIES = ("place", "warm", "guide_hpwl", "legal_macro_hpwl", "cells", "none")
 
 
 def candidate_seed(seed: int, k: int) -> int:
@@ -149,14 +149,17 @@ class MacroDiffPipeline:
 
     def sample(self, design: Design, *, seed: int = 0, guidance: str = "cells", guidance_options: dict | None = None,
                steps: int = 20, candidates: int = 1, proxy: str = "place", placer_params=None,
-               centre_candidates: int = 0, record_path: bool = True) -> DesignSample:
+               centre_candidates: int = 0, screen_iterations: int = 0, record_path: bool = True) -> DesignSample:
         """Macro positions of ``design``: ``candidates`` samples (model + guidance, or the guidance alone),
         each ranked by ``proxy`` (``legal_macro_hpwl``: the macro-level HPWL of its macros once legalized;
         ``place``: the exact HPWL once the built-in placer has placed and legalized the cells around them
         (:func:`placed_proxy`); ``cells``: the HPWL of the clustered netlist placed around them;
         ``none``: the first), the best returned as sampled. Every candidate's CPU counts. The last
         ``centre_candidates`` of them start at the core centre without the model (cell guidance's
-        ``start`` centre, no pull): a hedge for the designs where the model's start is the worse one."""
+        ``start`` centre, no pull): a hedge for the designs where the model's start is the worse one.
+        ``screen_iterations`` > 0 (cell guidance only): successive halving. Every candidate's placement stops
+        there and is scored there (``guide_hpwl``: the placer's own wirelength then, free); only the best goes
+        on to the guidance's ``max_iterations`` (:meth:`CellGuidance.continue_to`)."""
 
         if candidates < 1:
             raise MacroDiffError(f"candidates must be >= 1, got {candidates}")
@@ -165,6 +168,10 @@ class MacroDiffPipeline:
         if not 0 <= centre_candidates <= candidates:
             raise MacroDiffError(f"centre_candidates must be in [0, candidates], got {centre_candidates}")
         options = {k: v for k, v in (guidance_options or {}).items() if v is not None}
+        screening = screen_iterations > 0 and guidance == "cells"
+        full_iterations = self.check_screen(screen_iterations, options, guidance, proxy)
+        if screening:
+            options["max_iterations"] = screen_iterations
         centre = {**options, "anchor": 0.0, "start": "centre"}  # no sample to start at or pull toward
         if self.model is None and guidance == "cells":
             options = {"anchor": 0.0, "start": "centre", **options}
@@ -191,19 +198,42 @@ class MacroDiffPipeline:
                     score = row["placed_hpwl"] = placed_proxy(design, legal_p, sk, placer_params, self.device)
                 elif proxy == "warm":
                     score = row["warm_hpwl"] = warm_proxy(design, legal_p, guide, sk, placer_params, self.device)
+                elif proxy == "guide_hpwl":
+                    score = row["guide_hpwl"] = guide.placer.hpwl
             row.update(score=score, cpu_s=round(time.process_time() - ck0, 3))
             rows.append(row)
             if best is None or score < best[0]:
                 best = (score, placed, out, graph, guide, k)
         score, placed, out, graph, guide, k = best
+        if screening:  # the chosen candidate goes on from where the screen stopped it
+            ck0 = time.process_time()
+            x = guide.continue_to(full_iterations, out.positions)
+            out.positions = x.detach().cpu()
+            placed = placement_from_positions(design, graph, out.positions, orient_n=guide.macros_in_n)
+            rows[k].update(continued=guide.summary, continued_cpu_s=round(time.process_time() - ck0, 3))
         params = {"seed": int(seed), "ddim_steps": steps, "guidance_mode": guidance, "candidates": candidates,
-                  "centre_candidates": centre_candidates,
+                  "centre_candidates": centre_candidates, "screen_iterations": screen_iterations if screening else 0,
                   "proxy": proxy, "guidance": guide.config.to_dict(), "model": self.model_config(),
                   "ckpt": str(self.ckpt_path) if self.ckpt_path else None, "device": str(self.device)}
         info = {"chosen": k, "candidates": rows, "cpu_seconds_all": round(time.process_time() - c0, 3),
                 "times": {key: round(v, 3) for key, v in out.times.items()}, "model": self.model is not None,
                 "ckpt_step": self.checkpoint.get("step")}
         return DesignSample(placed, graph, out, params, info)
+
+    @staticmethod
+    def check_screen(screen_iterations: int, options: dict, guidance: str, proxy: str) -> int:
+        """The guidance's full iteration count a screen stops short of; refuses what cannot be screened."""
+        from macrodiff.cellguide import CellGuidanceConfig
+
+        full = int(options.get("max_iterations", CellGuidanceConfig.max_iterations))
+        if proxy == "guide_hpwl" and guidance != "cells":
+            raise MacroDiffError("the guide_hpwl proxy needs the cell guidance (its placer's wirelength)")
+        if screen_iterations < 0 or (screen_iterations > 0 and guidance == "cells" and screen_iterations >= full):
+            raise MacroDiffError(f"screen_iterations must be 0 (off) or in [1, max_iterations {full}), "
+                                 f"got {screen_iterations}")
+        if screen_iterations > 0 and guidance == "cells" and int(options.get("clusters", -1)) >= 0:
+            raise MacroDiffError("screen_iterations needs the flat cell guidance (clusters -1)")
+        return full
 
     def candidate(self, design: Design, *, seed: int, guidance: str, options: dict, use_model: bool, steps: int,
                   placer_params=None, record_path: bool = False):

@@ -64,3 +64,24 @@ def test_the_warm_proxy_scores_each_candidate(small_design):
                                          steps=4)
     with pytest.raises(MacroDiffError, match="flat cell guidance"):
         warm_proxy(small_design, placed, guide, 0, None, "cpu")
+
+
+def test_successive_halving_screens_every_candidate_and_finishes_one(small_design):
+    """screen_iterations: every candidate stops there and is scored; only the chosen one goes on to the
+    guidance's max_iterations, and it comes back as the flow's macros."""
+    pipe = MacroDiffPipeline.from_pretrained(DEFAULT_CKPT, "cpu")
+    opts = {"max_iterations": 120, "anchor_iterations": 20}
+    res = pipe.sample(small_design, seed=0, guidance_options=opts, steps=4, candidates=3, centre_candidates=1,
+                      proxy="guide_hpwl", screen_iterations=40, record_path=False)
+    rows = res.info["candidates"]
+    assert all(r["iterations"] <= 40 and r["score"] == r["guide_hpwl"] for r in rows)
+    chosen = rows[res.info["chosen"]]
+    assert res.info["chosen"] == int(np.argmin([r["score"] for r in rows]))
+    assert chosen["continued"]["iterations"] > 40 or chosen["continued"]["overflow"] <= 0.07
+    assert res.params["screen_iterations"] == 40
+    m = small_design.macro_mask & small_design.movable
+    assert np.isfinite(res.placement.x[m]).all()
+    with pytest.raises(MacroDiffError, match="screen_iterations"):
+        pipe.sample(small_design, guidance_options=opts, screen_iterations=120)
+    with pytest.raises(MacroDiffError, match="flat cell guidance"):
+        pipe.sample(small_design, guidance_options={**opts, "clusters": 8}, screen_iterations=40)
