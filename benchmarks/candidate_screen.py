@@ -20,7 +20,8 @@ from pathlib import Path
 
 import torch
 
-SCORES = ("macro_hpwl", "displacement", "warm", "place", "screen_wa_hpwl", "final")
+SCORES = ("macro_hpwl", "displacement", "warm", "place", "screen_wa_hpwl", "converged_wa_hpwl", "converged_hpwl",
+          "converged_legal_hpwl", "final")
 
 
 def report(paths: list[str]) -> None:
@@ -28,16 +29,34 @@ def report(paths: list[str]) -> None:
     import pandas as pd
 
     df = pd.concat([pd.read_json(p, lines=True).assign(file=Path(p).stem) for p in paths], ignore_index=True)
-    for (_, design, its), g in df.groupby(["file", "design", "max_iterations"]):
+    for (name, design, its), g in df.groupby(["file", "design", "max_iterations"]):
         seeds = g.groupby("seed")
         scores = [s for s in SCORES if s in g and g[s].notna().all()]
         picks = {s: seeds.apply(lambda c, s=s: c.loc[c[s].idxmin(), "final"]).mean() for s in scores}
         model = g[g.model].groupby("seed")["final"].mean().mean()
-        print(f"{design} max_iterations {its} ({int(g.model.sum())} model candidates): {len(seeds)} seeds of "
+        print(f"{name}: {design} max_iterations {its} ({int(g.model.sum())} model candidates): {len(seeds)} seeds of "
               f"{int(seeds.size().max())} candidates; "
               f"mean final of the pick by " + ", ".join(f"{s} {v / 1e6:.4f}" for s, v in picks.items()) +
               f"; a model candidate's mean {model / 1e6:.4f}; CPU s a candidate: " +
-              ", ".join(f"{c[:-4]} {g[c].mean():.1f}" for c in g.columns if c.endswith("_cpu")))
+              ", ".join(f"{c[:-4]} {g[c].mean():.1f}" for c in g.columns if c.endswith("_cpu") and g[c].notna().all()))
+
+
+def converged_scores(design, guide, legal_p) -> dict:
+    """Free scores of a candidate whose placement went on to the end: the placer's WA wirelength, the exact
+    HPWL of its least-overflow iterate, and the same with the macros legalized (cells where they were)."""
+    from flow.metrics import hpwl
+
+    res = guide.placer.result()
+    p = design.placement.copy()
+    cells = design.cell_mask[res.mov_idx]
+    p.x[res.mov_idx[cells]], p.y[res.mov_idx[cells]] = res.x[cells], res.y[cells]
+    q = p.copy()
+    macros = design.macro_mask & design.movable
+    p.x[res.mov_idx[~cells]], p.y[res.mov_idx[~cells]] = res.x[~cells], res.y[~cells]
+    p.orient[macros] = 0
+    q.x[macros], q.y[macros], q.orient[macros] = legal_p.x[macros], legal_p.y[macros], legal_p.orient[macros]
+    return {"converged_wa_hpwl": guide.placer.hpwl, "converged_hpwl": hpwl(design, p),
+            "converged_legal_hpwl": hpwl(design, q)}
 
 
 def main() -> None:
@@ -52,6 +71,9 @@ def main() -> None:
                     help="successive halving's data: after the scores at --max-iterations, the candidate's "
                          "placement goes on to this many iterations and 'final' is that placement's")
     ap.add_argument("--scores", default="warm,place", help="the costly scores to compute (empty: none)")
+    ap.add_argument("--final-from", default=None,
+                    help="an earlier run's JSON lines: its 'final' of the same seed and candidate is reused "
+                         "(the placements are deterministic), not placed again")
     ap.add_argument("--ckpt", default=None)
     ap.add_argument("--out")
     a = ap.parse_args()
@@ -72,6 +94,10 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     done = {(r["seed"], r["candidate"], r["max_iterations"]) for r in map(json.loads, out.open())} \
         if out.exists() else set()
+    reuse = {}
+    if a.final_from:
+        reuse = {(r["seed"], r["candidate"]): (r["final"], r["final_cpu"])
+                 for r in map(json.loads, Path(a.final_from).open())}
     for seed in (int(s) for s in a.seeds.split(",")):
         for k in range(a.candidates):
             if (seed, k, a.max_iterations) in done:
@@ -107,7 +133,13 @@ def main() -> None:
                                                   orient_n=True)
                 legal_p, _ = legalize_candidate(design, placed)
                 row.update(continued_cpu=time.process_time() - c0, continued_overflow=round(guide.placer.overflow, 4),
-                           continued_iterations=guide.placer.iterations)
+                           continued_iterations=guide.placer.iterations, **converged_scores(design, guide, legal_p))
+            if (seed, k) in reuse:
+                row["final"], row["final_cpu"] = reuse[(seed, k)]
+                row["final_reused"] = True
+                with out.open("a") as f:
+                    f.write(json.dumps(row) + "\n")
+                continue
             c0 = time.process_time()
             row["final"] = place(design, legal_p, seed=seed).hpwl
             row["final_cpu"] = time.process_time() - c0
