@@ -47,14 +47,12 @@ def converged_scores(design, guide, legal_p) -> dict:
     from flow.metrics import hpwl
 
     res = guide.placer.result()
-    p = design.placement.copy()
-    cells = design.cell_mask[res.mov_idx]
-    p.x[res.mov_idx[cells]], p.y[res.mov_idx[cells]] = res.x[cells], res.y[cells]
-    q = p.copy()
     macros = design.macro_mask & design.movable
-    p.x[res.mov_idx[~cells]], p.y[res.mov_idx[~cells]] = res.x[~cells], res.y[~cells]
+    q = guide.placed_cells(legal_p)  # the legal macros among the iterate's cells
+    p = q.copy()
+    mov_macros = ~design.cell_mask[res.mov_idx]
+    p.x[res.mov_idx[mov_macros]], p.y[res.mov_idx[mov_macros]] = res.x[mov_macros], res.y[mov_macros]
     p.orient[macros] = 0
-    q.x[macros], q.y[macros], q.orient[macros] = legal_p.x[macros], legal_p.y[macros], legal_p.orient[macros]
     return {"converged_wa_hpwl": guide.placer.hpwl, "converged_hpwl": hpwl(design, p),
             "converged_legal_hpwl": hpwl(design, q)}
 
@@ -98,6 +96,7 @@ def main() -> None:
     if a.final_from:
         reuse = {(r["seed"], r["candidate"]): (r["final"], r["final_cpu"])
                  for r in map(json.loads, Path(a.final_from).open())}
+    costly = set(filter(None, a.scores.split(",")))
     for seed in (int(s) for s in a.seeds.split(",")):
         for k in range(a.candidates):
             if (seed, k, a.max_iterations) in done:
@@ -115,7 +114,6 @@ def main() -> None:
             legal_p, legal = legalize_candidate(design, placed)
             row.update(macro_hpwl=legal["macro_hpwl"], displacement=legal["displacement_total"],
                        legalize_cpu=time.process_time() - c0)
-            costly = set(filter(None, a.scores.split(",")))
             if "warm" in costly:
                 c0 = time.process_time()
                 row["warm"] = warm_proxy(design, legal_p, guide, sk, None, "cpu")
@@ -137,12 +135,10 @@ def main() -> None:
             if (seed, k) in reuse:
                 row["final"], row["final_cpu"] = reuse[(seed, k)]
                 row["final_reused"] = True
-                with out.open("a") as f:
-                    f.write(json.dumps(row) + "\n")
-                continue
-            c0 = time.process_time()
-            row["final"] = place(design, legal_p, seed=seed).hpwl
-            row["final_cpu"] = time.process_time() - c0
+            else:
+                c0 = time.process_time()
+                row["final"] = place(design, legal_p, seed=seed).hpwl
+                row["final_cpu"] = time.process_time() - c0
             with out.open("a") as f:
                 f.write(json.dumps(row) + "\n")
             print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}), flush=True)

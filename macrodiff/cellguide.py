@@ -282,6 +282,17 @@ class CellGuidance:
         total = float(area.sum())
         return sel, inf.ratio, inf.wanted / total, inf.granted / total
 
+    def placed_cells(self, placement: Placement) -> Placement:
+        """A copy of ``placement`` (of the design) with its movable std cells where the flat placement has
+        them at its least-overflow iterate (lower-left corners)."""
+        if self.clustered is not None:
+            raise MacroDiffError("only the flat cell guidance (clusters -1) places the design's own cells")
+        res = self.placer.result()
+        d, p = self.design, placement.copy()
+        cells = d.cell_mask[res.mov_idx] & d.movable[res.mov_idx]
+        p.x[res.mov_idx[cells]], p.y[res.mov_idx[cells]] = res.x[cells], res.y[cells]
+        return p
+
     def least_overflow_centres(self) -> np.ndarray:
         """The macros' centres at the placer's least-overflow iterate (GlobalPlacer.result's rule)."""
         res = self.placer.result()

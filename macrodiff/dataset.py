@@ -134,16 +134,24 @@ def synthetic_design(index: int) -> tuple[Design, Placement]:
                            name=f"synth{index:05d}")
 
 
+@lru_cache(maxsize=2)
+def _pipeline(ckpt: str):
+    """The expert reference's pipeline, loaded once per worker (not once per variant)."""
+    from macrodiff.sampler import MacroDiffPipeline
+
+    return MacroDiffPipeline.from_pretrained(ckpt, "cpu")
+
+
 def expert_reference(design: Design, base: Placement, seed: int, ckpt: str, candidates: int = 2
                      ) -> tuple[Placement, str, dict]:
     """Expert iteration's reference: the best by the ``place`` proxy (exact HPWL once the built-in placer
     has placed the std cells around the legalized macros) of ``base`` (a legal placement) and the best of
     the ``macrodiff`` pipeline's ``candidates`` model samples with checkpoint ``ckpt``, legalized.
     Returns (reference, ``base`` or ``macrodiff``, both scores)."""
-    from macrodiff.sampler import MacroDiffPipeline, legalize_candidate, placed_proxy
+    from macrodiff.sampler import legalize_candidate, placed_proxy
 
     base_score = placed_proxy(design, base, seed, None, "cpu")
-    res = MacroDiffPipeline.from_pretrained(ckpt, "cpu").sample(
+    res = _pipeline(ckpt).sample(
         design, seed=seed, guidance="cells", candidates=candidates, centre_candidates=0, proxy="place",
         record_path=False)
     own = res.info["candidates"][res.info["chosen"]]["score"]

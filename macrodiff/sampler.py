@@ -65,47 +65,42 @@ def legalize_candidate(design: Design, placed: Placement) -> tuple[Placement, di
                           "displacement_max": float(lg.displacement_max), "moved": int(lg.moved)}
 
 
-def placed_proxy(design: Design, legal: Placement, seed: int, placer_params, device) -> float:
-    """Exact HPWL once the built-in placer has placed and legalized the std cells around the legal
-    macros (global placement to overflow 0.1 and one legalization order, no detailed placement): what
-    the flow's place stage will find, less its last few percent."""
+def proxy_params(placer_params):
+    """The proxies' placer settings, cheaper than the flow's: global placement stopped at overflow 0.1, one
+    legalization order, no detailed placement (the user's ``placer_params`` otherwise)."""
     from dataclasses import replace
 
-    from flow.placer.api import place
     from flow.placer.params import PlacerParams
 
-    # cheaper than the flow's: one legalization order, global placement stopped at overflow 0.1
     base = placer_params or PlacerParams()
-    params = replace(base, detailed=False, lg_order="center", stop_overflow=max(base.stop_overflow, 0.1))
-    return place(design, legal, seed=seed, device=str(device), params=params).hpwl
+    return replace(base, detailed=False, lg_order="center", stop_overflow=max(base.stop_overflow, 0.1))
+
+
+def placed_proxy(design: Design, legal: Placement, seed: int, placer_params, device) -> float:
+    """Exact HPWL once the built-in placer has placed and legalized the std cells around the legal
+    macros (:func:`proxy_params`): what the flow's place stage will find, less its last few percent."""
+    from flow.placer.api import place
+
+    return place(design, legal, seed=seed, device=str(device), params=proxy_params(placer_params)).hpwl
 
 
 def warm_proxy(design: Design, legal: Placement, guide, seed: int, placer_params, device) -> float:
     """Exact HPWL once the std cells, started where the candidate's flat guidance left them (its
     least-overflow iterate), are placed on around the legal macros and legalized: the second leg of the
-    flow's mixed-size mode (its density weight carried over), to overflow 0.1, one legalization order, no
-    detailed placement. The candidate's own placement goes on instead of starting again: the
-    :func:`placed_proxy` at a fraction of its CPU."""
+    flow's mixed-size mode (its density weight and macro halo), with :func:`proxy_params`. The candidate's
+    own placement goes on instead of starting again: the :func:`placed_proxy` at a fraction of its CPU."""
     from dataclasses import replace
 
+    from flow.metrics import hpwl
     from flow.placer.api import pick_device, place_cells
-    from flow.placer.params import PlacerParams
 
     if getattr(guide, "placer", None) is None or getattr(guide, "clustered", None) is not None:
         raise MacroDiffError("the warm proxy needs the flat cell guidance (guidance cells, clusters -1)")
-    base = placer_params or PlacerParams()
-    params = replace(base, detailed=False, lg_order="center", stop_overflow=max(base.stop_overflow, 0.1),
-                     macro_halo=base.mixed_macro_halo)
-    gp = guide.placer
-    res = gp.result()
-    p = legal.copy()
-    cells = design.cell_mask[res.mov_idx] & design.movable[res.mov_idx]
-    p.x[res.mov_idx[cells]], p.y[res.mov_idx[cells]] = res.x[cells], res.y[cells]
-    lam = gp.density_weight * base.mixed_density_weight_factor
-    out, _, _ = place_cells(design, p, params, seed=seed, device=pick_device(str(device)), logf=None,
-                            progress=False, times={}, init=True, lam_init=lam)
-    from flow.metrics import hpwl
-
+    params = proxy_params(placer_params)
+    params = replace(params, macro_halo=params.mixed_macro_halo)
+    lam = guide.placer.density_weight * params.mixed_density_weight_factor
+    out, _, _ = place_cells(design, guide.placed_cells(legal), params, seed=seed, device=pick_device(str(device)),
+                            logf=None, progress=False, times={}, init=True, lam_init=lam)
     return hpwl(design, out)
 
 
