@@ -230,6 +230,8 @@ def build_dataset(designs: list[str], variants: int, out: Path, *, jobs: int = 1
         raise MacroDiffError(f"reference must be one of {REFERENCES}, got {reference!r}")
     if reference == "expert" and not (expert and expert.get("ckpt")):
         raise MacroDiffError("the expert reference needs a checkpoint to sample with (--ckpt)")
+    if reference == "expert" and int(expert.get("candidates", 2)) < 1:
+        raise MacroDiffError(f"the expert reference's candidates must be >= 1, got {expert['candidates']}")
     held = sorted({design_key(d) for d in designs} & HELD_OUT)
     if held:
         raise MacroDiffError(f"{', '.join(held)} is held out of every training set (the check that the model "

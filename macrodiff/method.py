@@ -58,12 +58,12 @@ class MacroDiffMethod:
         if mode == "cells":  # any cell-guidance key given as a method option (clusters=0, anchor=0.05, ...)
             settings.update({k: v for k, v in opts.items() if k in cell_guidance_keys()})
         pp = opts.get("placer_params")
-        k = int(opts.get("candidates", self.candidates))
-        centre = int(opts.get("centre_candidates", min(self.centre_candidates, k - 1)))  # one candidate: the model's
+        k = whole_option(opts, "candidates", self.candidates)
+        centre = whole_option(opts, "centre_candidates", min(self.centre_candidates, k - 1))  # one: the model's
         res = pipe.sample(design, seed=int(seed), guidance=mode, guidance_options=settings,
-                          steps=int(opts.get("steps", 20)), candidates=k, centre_candidates=centre,
+                          steps=whole_option(opts, "steps", 20), candidates=k, centre_candidates=centre,
                           proxy=opts.get("proxy", self.proxy),
-                          screen_iterations=int(opts.get("screen_iterations", self.screen_iterations)),
+                          screen_iterations=whole_option(opts, "screen_iterations", self.screen_iterations),
                           placer_params=PlacerParams.from_dict(dict(pp)) if pp else None,
                           record_path=bool(opts.get("gif")))
         placed = macros_only(design, res.placement)
@@ -74,6 +74,20 @@ class MacroDiffMethod:
         info["seconds"] = round(time.perf_counter() - t0, 3)
         info["cpu_seconds"] = round(time.process_time() - c0, 3)
         return MethodResult(placed, res.params, info)
+
+
+def whole_option(opts: dict, key: str, default: int) -> int:
+    """Method option ``key`` as a whole number (``default`` when absent); anything else is an error naming it."""
+    v = opts.get(key, default)
+    try:
+        n = int(v)
+    except (TypeError, ValueError):
+        n = None
+    if n is None or isinstance(v, bool) or (isinstance(v, float) and v != n):
+        from macrodiff.errors import MacroDiffError
+
+        raise MacroDiffError(f"method option {key}: expected a whole number, got {v!r}")
+    return n
 
 
 def cell_guidance_keys() -> set[str]:

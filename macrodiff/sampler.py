@@ -220,14 +220,18 @@ class MacroDiffPipeline:
         """The guidance's full iteration count a screen stops short of; refuses what cannot be screened."""
         from macrodiff.cellguide import CellGuidanceConfig
 
-        full = int(options.get("max_iterations", CellGuidanceConfig.max_iterations))
         if proxy == "guide_hpwl" and guidance != "cells":
             raise MacroDiffError("the guide_hpwl proxy needs the cell guidance (its placer's wirelength)")
+        if guidance != "cells" or screen_iterations <= 0:
+            full = CellGuidanceConfig.max_iterations  # unused: nothing is screened
+        else:  # the cell guidance's settings, checked (types, unknown keys) as the guidance will check them
+            cfg = CellGuidanceConfig.from_dict(options)
+            full = cfg.max_iterations
+            if screen_iterations > 0 and cfg.clusters >= 0:
+                raise MacroDiffError("screen_iterations needs the flat cell guidance (clusters -1)")
         if screen_iterations < 0 or (screen_iterations > 0 and guidance == "cells" and screen_iterations >= full):
             raise MacroDiffError(f"screen_iterations must be 0 (off) or in [1, max_iterations {full}), "
                                  f"got {screen_iterations}")
-        if screen_iterations > 0 and guidance == "cells" and int(options.get("clusters", -1)) >= 0:
-            raise MacroDiffError("screen_iterations needs the flat cell guidance (clusters -1)")
         return full
 
     def candidate(self, design: Design, *, seed: int, guidance: str, options: dict, use_model: bool, steps: int,

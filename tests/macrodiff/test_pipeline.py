@@ -85,3 +85,13 @@ def test_successive_halving_screens_every_candidate_and_finishes_one(small_desig
         pipe.sample(small_design, guidance_options=opts, screen_iterations=120)
     with pytest.raises(MacroDiffError, match="flat cell guidance"):
         pipe.sample(small_design, guidance_options={**opts, "clusters": 8}, screen_iterations=40)
+
+
+def test_whole_number_options_are_checked(small_design):
+    """A method option that must be a whole number and is not is an error naming it, not an internal one."""
+    for key in ("candidates", "screen_iterations", "steps"):
+        with pytest.raises(MacroDiffError, match=f"method option {key}: expected a whole number, got 'abc'"):
+            MacroDiffMethod().sample(small_design, seed=0, device="cpu", work_dir=".", options={key: "abc"})
+    pipe = MacroDiffPipeline.from_pretrained(DEFAULT_CKPT, "cpu")
+    with pytest.raises(MacroDiffError, match="max_iterations: expected int"):
+        pipe.sample(small_design, guidance_options={"max_iterations": "abc"}, screen_iterations=40)
