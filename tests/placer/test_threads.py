@@ -40,19 +40,45 @@ def _flow_place(aux: Path, out: Path, threads: int, *extra: str) -> dict:
 
 @pytest.mark.parametrize("mixed", [False, True], ids=["fixed-macros", "mixed-size"])
 def test_flow_place_is_the_same_at_every_thread_count(tmp_path, mixed):
-    """`flow place --threads 1` and `--threads 3` (numba's pool at 3 whatever the cores) write the same .pl, byte
-    for byte: global placement's wirelength and density kernels and detailed placement's cost kernels all run
-    on the threads here (kernels=numba)."""
+    """`flow place --threads 1`, `--threads 2` and `--threads 3` (numba's pool at 3 whatever the cores) write the
+    same .pl, byte for byte: global placement's wirelength (at 2 threads its x|y halves kernel) and density
+    kernels and detailed placement's cost kernels all run on the threads here (kernels=numba)."""
     aux = _generated(tmp_path)
     extra = ("--mixed",) if mixed else ("--fixed-macros", str(aux.with_name("thr.ref.pl")))
     texts, infos = [], []
-    for n in (1, POOL):
+    for n in (1, 2, POOL):
         out = tmp_path / f"t{n}.pl"
         infos.append(_flow_place(aux, out, n, *extra))
         texts.append(out.read_text())
-    assert [i["threads"] for i in infos] == [1, POOL]
-    assert infos[0]["legal"] and infos[0]["hpwl"] == infos[1]["hpwl"]
-    assert texts[0] == texts[1]
+    assert [i["threads"] for i in infos] == [1, 2, POOL]
+    assert infos[0]["legal"] and infos[0]["hpwl"] == infos[1]["hpwl"] == infos[2]["hpwl"]
+    assert texts[0] == texts[1] == texts[2]
+
+
+def test_wirelength_kernels_give_the_same_bits_at_every_thread_count():
+    """The WA operator's three numba paths (one pass at 1 thread, the x|y halves at 2, the chunked kernel
+    above) return the same value, HPWL and gradient, bit for bit, on a generated design's netlist."""
+    import torch
+
+    from flow.placer.netlist import build_netlist
+    from flow.placer.ops.wirelength import FlatNets, wirelength_grad
+
+    d, _ = generate_design(cells=3000, macros=6, pads=24, seed=13)
+    movable = (d.cell_mask | d.macro_mask) & d.movable
+    nl = build_netlist(d, d.placement, movable, ignore_degree=100, device=torch.device("cpu"), dtype=torch.float32)
+    fn = FlatNets(nl, "numba")
+    assert fn.backend == "numba" and fn.np_work[8]  # the flat x|y problem splits into its halves
+    gen = torch.Generator().manual_seed(0)
+    cx = torch.rand(nl.n_mov, generator=gen, dtype=torch.float32) * float(d.core[2])
+    cy = torch.rand(nl.n_mov, generator=gen, dtype=torch.float32) * float(d.core[3])
+    results = []
+    for n in range(1, numba.config.NUMBA_NUM_THREADS + 1):
+        with placer_threads(n):
+            results.append(wirelength_grad(fn, cx, cy, 5.0))
+    assert len(results) >= 2, "numba's pool has one thread here: nothing to compare"
+    for val, gx, gy, hp in results[1:]:
+        assert float(val) == float(results[0][0]) and hp == results[0][3]
+        assert torch.equal(gx, results[0][1]) and torch.equal(gy, results[0][2])
 
 
 def test_placer_threads_sets_numba_and_keeps_torch_on_one():

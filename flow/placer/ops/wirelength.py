@@ -203,16 +203,63 @@ def _wa_flat_grad_serial(allc, slot, off, start, weight, inv, grad, pv, pa, pb):
 wa_flat_grad_serial = kernel(_wa_flat_grad_serial)
 
 
+def _wa_flat_grad_halves(allc, slot, off, start, weight, inv, grad, net_val, net_span, pv, pa, pb):
+    """`_wa_flat_grad_serial` on two threads: the x nets (the first half) on one, the y nets on the other.
+    Their pins lie in disjoint slot ranges (x slots, then y slots), so each thread adds into its own half of
+    `grad` (zeros on entry) in the one-thread order, with no per-pin buffer and no second pass; the nets'
+    terms are summed in net order after. The same bits as the one-thread pass. pv, pa, pb: (2, largest
+    net) scratch, a row per thread."""
+    n_net = len(start) - 1
+    half = n_net // 2
+    for h in prange(2):
+        for k in range(half * h, half + (n_net - half) * h):
+            net_val[k] = 0.0
+            net_span[k] = 0.0
+            a, b = start[k], start[k + 1]
+            if b - a < 1:
+                continue
+            mx, mn, wp, wm, sa, sb = _wa_net_sums_c(allc, slot, off, a, b - a, inv, pv[h], pa[h], pb[h])
+            wk = weight[k]
+            net_val[k] = wk * (wp - wm)
+            net_span[k] = wk * (mx - mn)
+            ca = wk / sa
+            cb = wk / sb
+            for t in range(b - a):
+                grad[slot[a + t]] += _wa_pin_grad_c(t, inv, pv[h], pa[h], pb[h], wp, wm, ca, cb)
+    val = 0.0
+    span = 0.0
+    for k in range(n_net):
+        val += net_val[k]
+        span += net_span[k]
+    return val, span
+
+
+wa_flat_grad_halves = kernel(_wa_flat_grad_halves, parallel=True)
+
+
+def separable_halves(start: np.ndarray, slot: np.ndarray, n_slots: int) -> bool:
+    """Whether the first half of the nets has its pins in the first half of the slots and the second half
+    in the second (the flat x|y problem): then two threads run `_wa_flat_grad_halves`."""
+    n_net = len(start) - 1
+    if n_net < 2 or n_net % 2 or n_slots % 2 or len(slot) == 0:
+        return False
+    cut = int(start[n_net // 2])
+    lo, hi = slot[:cut], slot[cut:]
+    return bool((len(lo) == 0 or lo.max() < n_slots // 2) and (len(hi) == 0 or hi.min() >= n_slots // 2))
+
+
 def scratch(start: np.ndarray, slot: np.ndarray, n_slots: int) -> tuple[np.ndarray, ...]:
     """The kernels' fixed arrays: each slot's pins in pin order (CSR), the per-pin gradient and the per-net
-    terms (the threaded kernel), then three of the largest net's size (the one-thread kernel)."""
+    terms (the threaded kernel), three of the largest net's size (the one-thread kernel), whether the two
+    halves are separable (:func:`separable_halves`) and three (2, largest net) rows (the two-thread one)."""
     order = np.argsort(slot, kind="stable").astype(np.int64)
     ptr = np.zeros(n_slots + 1, dtype=np.int64)
     np.cumsum(np.bincount(slot, minlength=n_slots), out=ptr[1:])
     n_net = len(start) - 1
     size = int(np.diff(start).max(initial=1))
+    halves = separable_halves(start, slot, n_slots)
     return (ptr, order, np.empty(len(slot)), np.empty(n_net), np.empty(n_net),
-            np.empty(size), np.empty(size), np.empty(size))
+            np.empty(size), np.empty(size), np.empty(size), halves, *(np.empty((2, size)) for _ in range(3)))
 
 
 def wa_grad(allc: np.ndarray, slot: np.ndarray, off: np.ndarray, start: np.ndarray, weight: np.ndarray,
@@ -220,9 +267,14 @@ def wa_grad(allc: np.ndarray, slot: np.ndarray, off: np.ndarray, start: np.ndarr
     """(weighted WA, gradient per slot, weighted HPWL) of the flat x|y problem (see `_wa_flat_grad`);
     `work`: :func:`scratch` of (start, slot, len(allc)), made here when not given."""
     work = scratch(start, slot, len(allc)) if work is None else work
-    if thread_count() == 1:
+    threads = thread_count()
+    if threads == 1:
         grad = np.zeros_like(allc)
-        val, span = wa_flat_grad_serial(allc, slot, off, start, weight, 1.0 / gamma, grad, *work[5:])
+        val, span = wa_flat_grad_serial(allc, slot, off, start, weight, 1.0 / gamma, grad, *work[5:8])
+    elif threads == 2 and work[8]:  # two threads: the x and y halves beat the chunked kernel's second pass
+        grad = np.zeros_like(allc)
+        val, span = wa_flat_grad_halves(allc, slot, off, start, weight, 1.0 / gamma, grad, work[3], work[4],
+                                        *work[9:])
     else:
         grad = np.empty_like(allc)
         val, span = wa_flat_grad(allc, slot, off, start, weight, 1.0 / gamma, grad, *work[:5])
