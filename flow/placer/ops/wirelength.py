@@ -248,7 +248,7 @@ def separable_halves(start: np.ndarray, slot: np.ndarray, n_slots: int) -> bool:
     return bool((len(lo) == 0 or lo.max() < n_slots // 2) and (len(hi) == 0 or hi.min() >= n_slots // 2))
 
 
-def scratch(start: np.ndarray, slot: np.ndarray, n_slots: int) -> tuple[np.ndarray, ...]:
+def scratch(start: np.ndarray, slot: np.ndarray, n_slots: int) -> tuple:
     """The kernels' fixed arrays: each slot's pins in pin order (CSR), the per-pin gradient and the per-net
     terms (the threaded kernel), three of the largest net's size (the one-thread kernel), whether the two
     halves are separable (:func:`separable_halves`) and three (2, largest net) rows (the two-thread one)."""
