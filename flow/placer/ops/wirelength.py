@@ -140,6 +140,33 @@ def _wa_net(allc, slot, off, a, b, wk, inv, pv, pa, pb, pg):
 _wa_net_c = kernel(_wa_net, inline=True)
 
 
+def _wa_net_add(allc, slot, off, a, b, wk, inv, pv, pa, pb, grad):
+    """One net (pins a:b) of the one-pass kernels: adds each pin's dWA/dc into grad[slot]; returns (weighted
+    WA, weighted HPWL). pv, pa, pb: scratch of at least the net's size."""
+    mx, mn, wp, wm, sa, sb = _wa_net_sums_c(allc, slot, off, a, b - a, inv, pv, pa, pb)
+    ca = wk / sa
+    cb = wk / sb
+    for t in range(b - a):
+        grad[slot[a + t]] += _wa_pin_grad_c(t, inv, pv, pa, pb, wp, wm, ca, cb)
+    return wk * (wp - wm), wk * (mx - mn)
+
+
+_wa_net_add_c = kernel(_wa_net_add, inline=True)
+
+
+def _sum_in_net_order(net_val, net_span):
+    """(sum of net_val, sum of net_span) in net order: the one-pass kernel's sums, bit for bit."""
+    val = 0.0
+    span = 0.0
+    for k in range(len(net_val)):
+        val += net_val[k]
+        span += net_span[k]
+    return val, span
+
+
+_sum_in_net_order_c = kernel(_sum_in_net_order, inline=True)
+
+
 def _wa_flat_grad(allc, slot, off, start, weight, inv, grad, slot_ptr, slot_pins, pg, net_val, net_span):
     """WA of the flat x|y problem: for net k, pins start[k]:start[k+1] at allc[slot] + off; writes dWA/dc
     into `grad` (per slot) and returns (sum of weighted WA, sum of weighted HPWL). The nets run in CHUNKS
@@ -167,12 +194,7 @@ def _wa_flat_grad(allc, slot, off, start, weight, inv, grad, slot_ptr, slot_pins
         grad[s] = 0.0
         for q in range(slot_ptr[s], slot_ptr[s + 1]):
             grad[s] += pg[slot_pins[q]]
-    val = 0.0
-    span = 0.0
-    for k in range(n_net):
-        val += net_val[k]
-        span += net_span[k]
-    return val, span
+    return _sum_in_net_order_c(net_val, net_span)
 
 
 wa_flat_grad = kernel(_wa_flat_grad, parallel=True)
@@ -186,17 +208,10 @@ def _wa_flat_grad_serial(allc, slot, off, start, weight, inv, grad, pv, pa, pb):
     val = 0.0
     span = 0.0
     for k in range(len(start) - 1):
-        a, b = start[k], start[k + 1]
-        if b - a < 1:
-            continue
-        mx, mn, wp, wm, sa, sb = _wa_net_sums_c(allc, slot, off, a, b - a, inv, pv, pa, pb)
-        wk = weight[k]
-        val += wk * (wp - wm)
-        span += wk * (mx - mn)
-        ca = wk / sa
-        cb = wk / sb
-        for t in range(b - a):
-            grad[slot[a + t]] += _wa_pin_grad_c(t, inv, pv, pa, pb, wp, wm, ca, cb)
+        if start[k + 1] > start[k]:
+            v, h = _wa_net_add_c(allc, slot, off, start[k], start[k + 1], weight[k], inv, pv, pa, pb, grad)
+            val += v
+            span += h
     return val, span
 
 
@@ -215,23 +230,10 @@ def _wa_flat_grad_halves(allc, slot, off, start, weight, inv, grad, net_val, net
         for k in range(half * h, half + (n_net - half) * h):
             net_val[k] = 0.0
             net_span[k] = 0.0
-            a, b = start[k], start[k + 1]
-            if b - a < 1:
-                continue
-            mx, mn, wp, wm, sa, sb = _wa_net_sums_c(allc, slot, off, a, b - a, inv, pv[h], pa[h], pb[h])
-            wk = weight[k]
-            net_val[k] = wk * (wp - wm)
-            net_span[k] = wk * (mx - mn)
-            ca = wk / sa
-            cb = wk / sb
-            for t in range(b - a):
-                grad[slot[a + t]] += _wa_pin_grad_c(t, inv, pv[h], pa[h], pb[h], wp, wm, ca, cb)
-    val = 0.0
-    span = 0.0
-    for k in range(n_net):
-        val += net_val[k]
-        span += net_span[k]
-    return val, span
+            if start[k + 1] > start[k]:
+                net_val[k], net_span[k] = _wa_net_add_c(allc, slot, off, start[k], start[k + 1], weight[k], inv,
+                                                        pv[h], pa[h], pb[h], grad)
+    return _sum_in_net_order_c(net_val, net_span)
 
 
 wa_flat_grad_halves = kernel(_wa_flat_grad_halves, parallel=True)
