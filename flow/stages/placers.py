@@ -125,29 +125,48 @@ def gp_limit(stop_overflow: float, fail_overflow: float) -> float:
 
 
 RETRY_SEED = 7919  # the retry of an unconverged global placement starts from seed + this
+# ... and DREAMPlace's retry stops at its own default stop overflow (dreamplace/params.json: 0.1) where the
+# flow's ISPD2005 setting asks 0.07: on macros that leave it an overflow floor near 0.1 its density weight
+# otherwise grows until the wirelength blows up (ibm02, runs/dp5 macrodiff seed 0: both tries at 0.07 failed,
+# 5.216e6 after a roll-back; the retry at 0.1 converged, 4.517e6)
+RETRY_STOP_OVERFLOW = {"dreamplace": 0.1}
+
+
+def retry_params(placer: str, placer_params: dict) -> dict:
+    """The placer parameters of the retry: the same, with DREAMPlace's stop overflow raised to its own
+    default unless they ask a higher one."""
+    params = dict(placer_params or {})
+    floor = RETRY_STOP_OVERFLOW.get(placer)
+    if floor is not None and float(params.get("stop_overflow", 0.0)) < floor:
+        params["stop_overflow"] = floor
+    return params
 
 
 def place_cells(design: Design, placement: Placement, *, placer: str, **kw) -> tuple[Placement, dict, dict]:
     """Std cells placed around the macros and pads of `placement` (those stay put). A global placement
     that ends far above its stop overflow (the placer gave up: cells never spread) is retried once from
-    another start (seed + RETRY_SEED), with a warning; a second such run fails the seed with the reason."""
+    another start (seed + RETRY_SEED; DREAMPlace at its own default stop overflow, `retry_params`), with a
+    warning; a second such run fails the seed with the reason."""
     pl, params, info = _call(placer, design, placement, False, **kw)
     first = unconverged(placer, info)
     if first is None:
         return pl, params, {**info, "gp_converged": "gp_overflow" in info or None}
     import logging
 
-    logging.getLogger("flow.stages").warning("%s: %s; retrying once from seed %d", design.name, first,
-                                             kw["seed"] + RETRY_SEED)
+    again = retry_params(placer, kw.get("placer_params") or {})
+    changed = {k: v for k, v in again.items() if (kw.get("placer_params") or {}).get(k) != v}
+    how = f"from seed {kw['seed'] + RETRY_SEED}" + (f" with {changed}" if changed else "")
+    logging.getLogger("flow.stages").warning("%s: %s; retrying once %s", design.name, first, how)
     work = Path(kw["work_dir"])
     pl, params, info = _call(placer, design, placement, False, **{**kw, "seed": kw["seed"] + RETRY_SEED,
+                                                                   "placer_params": again,
                                                                    "work_dir": work.with_name(work.name + "-retry")})
     second = unconverged(placer, info)
     if second is not None:
         from flow.errors import PlacementError
 
-        raise PlacementError(f"{first}; the retry from seed {kw['seed'] + RETRY_SEED} too: {second}")
-    warn = f"{first}; retried from seed {kw['seed'] + RETRY_SEED}, which converged (overflow {info['gp_overflow']:.3g})"
+        raise PlacementError(f"{first}; the retry {how} too: {second}")
+    warn = f"{first}; retried {how}, which converged (overflow {info['gp_overflow']:.3g})"
     return pl, params, {**info, "gp_converged": True, "gp_retried": first,
                         "warnings": [*info.get("warnings", []), warn]}
 

@@ -362,7 +362,10 @@ def test_read_back_rejects_broken_results(tmp_path):
 @pytest.mark.parametrize("mode,ok", [("early_stop_seed0", True), ("early_stop", False)])
 def test_an_unconverged_global_placement_is_retried_then_fails(standin, monkeypatch, tmp_path, mode, ok):
     """DREAMPlace's silent early stop (ibm06: overflow 0.967 at iteration 116): the flow reads the last
-    overflow, warns, retries once from another seed, and fails the seed when the retry stops too."""
+    overflow, warns, retries once from another seed at DREAMPlace's own default stop overflow (0.1), and
+    fails the seed when the retry stops too."""
+    import json
+
     from flow.errors import PlacementError
     from flow.stages.placers import RETRY_SEED, place_cells
 
@@ -372,8 +375,10 @@ def test_an_unconverged_global_placement_is_retried_then_fails(standin, monkeypa
     if ok:
         _, _, info = place_cells(d, d.placement, placer="dreamplace", **kw)
         assert info["gp_converged"] is True and "0.967" in info["gp_retried"]
-        assert any(f"retried from seed {RETRY_SEED}" in w for w in info["warnings"])
+        assert any(f"retried from seed {RETRY_SEED} with {{'stop_overflow': 0.1}}" in w for w in info["warnings"])
         assert info["gp_overflow"] < 0.2
+        assert json.loads((tmp_path / "place-retry" / "params.json").read_text())["stop_overflow"] == 0.1
+        assert json.loads((tmp_path / "place" / "params.json").read_text())["stop_overflow"] == 0.07
     else:
         with pytest.raises(PlacementError, match=r"ended at overflow 0.967, far above .* the retry from seed"):
             place_cells(d, d.placement, placer="dreamplace", **kw)
