@@ -67,7 +67,7 @@ def test_wirelength_kernels_give_the_same_bits_at_every_thread_count():
     movable = (d.cell_mask | d.macro_mask) & d.movable
     nl = build_netlist(d, d.placement, movable, ignore_degree=100, device=torch.device("cpu"), dtype=torch.float32)
     fn = FlatNets(nl, "numba")
-    assert fn.backend == "numba" and fn.np_work[8]  # the flat x|y problem splits into its halves
+    assert fn.backend == "numba" and fn.np_work.halves  # the flat x|y problem splits into its halves
     gen = torch.Generator().manual_seed(0)
     cx = torch.rand(nl.n_mov, generator=gen, dtype=torch.float32) * float(d.core[2])
     cy = torch.rand(nl.n_mov, generator=gen, dtype=torch.float32) * float(d.core[3])

@@ -15,6 +15,7 @@ net count). Two backends (`flow.placer.ops.backend` picks one):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -250,36 +251,49 @@ def separable_halves(start: np.ndarray, slot: np.ndarray, n_slots: int) -> bool:
     return bool((len(lo) == 0 or lo.max() < n_slots // 2) and (len(hi) == 0 or hi.min() >= n_slots // 2))
 
 
-def scratch(start: np.ndarray, slot: np.ndarray, n_slots: int) -> tuple:
-    """The kernels' fixed arrays: each slot's pins in pin order (CSR), the per-pin gradient and the per-net
-    terms (the threaded kernel), three of the largest net's size (the one-thread kernel), whether the two
-    halves are separable (:func:`separable_halves`) and three (2, largest net) rows (the two-thread one)."""
+@dataclass(frozen=True)
+class WAScratch:
+    """The wirelength kernels' fixed arrays for one flat x|y problem (:func:`scratch`)."""
+
+    slot_ptr: np.ndarray  # each slot's pins in pin order (CSR): the chunked kernel
+    slot_pins: np.ndarray
+    pin_grad: np.ndarray  # per pin: the chunked kernel's gradient buffer
+    net_val: np.ndarray  # per net: the threaded kernels' WA and HPWL terms
+    net_span: np.ndarray
+    rows: tuple[np.ndarray, np.ndarray, np.ndarray]  # three of the largest net's size: the one-thread kernel
+    halves: bool  # the two halves are separable (:func:`separable_halves`): the two-thread kernel runs
+    rows2: tuple[np.ndarray, np.ndarray, np.ndarray]  # three (2, largest net): the two-thread kernel's
+
+
+def scratch(start: np.ndarray, slot: np.ndarray, n_slots: int) -> WAScratch:
+    """The kernels' fixed arrays for nets `start` (CSR) on `slot` of `n_slots` slots."""
     order = np.argsort(slot, kind="stable").astype(np.int64)
     ptr = np.zeros(n_slots + 1, dtype=np.int64)
     np.cumsum(np.bincount(slot, minlength=n_slots), out=ptr[1:])
     n_net = len(start) - 1
     size = int(np.diff(start).max(initial=1))
-    halves = separable_halves(start, slot, n_slots)
-    return (ptr, order, np.empty(len(slot)), np.empty(n_net), np.empty(n_net),
-            np.empty(size), np.empty(size), np.empty(size), halves, *(np.empty((2, size)) for _ in range(3)))
+    return WAScratch(ptr, order, np.empty(len(slot)), np.empty(n_net), np.empty(n_net),
+                     tuple(np.empty(size) for _ in range(3)), separable_halves(start, slot, n_slots),
+                     tuple(np.empty((2, size)) for _ in range(3)))
 
 
 def wa_grad(allc: np.ndarray, slot: np.ndarray, off: np.ndarray, start: np.ndarray, weight: np.ndarray,
-            gamma: float, work: tuple | None = None) -> tuple[float, np.ndarray, float]:
+            gamma: float, work: WAScratch | None = None) -> tuple[float, np.ndarray, float]:
     """(weighted WA, gradient per slot, weighted HPWL) of the flat x|y problem (see `_wa_flat_grad`);
     `work`: :func:`scratch` of (start, slot, len(allc)), made here when not given."""
-    work = scratch(start, slot, len(allc)) if work is None else work
+    w = scratch(start, slot, len(allc)) if work is None else work
     threads = thread_count()
     if threads == 1:
         grad = np.zeros_like(allc)
-        val, span = wa_flat_grad_serial(allc, slot, off, start, weight, 1.0 / gamma, grad, *work[5:8])
-    elif threads == 2 and work[8]:  # two threads: the x and y halves beat the chunked kernel's second pass
+        val, span = wa_flat_grad_serial(allc, slot, off, start, weight, 1.0 / gamma, grad, *w.rows)
+    elif threads == 2 and w.halves:  # two threads: the x and y halves beat the chunked kernel's second pass
         grad = np.zeros_like(allc)
-        val, span = wa_flat_grad_halves(allc, slot, off, start, weight, 1.0 / gamma, grad, work[3], work[4],
-                                        *work[9:])
+        val, span = wa_flat_grad_halves(allc, slot, off, start, weight, 1.0 / gamma, grad, w.net_val, w.net_span,
+                                        *w.rows2)
     else:
         grad = np.empty_like(allc)
-        val, span = wa_flat_grad(allc, slot, off, start, weight, 1.0 / gamma, grad, *work[:5])
+        val, span = wa_flat_grad(allc, slot, off, start, weight, 1.0 / gamma, grad, w.slot_ptr, w.slot_pins,
+                                 w.pin_grad, w.net_val, w.net_span)
     return float(val), grad, float(span)
 
 
