@@ -64,6 +64,7 @@ class DPStats:
     hpwl_after: float
     moves: dict
     seconds: float
+    move_seconds: dict  # wall seconds of each kind of move (global move and swap, ism, reorder, shift)
 
 
 class DetailedPlacer:
@@ -86,6 +87,7 @@ class DetailedPlacer:
         wa, ha = design.oriented_size(placement.orient)
         self.seg = row_segments(design, placement, ~is_cell & ~design.terminal_ni & (wa * ha > 0))
         self.moves = {"ism": 0, "reorder": 0, "shift": 0}
+        self.seconds = {"move_swap": 0.0, "ism": 0.0, "reorder": 0.0, "shift": 0.0}  # wall time of each move
         self.ism_gain = 0.0  # the weighted HPWL the ISM passes saved so far
         self._memo = RowMemo(len(self.cells))  # the last `_rows` order (numba: the next one's start)
 
@@ -293,9 +295,11 @@ class DetailedPlacer:
 
     def reorder(self, window: int = 3) -> int:
         """Every window of `window` consecutive cells of a segment (every window // 2 cells), one after the
-        other, takes its cells' best order, gaps kept in place (flow.placer.ops.reorder)."""
+        other along it, takes its cells' best order, gaps kept in place; rows in phases, the segments of a
+        phase on the threads (flow.placer.ops.reorder)."""
         order, s_sorted, _, _, _ = self._rows()
-        total = reorder_windows(self.nl, order, s_sorted, window, self.x, self.cells, self.w)
+        total = reorder_windows(self.nl, order, s_sorted, window, self.x, self.cells, self.w,
+                                self.seg.row.astype(np.int64))
         self.moves["reorder"] += total
         return total
 
@@ -380,18 +384,22 @@ class DetailedPlacer:
         return q
 
 
+def _timed(dp: DetailedPlacer, key: str, passes: int, *moves) -> None:
+    """`passes` times each of `moves` (callables), their wall time added to dp.seconds[key]."""
+    t0 = time.perf_counter()
+    for _ in range(passes):
+        for move in moves:
+            move()
+    dp.seconds[key] += time.perf_counter() - t0
+
+
 def _round(dp: DetailedPlacer, ism_passes: int, p: PlacerParams) -> float:
     """One round of every move (`p`'s pass counts; `ism_passes` ISM passes); returns what they saved."""
-    for _ in range(p.dp_swap_passes):
-        dp.global_move()
-        dp.global_swap()
+    _timed(dp, "move_swap", p.dp_swap_passes, dp.global_move, dp.global_swap)
     g_ism = dp.ism_gain
-    for _ in range(ism_passes):
-        dp.ism(p.dp_ism_size)
-    for _ in range(p.dp_reorder_passes):
-        dp.reorder(p.dp_reorder_window)
-    for _ in range(p.dp_shift_passes):
-        dp.shift()
+    _timed(dp, "ism", ism_passes, lambda: dp.ism(p.dp_ism_size))
+    _timed(dp, "reorder", p.dp_reorder_passes, lambda: dp.reorder(p.dp_reorder_window))
+    _timed(dp, "shift", p.dp_shift_passes, dp.shift)
     return dp.ism_gain - g_ism
 
 
@@ -431,4 +439,6 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, para
         cur = new
     if bar is not None:
         bar.close()
-    return dp.placement(), DPStats(h0, cur, dict(dp.moves), time.perf_counter() - t0)
+    if logf:
+        logf.write("DP seconds by move: " + ", ".join(f"{k} {v:.2f}" for k, v in dp.seconds.items()) + "\n")
+    return dp.placement(), DPStats(h0, cur, dict(dp.moves), time.perf_counter() - t0, dict(dp.seconds))

@@ -157,13 +157,14 @@ def test_ism_trades_cells_of_different_widths_into_their_spaces():
         assert other_width > 0
 
 
-def test_sequential_reorder_is_legal_never_worse_and_compiles_to_itself():
-    """The reorder (windows one after the other, DREAMPlace's K-reorder way): legal, HPWL never up; its
-    kernel compiled by numba moves exactly as its Python source run as Python (its reference), and its
-    extent cache of large nets exactly as scanning every net."""
+def test_reorder_by_rows_is_legal_lowers_hpwl_and_moves_the_same_in_any_parts():
+    """The reorder (windows one after the other along a segment, the segments of a phase each on its own):
+    legal and lower HPWL here; its kernel compiled by numba moves exactly as its Python source run as Python
+    (its reference), the same with the segments of a phase in 1, 2 or 5 parts (threads), and its extent
+    cache of large nets exactly as scanning every net."""
     import itertools
 
-    from flow.placer.ops.reorder import reorder_seq
+    from flow.placer.ops.reorder import PHASES, reorder_rows
 
     d = tiny_design(cells=400, macros=2, pads=12, util=0.7, seed=31)
     p = random_legal(d, 5)
@@ -172,16 +173,20 @@ def test_sequential_reorder_is_legal_never_worse_and_compiles_to_itself():
     before = dp.hpwl()
     assert dp.reorder(4) > 0
     assert check_legality(d, dp.placement()).legal
-    assert dp.hpwl() <= before + 1e-6
+    assert dp.hpwl() < before
     perms = np.array(list(itertools.permutations(range(3))), np.int64)
     order, s_sorted, _, _, _ = dp._rows()
+    phase = (dp.seg.row % PHASES).astype(np.int64)
     runs = []
-    # compiled and as Python; nets of more than 3 pins through the extent cache, and every net scanned
-    for fn, big in ((reorder_seq, 3), (reorder_seq.py_func, 3), (reorder_seq, 10**9)):
+    # compiled and as Python; in 1, 2 and 5 parts; nets of more than 3 pins through the extent cache, and
+    # every net scanned
+    for fn, big, parts in ((reorder_rows, 3, 1), (reorder_rows.py_func, 3, 2), (reorder_rows, 3, 2),
+                           (reorder_rows, 3, 5), (reorder_rows, 10**9, 1)):
         x, o = dp.x.copy(), order.astype(np.int64).copy()
         nl = dp.nl
         n = fn(o, s_sorted.astype(np.int64), perms, 1, x, dp.cells, dp.w, nl.pair_start, nl.pair_net, nl.pair_xmin,
-               nl.pair_xmax, nl.pair_w, nl.start, nl.node, nl.ax, np.zeros(nl.n_nodes, np.bool_), big)
+               nl.pair_xmax, nl.pair_w, nl.start, nl.node, nl.ax, nl.n_nodes, big, phase, PHASES, parts)
         runs.append((n, x, o))
+    assert runs[0][0] > 0
     for n, x, o in runs[1:]:
         assert n == runs[0][0] and np.array_equal(x, runs[0][1]) and np.array_equal(o, runs[0][2])

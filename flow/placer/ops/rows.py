@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from flow.placer.ops.jit import kernel
+from flow.placer.ops.jit import kernel, prange
 from flow.placer.ops.segments import Segments
 
 # (order, segment of each in order, left bound, right bound, rank in the segment)
@@ -63,19 +63,21 @@ def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, prev, sid, order, s_sorted,
     (`rows_numpy`). `prev`: the last call's order (empty: none), the
     segments' cells taken in that order and insertion-sorted by (x, index), a stable sort's order (few
     cells moved: about linear), and `sid` (each cell's segment, in and out) kept where its key still
-    brackets ck."""
+    brackets ck. The cells' segments and then the segments run on numba's threads, each writing its own
+    items."""
     n = len(cx)
     n_seg = len(so)
     seeded = len(prev) == n
     at = np.empty(n_seg, np.int64)
     for p in range(n_seg):
         at[so[p]] = p
-    count = np.zeros(n_seg + 1, np.int64)
-    for i in range(n):
+    for i in prange(n):
         p = at[sid[i]] if seeded else -1
         if p < 0 or key_sorted[p] > ck[i] or (p + 1 < n_seg and key_sorted[p + 1] <= ck[i]):
             pos = np.searchsorted(key_sorted, ck[i], side="right") - 1
             sid[i] = so[min(max(pos, 0), n_seg - 1)]
+    count = np.zeros(n_seg + 1, np.int64)
+    for i in range(n):
         count[sid[i] + 1] += 1
     for s in range(n_seg):
         count[s + 1] += count[s]
@@ -84,7 +86,7 @@ def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, prev, sid, order, s_sorted,
         i = prev[t] if seeded else t
         order[fill[sid[i]]] = i
         fill[sid[i]] += 1
-    for s in range(n_seg):
+    for s in prange(n_seg):  # each segment sorts and fills its own range
         a, b = count[s], count[s + 1]
         if seeded:
             for t in range(a + 1, b):
@@ -106,4 +108,4 @@ def _rows(cx, ck, w, key_sorted, so, seg_xl, seg_xh, prev, sid, order, s_sorted,
             right[t] = seg_xh[s] if t == b - 1 else cx[order[t + 1]]
 
 
-_rows = kernel(_rows)
+_rows = kernel(_rows, parallel=True)
