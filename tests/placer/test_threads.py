@@ -115,3 +115,22 @@ def test_in_process_kernels_agree_across_threads(tmp_path):
     assert runs[0].hpwl == runs[1].hpwl
     np.testing.assert_array_equal(runs[0].placement.x, runs[1].placement.x)
     np.testing.assert_array_equal(runs[0].placement.y, runs[1].placement.y)
+
+
+def test_density_solve_gives_the_same_bits_at_every_thread_count():
+    """The density's FFT passes run on fixed blocks of rows on the placer's threads (one torch thread
+    each): at 512 x 512 bins the fields and the potential are the same bits on 1, 2 and 3 threads."""
+    import torch
+
+    from flow.placer.ops.density import ElectroDensity
+
+    dens = ElectroDensity((0.0, 0.0, 512.0, 512.0), 512, 512, 1.0, np.zeros((0, 4)), torch.device("cpu"),
+                          torch.float32)
+    rho = torch.rand(512, 512, generator=torch.Generator().manual_seed(5))
+    runs = []
+    for n in (1, 2, POOL):
+        with placer_threads(n) as got:
+            assert got == min(n, numba.config.NUMBA_NUM_THREADS) and torch.get_num_threads() == 1
+            runs.append(dens.solve(rho, potential=True))
+    for res in runs[1:]:
+        assert all(torch.equal(a, b) for a, b in zip(res, runs[0], strict=True))

@@ -1,12 +1,33 @@
 """The spectral transforms of the density operator's Poisson solve (torch): DCT-II and the cosine and sine
 syntheses by one real FFT of length n each (Makhoul), and their reference versions by complex FFTs of
-length 2n (tests/placer/test_operators.py holds both to the dense matrices)."""
+length 2n (tests/placer/test_operators.py holds both to the dense matrices); `RowBlocks` runs a pass on
+fixed blocks of rows on the placer's threads."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import torch
+
+# the blocks of rows a transform pass is cut into, whatever the thread count: each block is transformed by
+# one torch thread, so the bits do not depend on how many threads share the blocks (torch's own threads
+# would not do: MKL's FFT on 3 threads differs from 1 thread in the last bit)
+ROW_BLOCKS = 4
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+
+
+def row_blocks(fn: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor, workers: int) -> torch.Tensor:
+    """fn (a transform along the last dim) of x, computed on ROW_BLOCKS blocks of x's rows (dim -2) by
+    `workers` threads (torch releases the GIL inside an operator), the blocks put back in order."""
+    blocks = torch.tensor_split(x, ROW_BLOCKS, dim=-2)
+    if workers <= 1:
+        return torch.cat([fn(b) for b in blocks], dim=-2)
+    pool = _POOLS.get(workers)
+    if pool is None:
+        pool = _POOLS[workers] = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="flow-fft")
+    return torch.cat(list(pool.map(fn, blocks)), dim=-2)
 
 
 def _dct(x: torch.Tensor) -> torch.Tensor:

@@ -25,7 +25,7 @@ import math
 import numpy as np
 import torch
 
-from flow.placer.ops.dct import Spectral1D
+from flow.placer.ops.dct import Spectral1D, row_blocks
 from flow.placer.ops.jit import CHUNKS, kernel, prange, thread_count
 
 SQRT2 = math.sqrt(2.0)
@@ -240,16 +240,21 @@ class ElectroDensity:
                 return ex, ey, self.cx.T @ (a * k) @ self.cy
             return ex, ey
         fx, fy = self.fx, self.fy
-        a = fx.dct(fy.dct(rho).T).T  # DCT along y, then along x
+        n = thread_count()  # every pass on fixed blocks of rows (flow.placer.ops.dct.row_blocks)
+
+        def run(f, x):
+            return row_blocks(f, x, n)
+
+        a = run(fx.dct, run(fy.dct, rho).T).T  # DCT along y, then along x
         if self.nbx == self.nby:  # both fields in one batch of each pass
-            r = fy.cos_synth(torch.stack([a * kx, (a * ky).T]))
-            s = fx.sin_synth(r.transpose(1, 2))
+            r = run(fy.cos_synth, torch.stack([a * kx, (a * ky).T]))
+            s = run(fx.sin_synth, r.transpose(1, 2))
             ex, ey = s[0].T, s[1]
         else:
-            ex = fx.sin_synth(fy.cos_synth(a * kx).T).T
-            ey = fy.sin_synth(fx.cos_synth((a * ky).T).T)
+            ex = run(fx.sin_synth, run(fy.cos_synth, a * kx).T).T
+            ey = run(fy.sin_synth, run(fx.cos_synth, (a * ky).T).T)
         if potential:
-            return ex, ey, fx.cos_synth(fy.cos_synth(a * k).T).T
+            return ex, ey, run(fx.cos_synth, run(fy.cos_synth, a * k).T).T
         return ex, ey
 
     def _fields(self, buf: torch.Tensor, energy: bool):
