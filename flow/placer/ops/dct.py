@@ -15,6 +15,9 @@ import torch
 # one torch thread, so the bits do not depend on how many threads share the blocks (torch's own threads
 # would not do: MKL's FFT on 3 threads differs from 1 thread in the last bit)
 ROW_BLOCKS = 4
+# a block of fewer elements runs inline: at 256 x 256 bins the pool's hand-off cost more than it saved
+# (solve 3.9 ms inline, 6.1 ms on 2 threads; 512 x 512: 15.0 / 11.7 ms; 1024: 77.6 / 51.7 ms; 2-core machine)
+POOL_MIN_BLOCK = 65536
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
@@ -22,7 +25,7 @@ def row_blocks(fn: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor, work
     """fn (a transform along the last dim) of x, computed on ROW_BLOCKS blocks of x's rows (dim -2) by
     `workers` threads (torch releases the GIL inside an operator), the blocks put back in order."""
     blocks = torch.tensor_split(x, ROW_BLOCKS, dim=-2)
-    if workers <= 1:
+    if workers <= 1 or blocks[0].numel() < POOL_MIN_BLOCK:
         return torch.cat([fn(b) for b in blocks], dim=-2)
     pool = _POOLS.get(workers)
     if pool is None:
