@@ -409,7 +409,8 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, para
     """Improve the HPWL of a legal placement of `cells` without breaking legality, with the `dp_*` settings
     and `kernels` of `params` (default PlacerParams(); `rounds` overrides `dp_rounds`; kernels auto: numba
     from AUTO_NUMBA_DP_CELLS cells, the same moves either way). A round whose ISM saved under
-    `dp_ism_min_share` of what the whole round saved is followed by one ISM pass, not `dp_ism_passes`."""
+    `dp_ism_min_share` of what the whole round saved is followed by one ISM pass, not `dp_ism_passes`. A round
+    that ends with a higher HPWL is undone and ends the rounds: the result is never above the input's HPWL."""
     p = params or PlacerParams()
     rounds = p.dp_rounds if rounds is None else rounds
     t0 = time.perf_counter()
@@ -423,8 +424,14 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, para
         bar = tqdm(total=rounds, desc="detailed place", unit="round", leave=False)
     ism_now = p.dp_ism_passes
     for r in range(rounds):
+        before = dp.x.copy(), dp.y.copy()
         g_ism = _round(dp, ism_now, p)
         new = dp.hpwl()
+        if new > cur:  # the reorder's rows of one phase see each other as the phase began: a round may lose
+            dp.x, dp.y = before  # what its exact moves gained; it is undone, and the placement kept
+            if logf:
+                logf.write(f"DP round {r + 1}: HPWL {new:.6g} above {cur:.6g}, undone\n")
+            break
         if logf:
             logf.write(f"DP round {r + 1}: HPWL {new:.6g} ({(new - h0) / h0 * 100:+.2f}%) moves {dp.moves}; "
                        f"{ism_now} ISM passes saved {g_ism:.6g} of {cur - new:.6g}\n")
