@@ -27,6 +27,7 @@ import sys
 from pathlib import Path
 
 from flow.bookshelf.text import atomic_write_text
+from flow.errors import FlowError
 from flow.placer.bench import run_one
 
 SIZES = "10000,30000,100000,300000,1000000,2000000"
@@ -159,4 +160,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except FlowError as e:  # a bad input or a failed run: its message, not a traceback
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(1)

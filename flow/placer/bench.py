@@ -83,8 +83,7 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
 
     if mode not in ("fixed", "mixed"):
         raise FlowError(f"unknown bench mode {mode!r}")
-    ref_dir = reference_dir(benchmarks)
-    refs = read_reference(ref_dir) if refs is None else refs
+    refs = read_reference(reference_dir(benchmarks)) if refs is None else refs  # the stored runs need the folder
     d = load_design(design, benchmarks)
     name = d.name
     work = Path(work or tempfile.mkdtemp(prefix=f"bench_{name}_"))
@@ -98,7 +97,7 @@ def run_one(design: str, mode: str, *, benchmarks: Path | None = None, seed: int
     else:  # a bigblue4-scale design on one thread takes DREAMPlace longer than flow place's default hour
         cmd += ["--timeout", str(DREAMPLACE_TIMEOUT)]
     stored = (name, "fixed_macros") in refs  # ICCAD04: DREAMPlace's macros and runs are stored
-    macros_pl = ref_dir / f"{name}.macros.pl" if stored else generated_reference(design)
+    macros_pl = reference_dir(benchmarks) / f"{name}.macros.pl" if stored else generated_reference(design)
     if mode == "mixed":
         cmd += ["--mixed"]
     elif macros_pl is not None:

@@ -130,6 +130,12 @@ def test_bench_suite_placer_takes_a_design_path(monkeypatch, tmp_path):
     row = run_placer_bench([str(aux)], "fixed", work=tmp_path / "work")[0]
     assert row["design"] == "pathdesign" and row["reference"] == "none"
     assert row["ok"] and row["legal"] and row["macros_untouched"] and row["peak_mb"] > 0
+    # the cost curve's call (no stored runs): no benchmarks folder needed for a design given as a path
+    from flow.placer.bench import run_one
+
+    monkeypatch.delenv("FLOW_BENCHMARKS", raising=False)
+    one = run_one(str(aux), "fixed", placer="builtin", work=tmp_path / "curve", refs={}, threads=1)
+    assert one["ok"] and one["legal"] and one["hpwl"] == row["hpwl"]
 
 
 def test_bench_keeps_a_generated_designs_reference_macros(tmp_path):
