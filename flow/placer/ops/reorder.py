@@ -125,11 +125,49 @@ def _net_span_x(net, net_start, pin_node, pin_ax, x, n_pin, n_net, moving):
 _net_span_x = kernel(_net_span_x, inline=True)
 
 
+def _window_costs(ne, en, ek, eq, xs, ws, newx, cost, scanned, net_lo, net_hi, net_start, pin_node, pin_ax,
+                  pair_xmin, pair_xmax, pair_w, xv, moving, big):
+    """Add to cost[p] every window net's span under permutation p (its ne pairs en/ek/eq, sorted by net; the
+    members' x newx[p]), its other pins at `xv` (the `moving` members left out). A net of more than `big`
+    pins whose extent (net_lo, net_hi) the window cannot reach is skipped; the large nets scanned go to
+    `scanned`, their count returned."""
+    n_pin = len(pin_node)
+    n_net = len(net_start)
+    window = len(xs)
+    x_end = xs[window - 1] + ws[window - 1]
+    n_scanned = 0
+    a = 0
+    while a < ne:
+        net = en[a]
+        b = a + 1
+        while b < ne and en[b] == net:
+            b += 1
+        e = net_start[net + 1] if net + 1 < n_net else n_pin
+        if e - net_start[net] > big:
+            reach_lo = math.inf
+            reach_hi = -math.inf
+            for t in range(a, b):
+                reach_lo = min(reach_lo, xs[0] + pair_xmin[eq[t]])
+                reach_hi = max(reach_hi, x_end + pair_xmax[eq[t]])
+            if reach_lo > net_lo[net] and reach_hi < net_hi[net]:
+                a = b
+                continue  # its span is the same for every permutation
+            scanned[n_scanned] = net
+            n_scanned += 1
+        lo, hi = _net_span_x(net, net_start, pin_node, pin_ax, xv, n_pin, n_net, moving)
+        _add_net_cost(a, b, lo, hi, newx, ek, eq, pair_xmin, pair_xmax, pair_w, cost)
+        a = b
+    return n_scanned
+
+
+_window_costs = kernel(_window_costs, inline=True)
+
+
 def _reorder_part(r0, r1, runs, run_start, order, perms, stride, x, x0, cells, w, pair_start, pair_net,
                   pair_xmin, pair_xmax, pair_w, net_start, pin_node, pin_ax, big, net_lo0, net_hi0):
     """The segments of runs r0..r1-1 (`run_start`: each segment's first index in `order`), one after the
     other, each as if it were alone: its windows see its own cells where its earlier windows put them and
-    every other cell where the pass began (x0), so a segment's moves do not depend on which thread or in
+    every other cell where the phase began (x0), so a segment's moves do not depend on which thread or in
     which order the others ran (`xv`, the part's own view: x0 with the current segment's moves). Moves x and
     `order` of those segments; returns the windows changed."""
     n_pin = len(pin_node)
@@ -169,29 +207,8 @@ def _reorder_part(r0, r1, runs, run_start, order, perms, stride, x, x0, cells, w
                 moving[cells[c]] = True
                 ne = _add_window_pairs(c, k, ne, pair_start, pair_net, en, ek, eq)
             _perm_positions(xs, ws, perms, cg, newx, cost)
-            x_end = xs[window - 1] + ws[window - 1]
-            n_scanned = 0
-            a = 0
-            while a < ne:
-                net = en[a]
-                b = a + 1
-                while b < ne and en[b] == net:
-                    b += 1
-                e = net_start[net + 1] if net + 1 < n_net else n_pin
-                if e - net_start[net] > big:
-                    reach_lo = math.inf
-                    reach_hi = -math.inf
-                    for t in range(a, b):
-                        reach_lo = min(reach_lo, xs[0] + pair_xmin[eq[t]])
-                        reach_hi = max(reach_hi, x_end + pair_xmax[eq[t]])
-                    if reach_lo > net_lo[net] and reach_hi < net_hi[net]:
-                        a = b
-                        continue  # its span is the same for every permutation
-                    scanned[n_scanned] = net
-                    n_scanned += 1
-                lo, hi = _net_span_x(net, net_start, pin_node, pin_ax, xv, n_pin, n_net, moving)
-                _add_net_cost(a, b, lo, hi, newx, ek, eq, pair_xmin, pair_xmax, pair_w, cost)
-                a = b
+            n_scanned = _window_costs(ne, en, ek, eq, xs, ws, newx, cost, scanned, net_lo, net_hi, net_start, pin_node,
+                                      pin_ax, pair_xmin, pair_xmax, pair_w, xv, moving, big)
             for k in range(window):
                 moving[cells[mem[k]]] = False
             best = _best_perm(cost)
