@@ -4,7 +4,7 @@ The built-in placer's numba kernels (flow.placer.ops) run their `prange` loops o
 such loop writes only its own items, and every sum keeps the one-thread order, so a placement is the same bit
 for bit at every thread count. torch stays on one thread inside a seed (its reductions change with the thread
 count); the density's FFT passes run on fixed blocks of rows, on a pool of that many Python threads, one torch
-thread each (flow.placer.ops.dct.RowBlocks), the same bits at every count. DREAMPlace gets the same count as
+thread each (flow.placer.ops.dct.row_blocks), the same bits at every count. DREAMPlace gets the same count as
 its `num_threads` (flow.dreamplace.params.default_threads).
 """
 
@@ -70,4 +70,3 @@ def placer_threads(threads: int | None) -> Iterator[int]:
         _in_force.pop()
         torch.set_num_threads(before_torch)
         numba.set_num_threads(before_numba)
-

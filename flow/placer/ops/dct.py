@@ -1,6 +1,6 @@
 """The spectral transforms of the density operator's Poisson solve (torch): DCT-II and the cosine and sine
 syntheses by one real FFT of length n each (Makhoul), and their reference versions by complex FFTs of
-length 2n (tests/placer/test_operators.py holds both to the dense matrices); `RowBlocks` runs a pass on
+length 2n (tests/placer/test_operators.py holds both to the dense matrices); `row_blocks` runs a pass on
 fixed blocks of rows on the placer's threads."""
 
 from __future__ import annotations
@@ -16,16 +16,17 @@ import torch
 # would not do: MKL's FFT on 3 threads differs from 1 thread in the last bit)
 ROW_BLOCKS = 4
 # a block of fewer elements runs inline: at 256 x 256 bins the pool's hand-off cost more than it saved
-# (solve 3.9 ms inline, 6.1 ms on 2 threads; 512 x 512: 15.0 / 11.7 ms; 1024: 77.6 / 51.7 ms; 2-core machine)
+# (solve 3.9 ms inline, 6.1 ms on 2 threads; 512 x 512: 15.6 / 13.8 ms; 1024: 77.6 / 51.7 ms; 2-core machine)
 POOL_MIN_BLOCK = 65536
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
 def row_blocks(fn: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor, workers: int) -> torch.Tensor:
     """fn (a transform along the last dim) of x, computed on ROW_BLOCKS blocks of x's rows (dim -2) by
-    `workers` threads (torch releases the GIL inside an operator), the blocks put back in order."""
+    `workers` threads (torch releases the GIL inside an operator), the blocks put back in order; inline
+    on one worker, for small blocks and off the CPU."""
     blocks = torch.tensor_split(x, ROW_BLOCKS, dim=-2)
-    if workers <= 1 or blocks[0].numel() < POOL_MIN_BLOCK:
+    if workers <= 1 or blocks[0].numel() < POOL_MIN_BLOCK or x.device.type != "cpu":
         return torch.cat([fn(b) for b in blocks], dim=-2)
     pool = _POOLS.get(workers)
     if pool is None:
