@@ -424,11 +424,11 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, para
         bar = tqdm(total=rounds, desc="detailed place", unit="round", leave=False)
     ism_now = p.dp_ism_passes
     for r in range(rounds):
-        before = dp.x.copy(), dp.y.copy()
+        before = dp.x.copy(), dp.y.copy(), dict(dp.moves), dp.ism_gain
         g_ism = _round(dp, ism_now, p)
         new = dp.hpwl()
         if new > cur:  # the reorder's rows of one phase see each other as the phase began: a round may lose
-            dp.x, dp.y = before  # what its exact moves gained; it is undone, and the placement kept
+            dp.x, dp.y, dp.moves, dp.ism_gain = before  # what its exact moves gained; it is undone
             if logf:
                 logf.write(f"DP round {r + 1}: HPWL {new:.6g} above {cur:.6g}, undone\n")
             break
