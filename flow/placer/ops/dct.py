@@ -24,9 +24,11 @@ _POOLS: dict[int, ThreadPoolExecutor] = {}
 def row_blocks(fn: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor, workers: int) -> torch.Tensor:
     """fn (a transform along the last dim) of x, computed on ROW_BLOCKS blocks of x's rows (dim -2) by
     `workers` threads (torch releases the GIL inside an operator), the blocks put back in order; inline
-    on one worker, for small blocks and off the CPU."""
+    on one worker and for small blocks. Off the CPU: fn(x), whole (no host threads to share)."""
+    if x.device.type != "cpu":
+        return fn(x)
     blocks = torch.tensor_split(x, ROW_BLOCKS, dim=-2)
-    if workers <= 1 or blocks[0].numel() < POOL_MIN_BLOCK or x.device.type != "cpu":
+    if workers <= 1 or blocks[0].numel() < POOL_MIN_BLOCK:
         return torch.cat([fn(b) for b in blocks], dim=-2)
     pool = _POOLS.get(workers)
     if pool is None:
