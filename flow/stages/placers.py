@@ -128,7 +128,7 @@ RETRY_SEED = 7919  # the retry of an unconverged global placement starts from se
 # ... and DREAMPlace's retry stops at its own default stop overflow (dreamplace/params.json: 0.1) where the
 # flow's ISPD2005 setting asks 0.07: on macros that leave it an overflow floor near 0.1 its density weight
 # otherwise grows until the wirelength blows up (ibm02, runs/dp5 macrodiff seed 0: both tries at 0.07 failed,
-# 5.216e6 after a roll-back; the retry at 0.1 converged, 4.517e6)
+# 5.216e6 after a roll-back; the retry at 0.1 converged, 4.474e6)
 RETRY_STOP_OVERFLOW = {"dreamplace": 0.1}
 
 
@@ -153,8 +153,9 @@ def place_cells(design: Design, placement: Placement, *, placer: str, **kw) -> t
         return pl, params, {**info, "gp_converged": "gp_overflow" in info or None}
     import logging
 
-    again = retry_params(placer, kw.get("placer_params") or {})
-    changed = {k: v for k, v in again.items() if (kw.get("placer_params") or {}).get(k) != v}
+    asked = kw.get("placer_params") or {}
+    again = retry_params(placer, asked)
+    changed = {k: v for k, v in again.items() if asked.get(k) != v}
     how = f"from seed {kw['seed'] + RETRY_SEED}" + (f" with {changed}" if changed else "")
     logging.getLogger("flow.stages").warning("%s: %s; retrying once %s", design.name, first, how)
     work = Path(kw["work_dir"])
