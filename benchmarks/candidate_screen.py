@@ -2,7 +2,8 @@
 
 For every seed, ``--candidates`` candidates of the ``macrodiff`` pipeline (the last ``--centre`` from the
 core centre without the model), each scored by: the legalized macros' HPWL, the macro legalizer's
-displacement, the ``place`` proxy (cells placed again from the centre), the ``warm`` proxy (the
+displacement, the ``place`` proxy (cells placed again from the centre; ``place_fast``: the same with
+``--fast-params`` on top), the ``warm`` proxy (the
 candidate's own cells placed on around the legal macros), and, as the truth, the flow's whole cell
 placement around its legalized macros (what the place stage does). CPU seconds of each. One JSON line per
 candidate, appended (a rerun skips what is done).
@@ -20,8 +21,8 @@ from pathlib import Path
 
 import torch
 
-SCORES = ("macro_hpwl", "displacement", "warm", "place", "screen_wa_hpwl", "converged_wa_hpwl", "converged_hpwl",
-          "converged_legal_hpwl", "final")
+SCORES = ("macro_hpwl", "displacement", "warm", "place", "place_fast", "screen_wa_hpwl", "converged_wa_hpwl",
+          "converged_hpwl", "converged_legal_hpwl", "final")
 
 
 def report(paths: list[str]) -> None:
@@ -69,6 +70,8 @@ def main() -> None:
                     help="successive halving's data: after the scores at --max-iterations, the candidate's "
                          "placement goes on to this many iterations and 'final' is that placement's")
     ap.add_argument("--scores", default="warm,place", help="the costly scores to compute (empty: none)")
+    ap.add_argument("--fast-params", default='{"bins_x": 128, "bins_y": 128}',
+                    help="placer parameters (JSON) of the place_fast score: the place proxy's with these on top")
     ap.add_argument("--final-from", default=None,
                     help="an earlier run's JSON lines: its 'final' of the same seed and candidate is reused "
                          "(the placements are deterministic), not placed again")
@@ -97,6 +100,9 @@ def main() -> None:
         reuse = {(r["seed"], r["candidate"]): (r["final"], r["final_cpu"])
                  for r in map(json.loads, Path(a.final_from).open())}
     costly = set(filter(None, a.scores.split(",")))
+    from flow.placer.params import PlacerParams
+
+    fast = PlacerParams.from_dict({**PlacerParams().to_dict(), **json.loads(a.fast_params)})
     for seed in (int(s) for s in a.seeds.split(",")):
         for k in range(a.candidates):
             if (seed, k, a.max_iterations) in done:
@@ -122,6 +128,10 @@ def main() -> None:
                 c0 = time.process_time()
                 row["place"] = placed_proxy(design, legal_p, sk, None, "cpu")
                 row["place_cpu"] = time.process_time() - c0
+            if "place_fast" in costly:
+                c0 = time.process_time()
+                row["place_fast"] = placed_proxy(design, legal_p, sk, fast, "cpu")
+                row["place_fast_cpu"] = time.process_time() - c0
             if a.continue_to > a.max_iterations:
                 row["screen_wa_hpwl"] = guide.placer.hpwl
                 c0 = time.process_time()

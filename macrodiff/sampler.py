@@ -65,15 +65,27 @@ def legalize_candidate(design: Design, placed: Placement) -> tuple[Placement, di
                           "displacement_max": float(lg.displacement_max), "moved": int(lg.moved)}
 
 
+# The proxies' global placement: a 100x higher initial density weight (the cells leave the centre clump
+# about 100 iterations sooner) and a stop at overflow 0.2. Candidates of ICCAD04 ibm04 / ibm06 (3 seeds x 4
+# candidates each, 1,000-iteration guidance, every candidate also placed by the flow, 2026-12-24,
+# benchmarks/results/README.md): the pick of a pair agreed with the former proxy's (weight 8e-5, stop 0.1)
+# in 16 of 18 / 12 of 12 pairs, the picked candidates' final HPWL 0.07 % / 0 % above it, at 72 % / 71 % of
+# its CPU. Halving the bins as well (128 x 128) cost 0.20 % / 0.09 % for 56 %.
+PROXY_DENSITY_WEIGHT = 8e-3
+PROXY_STOP_OVERFLOW = 0.2
+
+
 def proxy_params(placer_params):
-    """The proxies' placer settings, cheaper than the flow's: global placement stopped at overflow 0.1, one
-    legalization order, no detailed placement (the user's ``placer_params`` otherwise)."""
+    """The proxies' placer settings, cheaper than the flow's: global placement from a higher density weight
+    stopped at overflow 0.2, one legalization order, no detailed placement (the user's ``placer_params``
+    otherwise)."""
     from dataclasses import replace
 
     from flow.placer.params import PlacerParams
 
     base = placer_params or PlacerParams()
-    return replace(base, detailed=False, lg_order="center", stop_overflow=max(base.stop_overflow, 0.1))
+    return replace(base, detailed=False, lg_order="center", stop_overflow=max(base.stop_overflow, PROXY_STOP_OVERFLOW),
+                   density_weight=max(base.density_weight, PROXY_DENSITY_WEIGHT))
 
 
 def placed_proxy(design: Design, legal: Placement, seed: int, placer_params, device) -> float:
