@@ -75,6 +75,8 @@ def main() -> None:
     ap.add_argument("--final-from", default=None,
                     help="an earlier run's JSON lines: its 'final' of the same seed and candidate is reused "
                          "(the placements are deterministic), not placed again")
+    ap.add_argument("--guide-options", default="{}", help="cell guidance keys (JSON) of every candidate")
+    ap.add_argument("--guide-placer-params", default="{}", help="placer parameters (JSON) of every guidance leg")
     ap.add_argument("--ckpt", default=None)
     ap.add_argument("--out")
     a = ap.parse_args()
@@ -102,17 +104,19 @@ def main() -> None:
     costly = set(filter(None, a.scores.split(",")))
     from flow.placer.params import PlacerParams
 
+    guide_pp = PlacerParams.from_dict({**PlacerParams().to_dict(), **json.loads(a.guide_placer_params)})
     fast = PlacerParams.from_dict({**PlacerParams().to_dict(), **json.loads(a.fast_params)})
     for seed in (int(s) for s in a.seeds.split(",")):
         for k in range(a.candidates):
             if (seed, k, a.max_iterations) in done:
                 continue
             from_centre = k >= a.candidates - a.centre
-            opts = {"max_iterations": a.max_iterations, **({"anchor": 0.0, "start": "centre"} if from_centre else {})}
+            opts = {"max_iterations": a.max_iterations, **json.loads(a.guide_options),
+                    **({"anchor": 0.0, "start": "centre"} if from_centre else {})}
             sk = candidate_seed(seed, k)
             c0 = time.process_time()
             placed, _, graph, guide = pipe.candidate(design, seed=sk, guidance="cells", options=opts,
-                                                 use_model=not from_centre, steps=20)
+                                                 use_model=not from_centre, steps=20, placer_params=guide_pp)
             row = {"design": design.name, "seed": seed, "candidate": k, "model": not from_centre,
                    "max_iterations": a.max_iterations, "iterations": guide.placer.iterations,
                    "overflow": round(guide.placer.overflow, 4), "guide_cpu": time.process_time() - c0}

@@ -44,13 +44,14 @@ def best_of(values: list[float], m: int) -> float:
 
 def row(runs: Path, design: str) -> dict | None:
     got = {meth: seeds(runs, design, meth) for meth in METHODS}
-    if not all(got.values()):
+    if not (got["macrodiff"] and got["dreamplace-mixed"]):
         return None
-    mean = {k: st.mean(h for h, _ in v) for k, v in got.items()}
-    cpu = {k: st.mean(c for _, c in v) for k, v in got.items()}
+    nan = float("nan")  # no guidance-only column (the paper's protocol tables): its figures are NaN
+    mean = {k: st.mean(h for h, _ in v) if v else nan for k, v in got.items()}
+    cpu = {k: st.mean(c for _, c in v) if v else nan for k, v in got.items()}
     md = [h for h, _ in got["macrodiff"]]
     fit = int(cpu["macrodiff"] // cpu["dreamplace-mixed"])
-    return {"design": design, "n": len(md), "macrodiff": mean["macrodiff"],
+    return {"design": design, "n": len(md), "per_seed": md, "macrodiff": mean["macrodiff"],
             "worst_over_mean": max(md) / mean["macrodiff"],
             "guidance_only": mean["guidance-only"], "mixed": mean["dreamplace-mixed"],
             "md_vs_mixed": mean["macrodiff"] / mean["dreamplace-mixed"],
