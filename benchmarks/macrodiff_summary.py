@@ -61,14 +61,20 @@ def row(runs: Path, design: str) -> dict | None:
             "best_of_mixed": best_of([h for h, _ in got["dreamplace-mixed"]], fit)}
 
 
+def _fmt(v: float, spec: str, unit: str = "") -> str:
+    """``v`` formatted, or ``-`` where the column was not run (NaN)."""
+    return "-" if v != v else f"{v:{spec}}{unit}"
+
+
 def markdown(rows: list[dict]) -> str:
     head = ("| design | n | macrodiff | worst / mean | guidance-only | model share | mixed (one run) "
             "| macrodiff / mixed | CPU s md / go / mixed (x) | best of m mixed (m) |\n"
             "|---|---|---|---|---|---|---|---|---|---|\n")
     lines = [f"| {r['design']} | {r['n']} | {r['macrodiff'] / 1e6:.4f} | {r['worst_over_mean']:.3f} | "
-             f"{r['guidance_only'] / 1e6:.4f} | {r['model_share_pct']:+.2f} % | {r['mixed'] / 1e6:.4f} | "
-             f"{r['md_vs_mixed']:.4f} | {r['cpu_md']:.1f} / {r['cpu_go']:.1f} / {r['cpu_mixed']:.1f} "
-             f"({r['cpu_ratio']:.2f}) | {r['best_of_mixed'] / 1e6:.4f} ({r['mixed_fit']}) |" for r in rows]
+             f"{_fmt(r['guidance_only'] / 1e6, '.4f')} | {_fmt(r['model_share_pct'], '+.2f', ' %')} | "
+             f"{r['mixed'] / 1e6:.4f} | {r['md_vs_mixed']:.4f} | {r['cpu_md']:.1f} / {_fmt(r['cpu_go'], '.1f')} / "
+             f"{r['cpu_mixed']:.1f} ({r['cpu_ratio']:.2f}) | {r['best_of_mixed'] / 1e6:.4f} ({r['mixed_fit']}) |"
+             for r in rows]
     return head + "\n".join(lines) + "\n"
 
 
