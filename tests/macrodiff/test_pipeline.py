@@ -18,6 +18,20 @@ def test_candidate_zero_is_the_seed_itself():
     assert len({candidate_seed(7, k) for k in range(5)}) == 5
 
 
+def test_the_proxy_placement_is_the_users_made_cheaper():
+    """The place proxy keeps the user's placer settings, with no detailed placement, one legalization order,
+    its higher start density weight and its later stop (never lower than the user's)."""
+    from flow.placer.params import PlacerParams
+    from macrodiff.sampler import PROXY_DENSITY_WEIGHT, PROXY_STOP_OVERFLOW, proxy_params
+
+    p = proxy_params(PlacerParams(bins_x=128, bins_y=64))
+    assert (p.bins_x, p.bins_y, p.detailed, p.lg_order) == (128, 64, False, "center")
+    assert (p.density_weight, p.stop_overflow) == (PROXY_DENSITY_WEIGHT, PROXY_STOP_OVERFLOW)
+    q = proxy_params(PlacerParams(density_weight=0.05, stop_overflow=0.3))
+    assert (q.density_weight, q.stop_overflow) == (0.05, 0.3)
+    assert proxy_params(None).stop_overflow == PROXY_STOP_OVERFLOW
+
+
 def test_best_of_k_keeps_the_lowest_score_and_counts_every_candidate(small_design):
     pipe = MacroDiffPipeline.from_pretrained(DEFAULT_CKPT, "cpu")
     res = pipe.sample(small_design, seed=0, guidance_options=FAST, steps=4, candidates=3, record_path=False)
