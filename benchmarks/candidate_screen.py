@@ -58,6 +58,17 @@ def converged_scores(design, guide, legal_p) -> dict:
             "converged_legal_hpwl": hpwl(design, q)}
 
 
+def _json_option(ap: argparse.ArgumentParser, name: str, text: str) -> dict:
+    """The JSON object of option ``name``; a usage error (not a traceback) when it is not one."""
+    try:
+        value = json.loads(text)
+    except ValueError as exc:
+        ap.error(f"{name}: not JSON ({exc})")
+    if not isinstance(value, dict):
+        ap.error(f"{name}: expected a JSON object, got {text!r}")
+    return value
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--report", nargs="+", default=None, help="JSON-lines files of earlier runs: the table")
@@ -102,16 +113,22 @@ def main() -> None:
         reuse = {(r["seed"], r["candidate"]): (r["final"], r["final_cpu"])
                  for r in map(json.loads, Path(a.final_from).open())}
     costly = set(filter(None, a.scores.split(",")))
+    from flow.errors import FlowError
     from flow.placer.params import PlacerParams
 
-    guide_pp = PlacerParams.from_dict({**PlacerParams().to_dict(), **json.loads(a.guide_placer_params)})
-    fast = PlacerParams.from_dict({**PlacerParams().to_dict(), **json.loads(a.fast_params)})
+    try:
+        guide_pp, fast = (PlacerParams.from_dict(_json_option(ap, name, text))
+                          for name, text in (("--guide-placer-params", a.guide_placer_params),
+                                             ("--fast-params", a.fast_params)))
+    except FlowError as exc:
+        ap.error(str(exc))
+    guide_options = _json_option(ap, "--guide-options", a.guide_options)
     for seed in (int(s) for s in a.seeds.split(",")):
         for k in range(a.candidates):
             if (seed, k, a.max_iterations) in done:
                 continue
             from_centre = k >= a.candidates - a.centre
-            opts = {"max_iterations": a.max_iterations, **json.loads(a.guide_options),
+            opts = {"max_iterations": a.max_iterations, **guide_options,
                     **({"anchor": 0.0, "start": "centre"} if from_centre else {})}
             sk = candidate_seed(seed, k)
             c0 = time.process_time()

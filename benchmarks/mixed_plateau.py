@@ -13,6 +13,8 @@ import numpy as np
 import torch
 
 from flow.bookshelf.locate import load_design
+from flow.commands.place import _parse_params
+from flow.macrolegal.geometry import overlap_pairs
 from flow.placer.global_place import GlobalPlacer
 from flow.placer.params import PlacerParams
 
@@ -20,23 +22,22 @@ from flow.placer.params import PlacerParams
 def macro_overlap_share(gp: GlobalPlacer, mac: np.ndarray) -> float:
     """Sum of the movable macros' pairwise overlap areas over the movable area."""
     c = gp.v.detach().cpu().numpy()
-    cx, cy, w, h = c[0, : gp.n_mov][mac], c[1, : gp.n_mov][mac], gp.w_np[mac], gp.h_np[mac]
-    ox = np.minimum(cx[:, None] + w[:, None] / 2, cx + w / 2) - np.maximum(cx[:, None] - w[:, None] / 2, cx - w / 2)
-    oy = np.minimum(cy[:, None] + h[:, None] / 2, cy + h / 2) - np.maximum(cy[:, None] - h[:, None] / 2, cy - h / 2)
-    o = np.clip(ox, 0, None) * np.clip(oy, 0, None)
-    np.fill_diagonal(o, 0)
-    return float(o.sum() / 2 / gp.mov_area)
+    w, h = gp.w_np[mac], gp.h_np[mac]
+    x, y = c[0, : gp.n_mov][mac] - 0.5 * w, c[1, : gp.n_mov][mac] - 0.5 * h
+    i, j = overlap_pairs(x, y, w, h)
+    ox = np.minimum(x[i] + w[i], x[j] + w[j]) - np.maximum(x[i], x[j])
+    oy = np.minimum(y[i] + h[i], y[j] + h[j]) - np.maximum(y[i], y[j])
+    return float((ox * oy).sum() / gp.mov_area)
 
 
 def main() -> None:
     name, iterations = sys.argv[1], int(sys.argv[2])
-    base = PlacerParams()
-    extra = {k: type(getattr(base, k))(v) for k, v in (kv.split("=", 1) for kv in sys.argv[3:])}
+    params = PlacerParams.from_dict(_parse_params(tuple(sys.argv[3:])))  # the KEY=VALUE of `flow place --param`
     design = load_design(name, None)
     placement = design.placement.copy()
     movable = (design.cell_mask | design.macro_mask) & design.movable
     placement.orient[movable] = 0
-    gp = GlobalPlacer(design, placement, movable, PlacerParams.from_dict(extra), seed=0, device=torch.device("cpu"))
+    gp = GlobalPlacer(design, placement, movable, params, seed=0, device=torch.device("cpu"))
     mac = design.macro_mask[gp.netlist.mov_idx]
     print(f"{int(mac.sum())} movable macros, {(gp.w_np * gp.h_np)[mac].sum() / gp.mov_area:.3f} of the movable area")
     for done in range(100, iterations + 1, 100):
@@ -47,4 +48,9 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from flow.errors import FlowError
+
+    try:
+        main()
+    except FlowError as exc:
+        sys.exit(f"mixed_plateau: {exc}")
