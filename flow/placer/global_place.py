@@ -32,7 +32,7 @@ class GPResult:
     overflow: float
     hpwl: float
     seconds: float
-    history: list
+    history: list  # (iteration, WA HPWL, overflow, density weight) per iteration
     density_weight: float = 0.0
 
 
@@ -73,12 +73,13 @@ class Selection:
 
 
 class StepControl:
-    """What an ``on_step`` hook sees after one Nesterov iteration: the iteration number, the selected
-    nodes' centres, and :meth:`pull`, which moves both of Nesterov's sequences, so that the move
-    survives the momentum."""
+    """What an ``on_step`` hook sees after one Nesterov iteration: the iteration number, the overflow
+    and the density weight of that iteration, the selected nodes' centres, and :meth:`pull`, which moves
+    both of Nesterov's sequences, so that the move survives the momentum."""
 
-    def __init__(self, opt, iteration: int):
+    def __init__(self, opt, iteration: int, overflow: float = 1.0, density_weight: float = 0.0):
         self._opt, self.iteration = opt, iteration
+        self.overflow, self.density_weight = overflow, density_weight
         self.stopped = False
 
     def stop(self) -> None:
@@ -335,13 +336,13 @@ class GlobalPlacer:
             self.iterations = it = self.iterations + 1
             done += 1
             opt.step()
-            ctrl = StepControl(opt, it)
+            ctrl = StepControl(opt, it, float(state["overflow"]), float(state["lam"]))
             if on_step is not None:
                 on_step(ctrl)
             hp, ov = state["hpwl"], state["overflow"]
             if not math.isfinite(hp) or not math.isfinite(ov):
                 raise PlacementError(f"global placement diverged at iteration {it} (HPWL {hp}, overflow {ov})")
-            self.history.append((it, hp, ov))
+            self.history.append((it, hp, ov, state["lam"]))
             if self.logf:
                 self.logf.write(f"{it} {hp:.6g} {ov:.4f} {state['lam']:.4g} {state['gamma']:.4g} {opt.alpha:.4g} "
                                 f"{opt.evaluations}\n")
@@ -399,9 +400,10 @@ def density_weight_step(p: PlacerParams, dh: float, iteration: int) -> float:
 
 def global_place(design: Design, placement: Placement, movable: np.ndarray, params: PlacerParams, *,
                  seed: int, device: torch.device, logf=None, progress: bool = False,
-                 init: tuple[np.ndarray, np.ndarray] | None = None, lam_init: float | None = None) -> GPResult:
-    """Place the nodes of the bool mask `movable` in one leg of :class:`GlobalPlacer`; every other
-    node is fixed."""
+                 init: tuple[np.ndarray, np.ndarray] | None = None, lam_init: float | None = None,
+                 on_step=None) -> GPResult:
+    """Place the nodes of the bool mask `movable` in one leg of :class:`GlobalPlacer` (``on_step``: its
+    hook, :meth:`GlobalPlacer.run`); every other node is fixed."""
     gp = GlobalPlacer(design, placement, movable, params, seed=seed, device=device, logf=logf, init=init,
                       lam_init=lam_init)
     bar = None
@@ -409,7 +411,7 @@ def global_place(design: Design, placement: Placement, movable: np.ndarray, para
         from tqdm import tqdm
 
         bar = tqdm(total=params.max_iterations, desc="global place", unit="it", leave=False)
-    gp.run(params.max_iterations, bar)
+    gp.run(params.max_iterations, bar, on_step=on_step)
     if bar is not None:
         bar.close()
     return gp.result()

@@ -102,14 +102,25 @@ class PlacerParams(StrictConfig):
     dp_reorder_window: int = 3
     dp_shift_passes: int = 4
     dp_swap_passes: int = 3
-    # mixed-size: the first leg (cells and macros) stops here (or at max_iterations): it plateaus near
-    # overflow 0.3 on ICCAD04, still gaining HPWL, and the macro legalization follows it. At 500 (ICCAD04,
-    # seeds 0 / 1, 1 thread, 2026-12-23) the CPU falls 25-35 % but the final HPWL moves by ibm01 0 / 0 %
-    # (done by 540), ibm02 -0.7 / -0.6 %, ibm03 -1.8 / +1.5 %, ibm04 +2.3 / +2.2 %, ibm06 -1.1 / +4.2 %
+    # mixed-size: the first leg (cells and macros) stops here at most: it plateaus near overflow 0.3 on
+    # ICCAD04 (the stop below ends it)
     mixed_max_iterations: int = 1000
+    # mixed-size: the first leg's plateau begins at the iteration its overflow first falls under this
+    # (ICCAD04: iterations 340-420); the leg stops `mixed_plateau_iterations` later (0: at
+    # mixed_max_iterations) and the cells' leg starts from its density weight there (below). 0: no
+    # plateau, the former rule (the leg runs to mixed_max_iterations, the cells' leg from its final weight)
+    mixed_plateau_overflow: float = 0.4
+    # (benchmarks/mixed_stop_screen.py, ICCAD04 seeds 0 / 1, 1 thread, 2026-12-24: the first leg snapshotted
+    # from 400 to 1,000 iterations, each finished by the flow: past 550 the final HPWL moves within 2-3 %
+    # from snapshot to snapshot, none better on average; later iterates blow up on ibm04 (12e6 at 900))
+    mixed_plateau_iterations: int = 200
     # mixed-size: the cells' GP leg after macro legalization
     mixed_cells_restart: bool = False  # True: it starts with the initial density weight
-    mixed_density_weight_factor: float = 0.5  # else: at this times the first GP's final weight
+    mixed_density_weight_factor: float = 0.5  # else: at this times the first leg's weight at its
+    # plateau's start (or at its end when it never reached it). The cells' leg is better from a low weight:
+    # ICCAD04 seed 0, the first leg stopped at 600, the cells' leg from 3e-6 / 6.6e-6 against half the
+    # weight at 600: ibm02 4.4637e6 against 4.5184e6, ibm04 7.0894e6 against 7.1923e6; from ibm02's
+    # converged iterate 850, 4.4610e6 against 4.6893e6 (benchmarks/mixed_stop_screen.py)
     # mixed-size: `macro_halo` of the cells' leg around the legalized macros (ICCAD04 ibm01 / ibm02: 0
     # 2.2062e6 / 4.6203e6, 0.1 2.2058e6 / 4.6386e6, 0.25 2.2145e6 / 4.6779e6, 0.5 2.2444e6 / 4.7539e6)
     mixed_macro_halo: float = 0.0
@@ -147,7 +158,9 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "dp_ism_size": (2, 10**6, False), "dp_ism_passes": (0, 10**4, False), "dp_ism_min_share": (0.0, 1.0, False),
     "dp_reorder_passes": (0, 10**4, False), "dp_reorder_window": (1, 8, False), "dp_shift_passes": (0, 10**4, False),
     "dp_swap_passes": (0, 10**4, False), "mixed_max_iterations": (1, 10**6, False),
-    "mixed_density_weight_factor": (0.0, INF, True), "mixed_macro_halo": (0.0, 16.0, False),
+    "mixed_density_weight_factor": (0.0, INF, True), "mixed_plateau_overflow": (0.0, 1.0, False),
+    "mixed_plateau_iterations": (0, 10**6, False),
+    "mixed_macro_halo": (0.0, 16.0, False),
 }
 CHOICES: dict[str, tuple[str, ...]] = {
     "mu_rule": ("replace", "dreamplace"), "precond_density": ("area", "charge"), "kernels": ("auto", "numba", "torch"),

@@ -9,6 +9,7 @@ import torch
 from flow.errors import FlowError
 from flow.placer import PlacerParams, place
 from flow.placer.global_place import GlobalPlacer, density_weight_step
+from flow.placer.mixed import PlateauStop
 from tests.placer.tiny import tiny_design
 
 
@@ -45,6 +46,27 @@ def test_stalled_global_placement_stops_with_its_least_overflow_iterate():
     assert gp.iterations < 2000
     least, least_it = gp.least
     assert gp.iterations - least_it == 25
-    assert least == min(ov for _, _, ov in gp.history) == gp.best[0]
+    assert least == min(ov for _, _, ov, _ in gp.history) == gp.best[0]
     res = gp.result()
     assert np.isfinite(res.x).all() and res.iterations == gp.iterations
+
+
+def test_the_mixed_first_leg_stops_a_plateau_after_its_overflow_first_fell():
+    d = tiny_design(cells=400, macros=2, pads=12, util=0.5, seed=6)
+    d.terminal[d.macro_mask] = False  # macros movable: the mixed-size first leg
+    d = d.with_placement(d.placement)
+    movable = (d.cell_mask | d.macro_mask) & d.movable
+
+    def first_leg(**kw) -> tuple[GlobalPlacer, PlateauStop]:
+        params = PlacerParams(stop_overflow=0.0, **kw)  # nothing but the plateau ends it
+        gp = GlobalPlacer(d, d.placement.copy(), movable, params, seed=0, device=torch.device("cpu"))
+        stop = PlateauStop(params)
+        gp.run(800, on_step=stop)
+        return gp, stop
+
+    gp, stop = first_leg(mixed_plateau_overflow=0.4, mixed_plateau_iterations=60)
+    first = next(it for it, _, ov, _ in gp.history if ov < 0.4)
+    assert stop.start == first and gp.iterations == first + 60
+    assert stop.weight == gp.history[first - 1][3] < gp.density_weight  # the weight grew on from there
+    whole, never = first_leg(mixed_plateau_overflow=0.0)
+    assert never.start is None and never.weight is None and whole.iterations == 800
