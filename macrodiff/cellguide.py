@@ -44,6 +44,7 @@ from torch_geometric.data import HeteroData
 from flow.config import StrictConfig
 from flow.design import Design, Placement
 from flow.placer.global_place import GlobalPlacer, Selection, StepControl, second_leg
+from flow.placer.mixed import PlateauStop
 from flow.placer.params import PlacerParams
 from macrodiff.clusters import cluster_design
 from macrodiff.errors import MacroDiffError
@@ -95,6 +96,13 @@ class CellGuidanceConfig(StrictConfig):
     # the flat mode (clusters -1) returns the least-overflow iterate when the stop rule never held, as the
     # flow's mixed-size first leg does (flow.placer.global_place.GlobalPlacer.result)
     least_overflow: bool = True
+    # the flat mode's leg stops this many iterations into its plateau, as the flow's mixed-size first leg
+    # (flow.placer.mixed.PlateauStop: from the first iteration its overflow is under the placer's
+    # mixed_plateau_overflow; 0: at max_iterations; one plateau over the inflation legs). The paper's protocol,
+    # 5 seeds (runs/dp8 against runs/dp7): the CPU over DREAMPlace's mixed-size run 2.77-3.39x on ICCAD04
+    # (was 2.75-4.31x), the worst seed at most 1.017x its mean (was 1.041x), the mean HPWL +2.5 / +2.3 /
+    # +0.1 / -0.5 % on ibm02 / 03 / 04 / 06 (ibm01 converges first: the same)
+    plateau_iterations: int = 200
     # routability (off by default): rounds of DREAMPlace-style cell inflation (flow.placer.routability) by the
     # RUDY congestion of the placement in progress, in the last leg: each round when the overflow first falls
     # to congestion_overflow (DREAMPlace's node_area_adjust_overflow 0.15; at most 3 rounds there), its growth
@@ -112,9 +120,10 @@ class CellGuidanceConfig(StrictConfig):
     def __post_init__(self) -> None:
         self.check_types()
         if self.congestion_rounds < 0 or not 0.0 < self.congestion_overflow < 1.0 or self.congestion_budget < 0 \
-                or self.congestion_max_rate < 1.0 or self.congestion_tracks <= 0:
+                or self.congestion_max_rate < 1.0 or self.congestion_tracks <= 0 or self.plateau_iterations < 0:
             raise MacroDiffError("cell guidance: congestion_rounds >= 0, 0 < congestion_overflow < 1, "
-                                 "congestion_budget >= 0, congestion_max_rate >= 1 and congestion_tracks > 0")
+                                 "congestion_budget >= 0, congestion_max_rate >= 1, congestion_tracks > 0 "
+                                 "and plateau_iterations >= 0")
 
 
 class CellGuidance:
@@ -185,8 +194,8 @@ class CellGuidance:
         t0 = time.process_time()
         if last and cfg.congestion_rounds > 0:
             ran = self.run_inflating(max(budget, 1), pull)
-        else:
-            ran = gp.run(max(budget, 1), on_step=pull)  # a leg here has budget > 0 unless it is the last
+        else:  # a leg here has budget > 0 unless it is the last
+            ran = gp.run(max(budget, 1), on_step=self.with_plateau_stop(pull) if last else pull)
         self.cpu["clustered_s"] = self.cpu.get("clustered_s", 0.0) + time.process_time() - t0
         flat_result = last and self.clustered is None and cfg.least_overflow  # as the flow's mixed-size first leg
         c = self.least_overflow_centres() if flat_result else gp.positions(self.macros)
@@ -229,9 +238,10 @@ class CellGuidance:
         placed as without the option. Returns the iterations."""
         gp, ran = self.placer, 0
         self.pending, self.checks_done = None, False
+        hook = self.with_plateau_stop(pull)  # one plateau over the legs
         while ran < budget:
             armed = len(self.inflations) < self.config.congestion_rounds and not self.checks_done
-            ran += gp.run(budget - ran, on_step=self.inflation_check(pull) if armed else pull)
+            ran += gp.run(budget - ran, on_step=self.inflation_check(hook) if armed else hook)
             if self.pending is None:
                 break
             gp.inflate(*self.pending)
@@ -299,6 +309,21 @@ class CellGuidance:
         idx = np.searchsorted(res.mov_idx, self.macro_nodes)
         size = self.placer.sizes(self.macros)
         return np.stack([res.x[idx] + 0.5 * size[0], res.y[idx] + 0.5 * size[1]])
+
+    def with_plateau_stop(self, hook):
+        """``hook`` (or None) followed by the flow's plateau stop in the flat mode with
+        ``plateau_iterations`` set; else ``hook`` itself."""
+        cfg = self.config
+        if self.clustered is not None or cfg.plateau_iterations <= 0:
+            return hook
+        stop = PlateauStop(replace(self.placer_params, mixed_plateau_iterations=cfg.plateau_iterations))
+
+        def both(step: StepControl) -> None:
+            if hook is not None:
+                hook(step)
+            stop(step)
+
+        return both
 
     def pulls(self, tx: np.ndarray, ty: np.ndarray):
         """The placer's ``on_step``: after iteration i < ``anchor_iterations`` the macros move the

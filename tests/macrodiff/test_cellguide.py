@@ -15,6 +15,13 @@ from macrodiff.sampler import MacroDiffPipeline, guide_from_random, sample_desig
 from macrodiff.scheduler import DDIMScheduler
 
 
+def _stopped(gp) -> bool:
+    """The flat leg ended by the placer's stop rule (spread to the density target) or 200 iterations into
+    its plateau (the flow's mixed-size first leg's stop, the guidance's default)."""
+    start = next(it for it, _, ov, _ in gp.history if ov < gp.params.mixed_plateau_overflow)
+    return gp.overflow <= gp.params.stop_overflow or gp.iterations == start + 200
+
+
 def _random_start(design, seed=0):
     g = build_graph(design)
     m = int(g["cell"].movable.sum())
@@ -30,8 +37,7 @@ def test_cells_guidance_from_random_spreads_and_shortens(small_design):
     placed = placement_from_positions(d, g, out.positions)
     assert out.positions.abs().max() <= 1.0
     assert macro_hpwl(d, placed) < macro_hpwl(d, start)
-    # the placer's stop rule held: clusters and macros spread to the density target
-    assert guide.placer.overflow <= guide.placer.params.stop_overflow
+    assert _stopped(guide.placer)
     assert len(out.path) == 5
 
 
@@ -48,7 +54,7 @@ def test_cells_guidance_legs_at_every_step(small_design, tiny_config):
     placed, out, g = sample_design(small_design, pipe, seed=0, num_inference_steps=6, guidance_factory=factory)
     gp = guides[0].placer
     assert gp.iterations > 5 * 5  # five legs of 5, then the last leg until the stop rule
-    assert gp.overflow <= gp.params.stop_overflow
+    assert _stopped(gp)
     assert len(out.path) == 6
     assert "setup_s" in out.times
 
@@ -84,7 +90,7 @@ def test_cells_guidance_flat_netlist_places_every_cell_with_the_macros(small_des
     assert guide.placer.n_mov == int((d.cell_mask & d.movable).sum() + g["cell"].movable.sum())
     out = guide_from_random(g, guide, num_steps=4, generator=torch.Generator().manual_seed(0))
     assert macro_hpwl(d, placement_from_positions(d, g, out.positions)) < macro_hpwl(d, start)
-    assert guide.placer.overflow <= guide.placer.params.stop_overflow
+    assert _stopped(guide.placer)
 
 
 def test_model_weight_power_blends_x0_hat_with_the_placers_macros(small_design):
@@ -120,6 +126,26 @@ def test_default_cells_guidance_runs_once_and_pulls_toward_the_sample(small_desi
     assert dist[0.5] < 0.5 * dist[0.0]
 
 
+def test_cells_guidance_stops_into_its_plateau_as_the_mixed_first_leg(small_design):
+    """``plateau_iterations`` N: the flat leg stops N iterations after its overflow first fell under the
+    placer's ``mixed_plateau_overflow`` (an unreachable stop overflow: nothing else ends it)."""
+    from flow.placer.params import PlacerParams
+
+    d = small_design
+    g = build_graph(d)
+    x0 = torch.rand((int(g["cell"].movable.sum()), 2), generator=torch.Generator().manual_seed(3)) * 1.6 - 0.8
+    params = PlacerParams(stop_overflow=0.0)
+    legs = {}
+    for n in (0, 40):
+        guide = make_guidance(d, g, "cells", seed=0, plateau_iterations=n, placer_params=params)
+        guide(g, x0, step=0, num_steps=1)
+        legs[n] = guide.placer
+    whole, stopped = legs[0], legs[40]
+    start = next(it for it, _, ov, _ in whole.history if ov < params.mixed_plateau_overflow)
+    assert whole.iterations == 1000 and stopped.iterations == start + 40
+    assert stopped.history == whole.history[: start + 40]  # the same leg, cut
+
+
 def test_cells_guidance_start_must_be_known(small_design):
     with pytest.raises(MacroDiffError, match="start must be"):
         make_guidance(small_design, build_graph(small_design), "cells", start="random")
@@ -137,7 +163,7 @@ def test_edge_pull_brings_big_macros_to_the_core_edge(small_design):
     gap = {}
     for pull in (0.0, 0.3):
         guide = make_guidance(d, g, "cells", seed=0, anchor=0.0, edge_pull=pull, edge_macro_area=0.999 * area.max(),
-                              flat_finish=False)
+                              flat_finish=False, plateau_iterations=0)  # the pull over the whole leg
         p = placement_from_positions(d, g, guide(g, x0, step=0, num_steps=1)[0])
         w, h = d.oriented_size(p.orient)
         gap[pull] = min(p.x[big] - xl, p.y[big] - yl, xh - p.x[big] - w[big], yh - p.y[big] - h[big])
@@ -159,7 +185,7 @@ def test_cells_guidance_inflates_the_congested_cells(small_design):
     cells_area = float((d.width * d.height)[d.cell_mask & d.movable].sum())
     assert rounds[0]["granted"] * cells_area <= 0.05 * spare * (1 + 1e-9)
     assert out.positions.abs().max() <= 1.0
-    assert guide.placer.overflow <= guide.placer.params.stop_overflow
+    assert _stopped(guide.placer)
 
 
 def test_cells_guidance_without_congestion_places_as_without_the_option(small_design):
@@ -167,7 +193,8 @@ def test_cells_guidance_without_congestion_places_as_without_the_option(small_de
     on undisturbed: the same macros as without the option, bit for bit."""
     d = small_design
     outs = []
-    for extra in ({}, {"congestion_rounds": 3, "congestion_tracks": 1e6}):
+    # the check at overflow 0.3: before the leg's plateau stop (it stops near 0.23 on this design)
+    for extra in ({}, {"congestion_rounds": 3, "congestion_tracks": 1e6, "congestion_overflow": 0.3}):
         g, _ = _random_start(d)
         guide = make_guidance(d, g, "cells", seed=0, **extra)
         outs.append((guide_from_random(g, guide, num_steps=2, generator=torch.Generator().manual_seed(0)), guide))
@@ -180,6 +207,7 @@ def test_cells_guidance_without_congestion_places_as_without_the_option(small_de
     ("congestion_rounds", "abc", "congestion_rounds: expected int, got 'abc'"),
     ("anchor", "abc", "anchor: expected float, got 'abc'"),
     ("congestion_overflow", 1.5, "0 < congestion_overflow < 1"),
+    ("plateau_iterations", -1, "plateau_iterations >= 0"),
 ])
 def test_a_bad_cell_guidance_option_is_named(small_design, key, value, match):
     """A method option of the wrong type or range (`--method-option KEY=VALUE`) is a clear error naming
