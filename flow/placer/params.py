@@ -112,7 +112,10 @@ class PlacerParams(StrictConfig):
     mixed_plateau_overflow: float = 0.4
     # (benchmarks/mixed_stop_screen.py, ICCAD04 seeds 0 / 1, 1 thread, 2026-12-24: the first leg snapshotted
     # from 400 to 1,000 iterations, each finished by the flow: past 550 the final HPWL moves within 2-3 %
-    # from snapshot to snapshot, none better on average; later iterates blow up on ibm04 (12e6 at 900))
+    # from snapshot to snapshot, none better on average; later iterates blow up on ibm04 (12e6 at 900).
+    # `flow place --mixed`, seeds 0-2, against the former default: HPWL -6.4 / -3.0 / +2.7 / +0.9 / +0.9 %
+    # on ibm01 / 02 / 03 / 04 / 06, CPU 0.97 / 0.74 / 0.71 / 0.71 / 0.77x; at 0 (the low weight only)
+    # -6.4 / -5.0 / -1.1 / -0.5 / -0.6 % at the former CPU: benchmarks/results/README.md)
     mixed_plateau_iterations: int = 200
     # mixed-size: the cells' GP leg after macro legalization
     mixed_cells_restart: bool = False  # True: it starts with the initial density weight
