@@ -316,7 +316,7 @@ class CellGuidance:
         cfg = self.config
         if self.clustered is not None or cfg.plateau_iterations <= 0:
             return hook
-        stop = PlateauStop(replace(self.placer_params, mixed_plateau_iterations=cfg.plateau_iterations))
+        stop = PlateauStop(self.placer_params.mixed_plateau_overflow, cfg.plateau_iterations)
 
         def both(step: StepControl) -> None:
             if hook is not None:

@@ -77,6 +77,18 @@ def place_cells(design: Design, placement: Placement, params: PlacerParams, *, s
     return out, gp.iterations, gp.overflow
 
 
+def mixed_cells_leg(design: Design, placement: Placement, params: PlacerParams, weight: float, *, seed: int,
+                    device: torch.device, logf, progress: bool, times: dict) -> tuple[Placement, int, float]:
+    """Mixed-size mode's second half: :func:`place_cells` from the cells' spread positions in `placement`
+    around its legal macros, at ``mixed_density_weight_factor`` x `weight` (the first leg's, from
+    `flow.placer.mixed.place_mixed`; with ``mixed_cells_restart`` the placer's own rule) and with
+    ``mixed_macro_halo``."""
+    lam = None if params.mixed_cells_restart else weight * params.mixed_density_weight_factor
+    cells_leg = dataclasses.replace(params, macro_halo=params.mixed_macro_halo)
+    return place_cells(design, placement, cells_leg, seed=seed, device=device, logf=logf, progress=progress,
+                       times=times, init=True, lam_init=lam)
+
+
 def finish_cells(design: Design, placement: Placement, params: PlacerParams, *, seed: int, logf, progress: bool,
                  times: dict) -> Placement:
     """Legalization (Abacus) and detailed placement of the movable std cells from their positions in
@@ -149,10 +161,8 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
                                        times=times)
             # the same run goes on: the cells' GP continues from their spread positions around the legal
             # macros (without it, Abacus alone from the first GP's positions: ibm06 9.60e6 vs 5.73e6)
-            lam2 = None if params.mixed_cells_restart else lam * params.mixed_density_weight_factor
-            cells_leg = dataclasses.replace(params, macro_halo=params.mixed_macro_halo)
-            out, it2, gp_overflow = place_cells(d, p1, cells_leg, seed=seed, device=dev, logf=logf, progress=progress,
-                                                times=times, init=True, lam_init=lam2)
+            out, it2, gp_overflow = mixed_cells_leg(d, p1, params, lam, seed=seed, device=dev, logf=logf,
+                                                    progress=progress, times=times)
             iterations = it1 + it2
         else:
             out, iterations, gp_overflow = place_cells(d, p0, params, seed=seed, device=dev, logf=logf,

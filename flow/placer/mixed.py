@@ -29,7 +29,7 @@ def place_mixed(design: Design, placement: Placement, params: PlacerParams, *, s
     out.orient[movable] = 0
     t = time.perf_counter()
     leg = dataclasses.replace(params, max_iterations=min(params.max_iterations, params.mixed_max_iterations))
-    plateau = PlateauStop(leg)
+    plateau = PlateauStop(params.mixed_plateau_overflow, params.mixed_plateau_iterations)
     gp = global_place(d, out, movable, leg, seed=seed, device=device, logf=logf, progress=progress,
                       on_step=plateau)
     out.x[gp.mov_idx], out.y[gp.mov_idx] = gp.x, gp.y
@@ -51,11 +51,11 @@ def place_mixed(design: Design, placement: Placement, params: PlacerParams, *, s
 
 class PlateauStop:
     """The mixed-size first leg's ``on_step`` hook: the plateau starts at the first iteration whose
-    overflow is under ``mixed_plateau_overflow`` (its density weight is kept: the cells' leg starts from
-    it), and the leg stops ``mixed_plateau_iterations`` later (0: never)."""
+    overflow is under ``overflow`` (``mixed_plateau_overflow``; its density weight is kept: the cells' leg
+    starts from it), and the leg stops ``length`` (``mixed_plateau_iterations``) later (0: never)."""
 
-    def __init__(self, params: PlacerParams):
-        self.overflow, self.length = params.mixed_plateau_overflow, params.mixed_plateau_iterations
+    def __init__(self, overflow: float, length: int):
+        self.overflow, self.length = overflow, length
         self.start: int | None = None
         self.weight: float | None = None
 

@@ -60,7 +60,7 @@ def test_the_mixed_first_leg_stops_a_plateau_after_its_overflow_first_fell():
     def first_leg(**kw) -> tuple[GlobalPlacer, PlateauStop]:
         params = PlacerParams(stop_overflow=0.0, **kw)  # nothing but the plateau ends it
         gp = GlobalPlacer(d, d.placement.copy(), movable, params, seed=0, device=torch.device("cpu"))
-        stop = PlateauStop(params)
+        stop = PlateauStop(params.mixed_plateau_overflow, params.mixed_plateau_iterations)
         gp.run(800, on_step=stop)
         return gp, stop
 
