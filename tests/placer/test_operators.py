@@ -133,14 +133,16 @@ def test_density_field_is_the_potential_gradient():
     assert e2 < e
 
 
-@pytest.mark.parametrize("nbx,nby", [(64, 32), (128, 128)])
-def test_dense_and_fft_poisson_agree(nbx, nby):
+@pytest.mark.parametrize("scipy_passes", [True, False])
+@pytest.mark.parametrize("nbx,nby", [(64, 32), (128, 128), (128, 256)])
+def test_dense_and_fft_poisson_agree(nbx, nby, scipy_passes):
+    """The dense matrices, scipy.fft's passes (the CPU's) and torch's real FFTs (the GPU's) solve alike."""
     dens = ElectroDensity((0.0, 0.0, 100.0, 50.0), nbx, nby, 1.0, np.zeros((0, 4)), torch.device("cpu"),
                           torch.float64)
     rho = torch.rand(nbx, nby, dtype=torch.float64)
     dens.dense = True
     a = dens.solve(rho, potential=True)
-    dens.dense = False
+    dens.dense, dens.cpu = False, scipy_passes
     b = dens.solve(rho, potential=True)
     for u, v in zip(a, b, strict=True):
         assert torch.allclose(u, v, atol=1e-9)

@@ -1,7 +1,8 @@
-"""The spectral transforms of the density operator's Poisson solve (torch): DCT-II and the cosine and sine
-syntheses by one real FFT of length n each (Makhoul), and their reference versions by complex FFTs of
-length 2n (tests/placer/test_operators.py holds both to the dense matrices); `row_blocks` runs a pass on
-fixed blocks of rows on the placer's threads."""
+"""The spectral transforms of the density operator's Poisson solve: DCT-II and the cosine and sine
+syntheses, on the CPU by scipy.fft's DCT-II / DCT-III / DST-III (pocketfft, :func:`poisson_cpu`),
+elsewhere by one torch real FFT of length n each along the last dim (Makhoul, :class:`Spectral1D`); their
+reference versions by complex FFTs of length 2n (tests/placer/test_operators.py holds them to the dense
+matrices); `row_blocks` and `_blocks` run a pass on fixed blocks of lines on the placer's threads."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import math
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
+import numpy as np
 import torch
 
 # the blocks of rows a transform pass is cut into, whatever the thread count: each block is transformed by
@@ -94,3 +96,58 @@ class Spectral1D:
         re = torch.cat([z, a[..., h:].flip(-1)], -1)
         im = torch.cat([z, a[..., 1 : h + 1].neg()], -1)
         return self._from_w(re, im) * self.alt
+
+
+
+def _blocks(fn: Callable[[np.ndarray], np.ndarray], x: np.ndarray, axis: int, workers: int) -> np.ndarray:
+    """fn (a transform along ``axis``) of the 2-D array x on ROW_BLOCKS fixed blocks of its lines, by
+    ``workers`` threads (scipy releases the GIL) or inline, the blocks put back in order."""
+    other = 1 - axis
+    blocks = np.array_split(x, ROW_BLOCKS, axis=other)
+    if workers <= 1 or blocks[0].size < POOL_MIN_BLOCK:
+        return np.concatenate([fn(b) for b in blocks], axis=other)
+    pool = _POOLS.get(workers)
+    if pool is None:
+        pool = _POOLS[workers] = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="flow-fft")
+    return np.concatenate(list(pool.map(fn, blocks)), axis=other)
+
+
+def poisson_cpu(rho: np.ndarray, k: np.ndarray, kx: np.ndarray, ky: np.ndarray, potential: bool,
+                workers: int) -> tuple[np.ndarray, ...]:
+    """The density solve on the CPU by scipy.fft (pocketfft): a = DCT_x DCT_y rho, then ex = S_x C_y (a kx),
+    ey = C_x S_y (a ky) (and C_x C_y (a k)), with C the cosine synthesis (DCT-III + a_0) / 2 and S the
+    sine synthesis DST-III(a_1 .. a_{n-1}, 0) / 2; scipy's DCT-II is twice :meth:`Spectral1D.dct`, so the
+    six halvings are one 1/16 on the weights. Every pass on fixed blocks of lines (:func:`_blocks`), one
+    scipy thread each: the same bits at every thread count. One thread, 2-core machine: 0.46 / 0.36 / 0.38x
+    :class:`Spectral1D`'s time at 128 / 256 / 512 bins square (benchmarks/solve_bench.py)."""
+    from scipy import fft
+
+    def dct2(axis):
+        return lambda b: fft.dct(b, type=2, axis=axis, workers=1)
+
+    def cos3(axis):
+        def f(b):
+            y = fft.dct(b, type=3, axis=axis, workers=1)
+            y += b[:, :1] if axis == 1 else b[:1, :]
+            return y
+        return f
+
+    def sin3(axis):
+        def f(b):
+            s = np.zeros_like(b)
+            if axis == 1:
+                s[:, :-1] = b[:, 1:]
+            else:
+                s[:-1, :] = b[1:, :]
+            return fft.dst(s, type=3, axis=axis, workers=1, overwrite_x=True)
+        return f
+
+    def run(f, x, axis):
+        return _blocks(f(axis), x, axis, workers)
+
+    a = run(dct2, run(dct2, rho, 1), 0)
+    ex = run(sin3, run(cos3, a * (kx / 16.0), 1), 0)
+    ey = run(cos3, run(sin3, a * (ky / 16.0), 1), 0)
+    if potential:
+        return ex, ey, run(cos3, run(cos3, a * (k / 16.0), 1), 0)
+    return ex, ey

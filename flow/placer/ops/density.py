@@ -7,8 +7,8 @@ field, gathered with the same overlap stencil that scattered its charge.
 
 The charges are scattered into a grid padded by one bin on each side (the part of a stretched node
 outside the core lands in the padding and is dropped), so the stencil needs no bounds masks; the
-Poisson solve uses length-N real FFTs (Makhoul's reordering, `flow.placer.ops.dct`) for the DCT / DST
-passes, on torch for both backends. The scatter and the gather have two backends
+Poisson solve's DCT / DST passes are scipy.fft's on the CPU and length-N torch real FFTs (Makhoul's
+reordering) elsewhere (`flow.placer.ops.dct`), for both backends. The scatter and the gather have two backends
 (`flow.placer.ops.backend` picks one):
 
 - "torch": one vectorised stencil per group of nodes spanning the same bins; the only GPU path, and the
@@ -25,7 +25,7 @@ import math
 import numpy as np
 import torch
 
-from flow.placer.ops.dct import Spectral1D, row_blocks
+from flow.placer.ops.dct import Spectral1D, poisson_cpu, row_blocks
 from flow.placer.ops.jit import CHUNKS, kernel, prange, thread_count
 
 SQRT2 = math.sqrt(2.0)
@@ -90,6 +90,7 @@ class ElectroDensity:
 
         self.cx, self.sx = mats(nbx)
         self.cy, self.sy = mats(nby)
+        self.cpu = torch.device(device).type == "cpu"  # the solve by scipy.fft (`poisson_cpu`)
         if nbx % 2 == 0 and nby % 2 == 0:
             self.fx = Spectral1D(nbx, device, dtype)
             self.fy = Spectral1D(nby, device, dtype)
@@ -239,6 +240,9 @@ class ElectroDensity:
             if potential:
                 return ex, ey, self.cx.T @ (a * k) @ self.cy
             return ex, ey
+        if self.cpu:
+            out = poisson_cpu(rho.numpy(), k.numpy(), kx.numpy(), ky.numpy(), potential, thread_count())
+            return tuple(torch.from_numpy(r) for r in out)
         fx, fy = self.fx, self.fy
         n = thread_count()  # every pass on fixed blocks of rows (flow.placer.ops.dct.row_blocks)
 
