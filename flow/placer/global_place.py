@@ -183,7 +183,11 @@ class GlobalPlacer:
         gd1 = float(gd.abs().sum())
         self.state["lam"] = p.density_weight * gw1 / max(gd1, 1e-30) if lam_init is None else lam_init
         self.lam_floor = self.state["lam"]  # the weight never falls below its start (see `run`)
+        # the ramp (`density_ramp_ratio`): legs of the lambda0 rule, until the density's pull reaches it
+        self.ramping = lam_init is None and p.density_ramp_ratio > 0
+        self.pull = self.state["lam"] * gd1 / max(gw1, 1e-30)
         self.state["overflow"] = dens.overflow(mreal, mov_area)
+        self.ramp_overflow = 0.9 * self.state["overflow"]  # the ramp ends under it too (nodes spreading)
         self._update_gamma(self.state["overflow"])
         if logf:
             logf.write(f"# GP: {n_mov} movable, {n_fill} fillers ({fw:.3g}x{fh:.3g}), bins {dens.nbx}x{dens.nby}, "
@@ -229,6 +233,8 @@ class GlobalPlacer:
     def _grad_fn(self, v: torch.Tensor) -> torch.Tensor:
         gwx, gwy, gd, hp, mreal = self._grads(v)
         lam = self.state["lam"]
+        if self.ramping:  # the density's pull on the wirelength's (L1 norms)
+            self.pull = lam * float(gd.abs().sum()) / max(float(gwx.abs().sum() + gwy.abs().sum()), 1e-30)
         g = gd.mul_(lam)
         g[0, : self.n_mov] += gwx
         g[1, : self.n_mov] += gwy
@@ -362,7 +368,10 @@ class GlobalPlacer:
                 restarted = it
                 self.restarts += 1
             # density weight (ePlace mu rule) and gamma (overflow driven)
-            if self.prev_hpwl is not None:
+            self.ramping = self.ramping and self.pull < p.density_ramp_ratio and ov > self.ramp_overflow
+            if self.ramping:
+                state["lam"] *= p.density_ramp_step
+            elif self.prev_hpwl is not None:
                 # floored at the start: from a centre start on a 1M-cell design the HPWL grows for hundreds
                 # of iterations as the clump spreads, and the rule alone cut the weight 360-fold in 200
                 state["lam"] = max(state["lam"] * density_weight_step(p, hp - self.prev_hpwl, it), self.lam_floor)

@@ -44,6 +44,18 @@ class PlacerParams(StrictConfig):
     stall_restart: int = 0
     min_iterations: int = 30
     density_weight: float = 8e-5  # lambda0 = density_weight * |grad WL|_1 / |grad D|_1
+    # the weight's ramp: in a leg started by the lambda0 rule, while the density's pull is under this share
+    # of the wirelength's (lambda |grad D|_1 / |grad WL|_1), the weight grows by `density_ramp_step` an
+    # iteration instead of by the mu rule (0: off, the mu rule from the start); it ends for good there or
+    # once the overflow is 10 % under its start (the nodes spread already). From a centre start the
+    # cells sit in one clump whose HPWL and overflow do not move while the pull is small (ICCAD04 ibm06
+    # mixed: 8e-5 at iteration 0, 0.0078 at 30, 0.3 at 80, 1 at 110; the overflow falls from 170).
+    # `flow place`, 1 thread, ICCAD04 ibm01 / 02 / 03 / 04 / 06, against 0, side by side (2026-12-24):
+    # --mixed seeds 0-2: HPWL -0.1 / +0.4 / -1.0 / -0.6 / +1.4 %, 73-85 iterations fewer, CPU 0.92-0.98x;
+    # 0.5: +0.8 / +1.2 / -1.6 / -0.5 / +2.3 %, 81-91 fewer. Fixed macros, seeds 0-1: -0.1 / -0.5 / -0.4 /
+    # -1.3 / +0.1 %, 138-154 fewer, CPU 0.80-0.95x (benchmarks/results/README.md)
+    density_ramp_ratio: float = 0.3
+    density_ramp_step: float = 1.2
     gamma: float = 4.0  # base gamma in bins: gamma = gamma * bin * 10^(k*overflow + b)
     gamma_k: float = 20.0 / 9.0
     gamma_b: float = -11.0 / 9.0
@@ -153,7 +165,8 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "macro_halo": (0.0, 16.0, False), "stop_overflow": (0.0, 1.0, False),
     "gp_fail_overflow": (0.0, 1.0, True), "max_iterations": (1, 10**6, False),
     "stall_iterations": (0, 10**6, False), "stall_restart": (0, 10**6, False), "min_iterations": (0, 10**6, False),
-    "density_weight": (0.0, INF, True),
+    "density_weight": (0.0, INF, True), "density_ramp_ratio": (0.0, INF, False),
+    "density_ramp_step": (1.0, 10.0, False),
     "gamma": (0.0, INF, True), "gamma_k": (-INF, INF, False), "gamma_b": (-INF, INF, False),
     "mu_upper": (1.0, 10.0, False), "mu_lower": (0.0, 1.0, True), "ref_hpwl": (0.0, INF, True),
     "ignore_net_degree": (2, 10**9, False), "init_noise": (0.0, 1.0, False), "max_backtracks": (0, 1000, False),

@@ -32,7 +32,7 @@ def _placer(**kw) -> GlobalPlacer:
 
 def test_density_weight_never_falls_below_its_start():
     # a tiny ref_hpwl: every HPWL rise cuts the weight by 0.95, so the rule alone would sink it
-    gp = _placer(max_iterations=300, ref_hpwl=1.0)
+    gp = _placer(max_iterations=300, ref_hpwl=1.0, density_ramp_ratio=0.0)  # the mu rule alone
     lam0, seen = gp.density_weight, []
     gp.run(300, on_step=lambda step: seen.append(gp.density_weight))
     assert min(seen) == lam0 and max(seen) > lam0
@@ -70,3 +70,23 @@ def test_the_mixed_first_leg_stops_a_plateau_after_its_overflow_first_fell():
     assert stop.weight == gp.history[first - 1][3] < gp.density_weight  # the weight grew on from there
     whole, never = first_leg(mixed_plateau_overflow=0.0)
     assert never.start is None and never.weight is None and whole.iterations == 800
+
+
+def test_the_weight_ramps_until_the_density_pulls_its_share():
+    """With `density_ramp_ratio`, a leg of the lambda0 rule grows its weight by `density_ramp_step` an
+    iteration until the density's pull is that share of the wirelength's, then by the mu rule; it reaches
+    the stop overflow in fewer iterations. A leg given its weight does not ramp."""
+    plain = _placer(max_iterations=600, density_ramp_ratio=0.0)
+    plain.run(600)
+    ramped = _placer(max_iterations=600, density_ramp_ratio=0.3, density_ramp_step=1.2)
+    ramped.run(600)
+    lams = [lam for *_, lam in ramped.history]
+    steps = [b / a for a, b in zip(lams, lams[1:], strict=False)]
+    k = next(i for i, s in enumerate(steps) if s != pytest.approx(1.2))
+    assert k >= 3 and ramped.pull >= 0.3
+    assert max(steps[k:]) <= 1.05 + 1e-9
+    assert ramped.overflow <= 0.1 and ramped.iterations < plain.iterations
+    d = tiny_design(cells=400, macros=2, pads=12, util=0.6, seed=8)
+    given = GlobalPlacer(d, d.placement.copy(), d.cell_mask & d.movable, PlacerParams(density_ramp_ratio=0.3),
+                         seed=0, device=torch.device("cpu"), lam_init=lams[0])
+    assert not given.ramping
