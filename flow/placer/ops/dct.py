@@ -101,11 +101,13 @@ class Spectral1D:
 
 def _blocks(fn: Callable[[np.ndarray], np.ndarray], x: np.ndarray, axis: int, workers: int) -> np.ndarray:
     """fn (a transform along ``axis``) of the 2-D array x on ROW_BLOCKS fixed blocks of its lines, by
-    ``workers`` threads (scipy releases the GIL) or inline, the blocks put back in order."""
+    ``workers`` threads (scipy releases the GIL), the blocks put back in order; inline, whole. pocketfft
+    transforms every line alone (in SIMD groups of lines, the same arithmetic per lane), so the whole and
+    the blocks give the same bits (tests/placer/test_threads.py, 512 x 512 on 1, 2 and 3 threads)."""
+    if workers <= 1 or x.size < ROW_BLOCKS * POOL_MIN_BLOCK:
+        return fn(x)
     other = 1 - axis
     blocks = np.array_split(x, ROW_BLOCKS, axis=other)
-    if workers <= 1 or blocks[0].size < POOL_MIN_BLOCK:
-        return np.concatenate([fn(b) for b in blocks], axis=other)
     pool = _POOLS.get(workers)
     if pool is None:
         pool = _POOLS[workers] = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="flow-fft")
@@ -118,8 +120,8 @@ def poisson_cpu(rho: np.ndarray, k: np.ndarray, kx: np.ndarray, ky: np.ndarray, 
     ey = C_x S_y (a ky) (and C_x C_y (a k)), with C the cosine synthesis (DCT-III + a_0) / 2 and S the
     sine synthesis DST-III(a_1 .. a_{n-1}, 0) / 2; scipy's DCT-II is twice :meth:`Spectral1D.dct`, so the
     six halvings are one 1/16 on the weights. Every pass on fixed blocks of lines (:func:`_blocks`), one
-    scipy thread each: the same bits at every thread count. One thread, 2-core machine: 0.46 / 0.36 / 0.38x
-    :class:`Spectral1D`'s time at 128 / 256 / 512 bins square (benchmarks/solve_bench.py)."""
+    scipy thread each: the same bits at every thread count. One thread, 2-core machine, float32: 0.20 / 0.26 /
+    0.32x :class:`Spectral1D`'s time at 128 / 256 / 512 bins square (benchmarks/solve_bench.py)."""
     from scipy import fft
 
     def dct2(axis):
