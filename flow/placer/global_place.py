@@ -369,7 +369,9 @@ class GlobalPlacer:
                 self.restarts += 1
             # density weight (ePlace mu rule) and gamma (overflow driven)
             self.ramping = self.ramping and self.pull < p.density_ramp_ratio and ov > self.ramp_overflow
-            if self.ramping:
+            # only while nothing spreads: the overflow moved under RAMP_STILL since the last iteration
+            still = len(self.history) > 1 and abs(ov - self.history[-2][2]) < RAMP_STILL
+            if self.ramping and still:
                 state["lam"] *= p.density_ramp_step
             elif self.prev_hpwl is not None:
                 # floored at the start: from a centre start on a 1M-cell design the HPWL grows for hundreds
@@ -395,6 +397,9 @@ class GlobalPlacer:
                  state["hpwl"], secs)
         return GPResult(x, y, nl.mov_idx, self.iterations, float(state["overflow"]), float(state["hpwl"]), secs,
                         self.history, float(state["lam"]))
+
+
+RAMP_STILL = 5e-4  # the overflow's move an iteration under which the weight's ramp applies (see `run`)
 
 
 def density_weight_step(p: PlacerParams, dh: float, iteration: int) -> float:

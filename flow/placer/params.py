@@ -44,16 +44,17 @@ class PlacerParams(StrictConfig):
     stall_restart: int = 0
     min_iterations: int = 30
     density_weight: float = 8e-5  # lambda0 = density_weight * |grad WL|_1 / |grad D|_1
-    # the weight's ramp: in a leg started by the lambda0 rule, while the density's pull is under this share
-    # of the wirelength's (lambda |grad D|_1 / |grad WL|_1), the weight grows by `density_ramp_step` an
-    # iteration instead of by the mu rule (0: off, the mu rule from the start); it ends for good there or
-    # once the overflow is 10 % under its start (the nodes spread already). From a centre start the
-    # cells sit in one clump whose HPWL and overflow do not move while the pull is small (ICCAD04 ibm06
-    # mixed: 8e-5 at iteration 0, 0.0078 at 30, 0.3 at 80, 1 at 110; the overflow falls from 170).
+    # the weight's ramp: in a leg started by the lambda0 rule, on an iteration whose overflow moved under
+    # 5e-4 (`flow.placer.global_place.RAMP_STILL`) and while the density's pull is under this share of the
+    # wirelength's (lambda |grad D|_1 / |grad WL|_1), the weight grows by `density_ramp_step` instead of by
+    # the mu rule (0: off); it ends for good once the pull reaches the share or the overflow is 10 % under
+    # its start. From a centre start ICCAD04's cells and macros sit in one clump whose HPWL and overflow do
+    # not move while the pull is small (ibm06 mixed: 8e-5 at iteration 0, 0.0078 at 30, 0.3 at 80, 1 at
+    # 110; the overflow falls from 170). The generated designs' clump spreads from the first iteration (no
+    # still iteration: the same placement as without the ramp); ungated, the ramp cost g60k mixed 26 %.
     # `flow place`, 1 thread, ICCAD04 ibm01 / 02 / 03 / 04 / 06, against 0, side by side (2026-12-24):
-    # --mixed seeds 0-2: HPWL -0.1 / +0.4 / -1.0 / -0.6 / +1.4 %, 73-85 iterations fewer, CPU 0.92-0.98x;
-    # 0.5: +0.8 / +1.2 / -1.6 / -0.5 / +2.3 %, 81-91 fewer. Fixed macros, seeds 0-1: -0.1 / -0.5 / -0.4 /
-    # -1.3 / +0.1 %, 138-154 fewer, CPU 0.80-0.95x (benchmarks/results/README.md)
+    # --mixed seeds 0-2: HPWL +0.2 / -0.3 / -2.5 / -1.0 / +3.1 %, 58-76 iterations fewer, CPU 0.79-0.92x;
+    # fixed macros seeds 0-1: +0.2 / -0.2 / +0.6 / 0.0 / +0.1 %, 0-134 fewer (benchmarks/results/README.md)
     density_ramp_ratio: float = 0.3
     density_ramp_step: float = 1.2
     gamma: float = 4.0  # base gamma in bins: gamma = gamma * bin * 10^(k*overflow + b)

@@ -8,7 +8,7 @@ import torch
 
 from flow.errors import FlowError
 from flow.placer import PlacerParams, place
-from flow.placer.global_place import GlobalPlacer, density_weight_step
+from flow.placer.global_place import RAMP_STILL, GlobalPlacer, density_weight_step
 from flow.placer.mixed import PlateauStop
 from tests.placer.tiny import tiny_design
 
@@ -72,21 +72,40 @@ def test_the_mixed_first_leg_stops_a_plateau_after_its_overflow_first_fell():
     assert never.start is None and never.weight is None and whole.iterations == 800
 
 
-def test_the_weight_ramps_until_the_density_pulls_its_share():
-    """With `density_ramp_ratio`, a leg of the lambda0 rule grows its weight by `density_ramp_step` an
-    iteration until the density's pull is that share of the wirelength's, then by the mu rule; it reaches
-    the stop overflow in fewer iterations. A leg given its weight does not ramp."""
-    plain = _placer(max_iterations=600, density_ramp_ratio=0.0)
-    plain.run(600)
-    ramped = _placer(max_iterations=600, density_ramp_ratio=0.3, density_ramp_step=1.2)
+def _ramp_steps(rows) -> list[int]:
+    return [i for i in range(1, len(rows) - 1) if rows[i + 1][3] / rows[i][3] == pytest.approx(1.2)]
+
+
+def test_the_weight_ramps_while_nothing_spreads_until_the_density_pulls_its_share(ibm01):
+    """ICCAD04 ibm01's cells and macros from the centre (the mixed-size first leg) sit in a clump that does
+    not move: the weight grows by `density_ramp_step` on those iterations until the density's pull is
+    `density_ramp_ratio` of the wirelength's, then by the mu rule; without the ramp it is far lower then."""
+    movable = (ibm01.cell_mask | ibm01.macro_mask) & ibm01.movable
+
+    def leg(ratio: float) -> GlobalPlacer:
+        gp = GlobalPlacer(ibm01, ibm01.placement.copy(), movable, PlacerParams(density_ramp_ratio=ratio),
+                          seed=0, device=torch.device("cpu"))
+        gp.run(80)
+        return gp
+
+    ramped, plain = leg(0.3), leg(0.0)
+    rows = ramped.history
+    ramps = _ramp_steps(rows)
+    assert len(ramps) >= 10 and ramped.pull >= 0.3 and not ramped.ramping
+    assert all(abs(rows[i][2] - rows[i - 1][2]) < RAMP_STILL for i in ramps)  # only while nothing spreads
+    assert max(rows[i + 1][3] / rows[i][3] for i in range(ramps[-1] + 1, len(rows) - 1)) <= 1.05 + 1e-9
+    assert ramped.density_weight > 10 * plain.density_weight and not _ramp_steps(plain.history)
+
+
+def test_the_weight_does_not_ramp_while_the_nodes_spread_or_when_given():
+    """A design whose overflow falls from the first iteration ramps only on its still iterations; a leg
+    given its weight does not ramp."""
+    ramped = _placer(max_iterations=600, density_ramp_ratio=0.3)
     ramped.run(600)
-    lams = [lam for *_, lam in ramped.history]
-    steps = [b / a for a, b in zip(lams, lams[1:], strict=False)]
-    k = next(i for i, s in enumerate(steps) if s != pytest.approx(1.2))
-    assert k >= 3 and ramped.pull >= 0.3
-    assert max(steps[k:]) <= 1.05 + 1e-9
-    assert ramped.overflow <= 0.1 and ramped.iterations < plain.iterations
+    rows = ramped.history
+    assert all(abs(rows[i][2] - rows[i - 1][2]) < RAMP_STILL for i in _ramp_steps(rows))
+    assert ramped.overflow <= 0.1
     d = tiny_design(cells=400, macros=2, pads=12, util=0.6, seed=8)
     given = GlobalPlacer(d, d.placement.copy(), d.cell_mask & d.movable, PlacerParams(density_ramp_ratio=0.3),
-                         seed=0, device=torch.device("cpu"), lam_init=lams[0])
+                         seed=0, device=torch.device("cpu"), lam_init=rows[0][3])
     assert not given.ramping
