@@ -185,7 +185,7 @@ class GlobalPlacer:
         self.lam_floor = self.state["lam"]  # the weight never falls below its start (see `run`)
         # the ramp (`density_ramp_ratio`): legs of the lambda0 rule, until the density's pull reaches it
         self.ramping = lam_init is None and p.density_ramp_ratio > 0
-        self.pull = self.state["lam"] * gd1 / max(gw1, 1e-30)
+        self.pull = 0.0  # the density's pull on the wirelength's: every gradient sets it while ramping
         self.state["overflow"] = dens.overflow(mreal, mov_area)
         self.ramp_overflow = 0.9 * self.state["overflow"]  # the ramp ends under it too (nodes spreading)
         self._update_gamma(self.state["overflow"])

@@ -32,10 +32,15 @@ def row_blocks(fn: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor, work
     blocks = torch.tensor_split(x, ROW_BLOCKS, dim=-2)
     if workers <= 1 or blocks[0].numel() < POOL_MIN_BLOCK:
         return torch.cat([fn(b) for b in blocks], dim=-2)
+    return torch.cat(list(_pool(workers).map(fn, blocks)), dim=-2)
+
+
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """The transform passes' pool of ``workers`` threads (made once per count)."""
     pool = _POOLS.get(workers)
     if pool is None:
         pool = _POOLS[workers] = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="flow-fft")
-    return torch.cat(list(pool.map(fn, blocks)), dim=-2)
+    return pool
 
 
 def _dct(x: torch.Tensor) -> torch.Tensor:
@@ -98,7 +103,6 @@ class Spectral1D:
         return self._from_w(re, im) * self.alt
 
 
-
 def _blocks(fn: Callable[[np.ndarray], np.ndarray], x: np.ndarray, axis: int, workers: int) -> np.ndarray:
     """fn (a transform along ``axis``) of the 2-D array x on ROW_BLOCKS fixed blocks of its lines, by
     ``workers`` threads (scipy releases the GIL), the blocks put back in order; inline, whole. pocketfft
@@ -108,10 +112,7 @@ def _blocks(fn: Callable[[np.ndarray], np.ndarray], x: np.ndarray, axis: int, wo
         return fn(x)
     other = 1 - axis
     blocks = np.array_split(x, ROW_BLOCKS, axis=other)
-    pool = _POOLS.get(workers)
-    if pool is None:
-        pool = _POOLS[workers] = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="flow-fft")
-    return np.concatenate(list(pool.map(fn, blocks)), axis=other)
+    return np.concatenate(list(_pool(workers).map(fn, blocks)), axis=other)
 
 
 def poisson_cpu(rho: np.ndarray, k: np.ndarray, kx: np.ndarray, ky: np.ndarray, potential: bool,
