@@ -440,7 +440,7 @@ def detailed_place(design: Design, placement: Placement, cells: np.ndarray, para
         ism_now = p.dp_ism_passes if g_ism >= p.dp_ism_min_share * (cur - new) else min(1, p.dp_ism_passes)
         if bar is not None:
             bar.update(1)
-        if cur - new < 2e-4 * cur:
+        if cur - new < p.dp_min_gain * cur:
             cur = new
             break
         cur = new

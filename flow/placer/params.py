@@ -97,16 +97,18 @@ class PlacerParams(StrictConfig):
     lg_order: str = "best"
     # detailed placement
     detailed: bool = True
-    # at most; a round that gains under 0.02 % ends it (ICCAD04 fixed stops at 7-12 rounds; ICCAD04 ibm01
-    # mixed-size still gains 0.1 % a round at 12: 2.2110e6 at 12, 2.2062e6 at 16, 2.2033e6 at 20 rounds; the
-    # adaptec1-like design 0.05 % a round, at about 2.8 s CPU each)
+    # at most; a round that gains under `dp_min_gain` of the HPWL ends it. 5e-4 with 2 ISM passes a round
+    # (was 2e-4 with 4), detailed placement alone from the same legal placements of ICCAD04 ibm01-04, 06,
+    # seeds 0-2, 1 thread (runs/s35/dp_screen.py): mixed-size HPWL +0.13 % at 0.52x its CPU, fixed macros
+    # +0.09 % at 0.42x; 2 ISM passes alone +0.04 / +0.02 % at 0.84 / 0.79x, 1e-4 -0.06 % at 1.58x (fixed).
+    # ICCAD04 gains 0.8 % in its first round, then 0.2 / 0.1 / 0.04 / 0.03 % (ibm04 mixed, seed 0)
     dp_rounds: int = 16
+    dp_min_gain: float = 5e-4
     dp_ism_size: int = 128
-    dp_ism_passes: int = 4
+    dp_ism_passes: int = 2
     # a round whose ISM saved under this share of what the round saved is followed by one ISM pass (the
     # adaptec1-like design: 1-3 % after its first round, four passes costing as much as the rest of the
-    # round: DP 34.7 s against 53.1 s, HPWL 9.4126e6 against 9.4187e6; ICCAD04 keeps its four passes, at
-    # 0.1 mixed-size ibm01 would lose 0.14 %)
+    # round: DP 34.7 s against 53.1 s, HPWL 9.4126e6 against 9.4187e6)
     dp_ism_min_share: float = 0.05
     dp_reorder_passes: int = 1
     # windows of k cells one after the other, every k // 2 (or 1) cells, DREAMPlace's K-reorder way (from a
@@ -172,6 +174,7 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "mu_upper": (1.0, 10.0, False), "mu_lower": (0.0, 1.0, True), "ref_hpwl": (0.0, INF, True),
     "ignore_net_degree": (2, 10**9, False), "init_noise": (0.0, 1.0, False), "max_backtracks": (0, 1000, False),
     "lg_row_search": (1, 10**6, False), "lg_dy_weight": (0.0, INF, False), "dp_rounds": (0, 10**4, False),
+    "dp_min_gain": (0.0, 1.0, False),
     "dp_ism_size": (2, 10**6, False), "dp_ism_passes": (0, 10**4, False), "dp_ism_min_share": (0.0, 1.0, False),
     "dp_reorder_passes": (0, 10**4, False), "dp_reorder_window": (1, 8, False), "dp_shift_passes": (0, 10**4, False),
     "dp_swap_passes": (0, 10**4, False), "mixed_max_iterations": (1, 10**6, False),

@@ -10,6 +10,7 @@ from flow.metrics import hpwl
 from flow.metrics.legality import check_legality
 from flow.placer.detailed import DetailedPlacer, detailed_place
 from flow.placer.legalize import legalize_cells
+from flow.placer.params import PlacerParams
 from tests.placer.tiny import random_legal, tiny_design
 
 
@@ -120,6 +121,20 @@ def test_detailed_never_worse_and_legal(seed):
     assert hpwl(d, q) < h0
     assert check_legality(d, q).legal
     assert st.hpwl_after <= st.hpwl_before
+
+
+def test_detailed_rounds_stop_at_min_gain():
+    """A round that saves under `dp_min_gain` of the HPWL is the last: a bar of 1 (100 %) stops after the
+    first round, a bar of 0 runs every round that still gains; both legal, neither above the input."""
+    d = tiny_design(cells=400, macros=2, pads=12, util=0.7, seed=31)
+    p = random_legal(d, 1)
+    cells = np.flatnonzero(d.cell_mask & d.movable)
+    one, st1 = detailed_place(d, p, cells, PlacerParams(dp_rounds=6, dp_min_gain=1.0), seed=0)
+    first, _ = detailed_place(d, p, cells, PlacerParams(dp_rounds=1), seed=0)
+    assert np.array_equal(one.x, first.x) and np.array_equal(one.y, first.y)
+    more, st0 = detailed_place(d, p, cells, PlacerParams(dp_rounds=6, dp_min_gain=0.0), seed=0)
+    assert st0.hpwl_after < st1.hpwl_after <= st1.hpwl_before
+    assert check_legality(d, more).legal and check_legality(d, one).legal
 
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
