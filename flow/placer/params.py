@@ -99,7 +99,7 @@ class PlacerParams(StrictConfig):
     detailed: bool = True
     # at most; a round that gains under `dp_min_gain` of the HPWL ends it. 5e-4 with 2 ISM passes a round
     # (was 2e-4 with 4), detailed placement alone from the same legal placements of ICCAD04 ibm01-04, 06,
-    # seeds 0-2, 1 thread (runs/s35/dp_screen.py): mixed-size HPWL +0.13 % at 0.52x its CPU, fixed macros
+    # seeds 0-2, 1 thread (benchmarks/dp_screen.py): mixed-size HPWL +0.13 % at 0.52x its CPU, fixed macros
     # +0.09 % at 0.42x; 2 ISM passes alone +0.04 / +0.02 % at 0.84 / 0.79x, 1e-4 -0.06 % at 1.58x (fixed).
     # ICCAD04 gains 0.8 % in its first round, then 0.2 / 0.1 / 0.04 / 0.03 % (ibm04 mixed, seed 0)
     dp_rounds: int = 16
