@@ -18,16 +18,14 @@ import numpy as np
 
 from flow.bookshelf import read_placement, write_pl
 from flow.bookshelf.locate import load_design
+from flow.commands.place import _parse_params
+from flow.errors import FlowError
 from flow.metrics import hpwl
 from flow.placer import PlacerParams, place
 from flow.placer.bench import reference_dir
 from flow.placer.detailed import detailed_place
 
 DESIGNS = ("ibm01", "ibm02", "ibm03", "ibm04", "ibm06")
-
-
-def _value(text: str) -> int | float:
-    return int(text) if text.isdigit() else float(text)
 
 
 def legal_start(name: str, seed: int, mode: str, cache: Path):
@@ -53,7 +51,10 @@ def main() -> None:
     ap.add_argument("--mode", choices=("mixed", "fixed"), default="mixed")
     ap.add_argument("--cache", type=Path, default=Path("runs/dp_screen"))
     a = ap.parse_args()
-    params = PlacerParams.from_dict({k: _value(v) for k, v in (kv.split("=", 1) for kv in a.params)})
+    try:
+        params = PlacerParams.from_dict(_parse_params(tuple(a.params)))  # the KEY=VALUE of `flow place --param`
+    except FlowError as exc:
+        raise SystemExit(f"error: {exc}") from None
     a.cache.mkdir(parents=True, exist_ok=True)
     for seed in (0, 1, 2):
         for name in DESIGNS:

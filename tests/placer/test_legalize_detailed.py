@@ -125,7 +125,7 @@ def test_detailed_never_worse_and_legal(seed):
 
 def test_detailed_rounds_stop_at_min_gain():
     """A round that saves under `dp_min_gain` of the HPWL is the last: a bar of 1 (100 %) stops after the
-    first round, a bar of 0 runs every round that still gains; both legal, neither above the input."""
+    first round, a bar of 0 runs all of `dp_rounds` and ends lower; both legal, neither above the input."""
     d = tiny_design(cells=400, macros=2, pads=12, util=0.7, seed=31)
     p = random_legal(d, 1)
     cells = np.flatnonzero(d.cell_mask & d.movable)
