@@ -5,11 +5,15 @@ core centre without the model), each scored by: the legalized macros' HPWL, the 
 displacement, the ``place`` proxy (cells placed again from the centre; ``place_fast``: the same with
 ``--fast-params`` on top), the ``warm`` proxy (the
 candidate's own cells placed on around the legal macros), and, as the truth, the flow's whole cell
-placement around its legalized macros (what the place stage does). CPU seconds of each. One JSON line per
+placement around its legalized macros (what the place stage does; ``final_warm``: the same going on from the
+candidate's own spread cells, the method's ``warm_cells``). CPU seconds of each. One JSON line per
 candidate, appended (a rerun skips what is done).
 
     python benchmarks/candidate_screen.py --design ibm06 --seeds 0,1,2,3,4 --out runs/screen/ibm06.jsonl
     python benchmarks/candidate_screen.py --report runs/screen/ibm06.jsonl   # what each score picks
+    python benchmarks/candidate_screen.py --design ibm04 --candidates 2 --scores warm,place,final_warm \
+        --out runs/screen/ibm04_warm.jsonl                                   # the truth of warm_cells
+    python benchmarks/candidate_screen.py --report runs/screen/ibm04_warm.jsonl --truth final_warm
 """
 
 from __future__ import annotations
@@ -22,22 +26,23 @@ from pathlib import Path
 import torch
 
 SCORES = ("macro_hpwl", "displacement", "warm", "place", "place_fast", "screen_wa_hpwl", "converged_wa_hpwl",
-          "converged_hpwl", "converged_legal_hpwl", "final")
+          "converged_hpwl", "converged_legal_hpwl", "final", "final_warm")
 
 
-def report(paths: list[str]) -> None:
-    """Per file and seed group: the mean final HPWL of the candidate each score picks, and its CPU."""
+def report(paths: list[str], truth: str = "final") -> None:
+    """Per file and seed group: the mean final HPWL (column ``truth``) of the candidate each score picks,
+    and its CPU."""
     import pandas as pd
 
     df = pd.concat([pd.read_json(p, lines=True).assign(file=Path(p).stem) for p in paths], ignore_index=True)
     for (name, design, its), g in df.groupby(["file", "design", "max_iterations"]):
         seeds = g.groupby("seed")
         scores = [s for s in SCORES if s in g and g[s].notna().all()]
-        picks = {s: seeds.apply(lambda c, s=s: c.loc[c[s].idxmin(), "final"]).mean() for s in scores}
-        model = g[g.model].groupby("seed")["final"].mean().mean()
+        picks = {s: seeds.apply(lambda c, s=s: c.loc[c[s].idxmin(), truth]).mean() for s in scores}
+        model = g[g.model].groupby("seed")[truth].mean().mean()
         print(f"{name}: {design} max_iterations {its} ({int(g.model.sum())} model candidates): {len(seeds)} seeds of "
               f"{int(seeds.size().max())} candidates; "
-              f"mean final of the pick by " + ", ".join(f"{s} {v / 1e6:.4f}" for s, v in picks.items()) +
+              f"mean {truth} of the pick by " + ", ".join(f"{s} {v / 1e6:.4f}" for s, v in picks.items()) +
               f"; a model candidate's mean {model / 1e6:.4f}; CPU s a candidate: " +
               ", ".join(f"{c[:-4]} {g[c].mean():.1f}" for c in g.columns if c.endswith("_cpu") and g[c].notna().all()))
 
@@ -80,7 +85,9 @@ def main() -> None:
     ap.add_argument("--continue-to", type=int, default=0,
                     help="successive halving's data: after the scores at --max-iterations, the candidate's "
                          "placement goes on to this many iterations and 'final' is that placement's")
-    ap.add_argument("--scores", default="warm,place", help="the costly scores to compute (empty: none)")
+    ap.add_argument("--scores", default="warm,place,final",
+                    help="the costly scores to compute, of warm, place, place_fast, final, final_warm (empty: none)")
+    ap.add_argument("--truth", default="final", help="the report's truth column (final or final_warm)")
     ap.add_argument("--fast-params", default='{"bins_x": 128, "bins_y": 128}',
                     help="placer parameters (JSON) of the place_fast score: the place proxy's with these on top")
     ap.add_argument("--final-from", default=None,
@@ -92,7 +99,7 @@ def main() -> None:
     ap.add_argument("--out")
     a = ap.parse_args()
     if a.report:
-        return report(a.report)
+        return report(a.report, a.truth)
     if not a.design or not a.out:
         ap.error("--design and --out (or --report)")
     torch.set_num_threads(1)
@@ -166,10 +173,15 @@ def main() -> None:
             if (seed, k) in reuse:
                 row["final"], row["final_cpu"] = reuse[(seed, k)]
                 row["final_reused"] = True
-            else:
+            elif "final" in costly:
                 c0 = time.process_time()
                 row["final"] = place(design, legal_p, seed=seed).hpwl
                 row["final_cpu"] = time.process_time() - c0
+            if "final_warm" in costly:
+                c0 = time.process_time()
+                cells, weight = guide.warm_cells(legal_p)
+                row["final_warm"] = place(design, cells, seed=seed, warm_weight=weight).hpwl
+                row["final_warm_cpu"] = time.process_time() - c0
             with out.open("a") as f:
                 f.write(json.dumps(row) + "\n")
             print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v) for k, v in row.items()}), flush=True)

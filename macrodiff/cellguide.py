@@ -167,6 +167,7 @@ class CellGuidance:
         self.macro_nodes = macro_nodes
         self.seed, self.device = seed, torch.device(device)
         self.flat: GlobalPlacer | None = None
+        self.plateau: PlateauStop | None = None  # the flat mode's plateau stop, once its last leg ran
         self.cpu: dict[str, float] = {}  # CPU seconds of the clustered and the flat legs
         self.summary: dict = {}  # the last step's info, with the CPU seconds
 
@@ -303,6 +304,14 @@ class CellGuidance:
         p.x[res.mov_idx[cells]], p.y[res.mov_idx[cells]] = res.x[cells], res.y[cells]
         return p
 
+    def warm_cells(self, placement: Placement) -> tuple[Placement, float]:
+        """The flat placement's std cells in ``placement`` (:meth:`placed_cells`) and the density weight
+        the flow's cells' global placement goes on from, by the flow's mixed-size rule
+        (:func:`flow.placer.mixed.place_mixed`): the weight at its plateau's start, else its last."""
+        plateau = self.plateau
+        weight = plateau.weight if plateau is not None and plateau.weight is not None else self.placer.density_weight
+        return self.placed_cells(placement), float(weight)
+
     def least_overflow_centres(self) -> np.ndarray:
         """The macros' centres at the placer's least-overflow iterate (GlobalPlacer.result's rule)."""
         res = self.placer.result()
@@ -316,7 +325,7 @@ class CellGuidance:
         cfg = self.config
         if self.clustered is not None or cfg.plateau_iterations <= 0:
             return hook
-        stop = PlateauStop(self.placer_params.mixed_plateau_overflow, cfg.plateau_iterations)
+        stop = self.plateau = PlateauStop(self.placer_params.mixed_plateau_overflow, cfg.plateau_iterations)
 
         def both(step: StepControl) -> None:
             if hook is not None:

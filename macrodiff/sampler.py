@@ -43,6 +43,10 @@ class DesignSample:
     output: SampleOutput
     params: dict
     info: dict
+    # with ``warm_cells``: the chosen candidate's std cells where its flat guidance spread them, and the
+    # density weight the flow's cell placement goes on from (CellGuidance.warm_cells)
+    cells: Placement | None = None
+    cells_weight: float | None = None
 
 
 PROXIES = ("place", "warm", "guide_hpwl", "legal_macro_hpwl", "cells", "none")
@@ -97,23 +101,20 @@ def placed_proxy(design: Design, legal: Placement, seed: int, placer_params, dev
 
 
 def warm_proxy(design: Design, legal: Placement, guide, seed: int, placer_params, device) -> float:
-    """Exact HPWL once the std cells, started where the candidate's flat guidance left them (its
-    least-overflow iterate), are placed on around the legal macros and legalized: the second leg of the
-    flow's mixed-size mode (its density weight and macro halo), with :func:`proxy_params`. The candidate's
-    own placement goes on instead of starting again: the :func:`placed_proxy` at a fraction of its CPU."""
+    """Exact HPWL once the std cells, started where the candidate's flat guidance spread them, are placed
+    on around the legal macros and legalized: the flow's place stage for a ``warm_cells`` sample (the
+    cells' leg of mixed-size mode from the guidance's density weight, the flow's stop overflow), less its
+    detailed placement and with one legalization order."""
     from dataclasses import replace
 
-    from flow.metrics import hpwl
-    from flow.placer.api import pick_device, place_cells
+    from flow.placer.api import place
+    from flow.placer.params import PlacerParams
 
     if getattr(guide, "placer", None) is None or getattr(guide, "clustered", None) is not None:
         raise MacroDiffError("the warm proxy needs the flat cell guidance (guidance cells, clusters -1)")
-    params = proxy_params(placer_params)
-    params = replace(params, macro_halo=params.mixed_macro_halo)
-    lam = guide.placer.density_weight * params.mixed_density_weight_factor
-    out, _, _ = place_cells(design, guide.placed_cells(legal), params, seed=seed, device=pick_device(str(device)),
-                            logf=None, progress=False, times={}, init=True, lam_init=lam)
-    return hpwl(design, out)
+    params = replace(placer_params or PlacerParams(), detailed=False, lg_order="center")
+    cells, weight = guide.warm_cells(legal)
+    return place(design, cells, seed=seed, device=str(device), params=params, warm_weight=weight).hpwl
 
 
 def macro_overlap_pct(design: Design, placement: Placement) -> float:
@@ -156,7 +157,8 @@ class MacroDiffPipeline:
 
     def sample(self, design: Design, *, seed: int = 0, guidance: str = "cells", guidance_options: dict | None = None,
                steps: int = 20, candidates: int = 1, proxy: str = "place", placer_params=None,
-               centre_candidates: int = 0, screen_iterations: int = 0, record_path: bool = True) -> DesignSample:
+               centre_candidates: int = 0, screen_iterations: int = 0, record_path: bool = True,
+               warm_cells: bool = False) -> DesignSample:
         """Macro positions of ``design``: ``candidates`` samples (model + guidance, or the guidance alone),
         each ranked by ``proxy`` (``legal_macro_hpwl``: the macro-level HPWL of its macros once legalized;
         ``place``: the exact HPWL once the built-in placer has placed and legalized the cells around them
@@ -166,7 +168,9 @@ class MacroDiffPipeline:
         ``start`` centre, no pull): a hedge for the designs where the model's start is the worse one.
         ``screen_iterations`` > 0 (cell guidance only): successive halving. Every candidate's placement stops
         there and is scored there (``guide_hpwl``: the placer's own wirelength then, free); only the best goes
-        on to the guidance's ``max_iterations`` (:meth:`CellGuidance.continue_to`)."""
+        on to the guidance's ``max_iterations`` (:meth:`CellGuidance.continue_to`). ``warm_cells`` (the flat
+        cell guidance only): the result carries the chosen candidate's std cells and density weight too,
+        for the flow's cell placement to go on from."""
 
         if candidates < 1:
             raise MacroDiffError(f"candidates must be >= 1, got {candidates}")
@@ -222,10 +226,16 @@ class MacroDiffPipeline:
                   "centre_candidates": centre_candidates, "screen_iterations": screen_iterations if screening else 0,
                   "proxy": proxy, "guidance": guide.config.to_dict(), "model": self.model_config(),
                   "ckpt": str(self.ckpt_path) if self.ckpt_path else None, "device": str(self.device)}
+        cells, weight = None, None
+        if warm_cells:
+            if getattr(guide, "clustered", True) is not None:
+                raise MacroDiffError("warm_cells needs the flat cell guidance (guidance cells, clusters -1)")
+            cells, weight = guide.warm_cells(placed)
+        params["warm_cells"] = bool(warm_cells)
         info = {"chosen": k, "candidates": rows, "cpu_seconds_all": round(time.process_time() - c0, 3),
                 "times": {key: round(v, 3) for key, v in out.times.items()}, "model": self.model is not None,
                 "ckpt_step": self.checkpoint.get("step")}
-        return DesignSample(placed, graph, out, params, info)
+        return DesignSample(placed, graph, out, params, info, cells, weight)
 
     @staticmethod
     def check_screen(screen_iterations: int, options: dict, guidance: str, proxy: str) -> int:

@@ -34,7 +34,10 @@ class MacroMethod(Protocol):
     runs the seed's cell placer, DREAMPlace or built-in: it gets ``placer``, ``placer_params`` and
     ``timeout`` in its options), ``uses_builtin_placer`` (its sample runs the built-in placer's
     operators whatever the seed's placer: it gets ``placer_params``), ``needs_model`` (it reads a
-    checkpoint). The sample stage's code identity follows from them."""
+    checkpoint), ``warm_cells`` (it may hand the seed's cell placer the std cells it spread around its
+    macros: it gets ``cell_placer_warm``, whether that placer goes on from them; a result that does returns
+    the cells in its placement and ``info["warm_cells"] = {"density_weight": w}``, the weight the cells'
+    global placement goes on from). The sample stage's code identity follows from them."""
 
     name: str
 
@@ -57,6 +60,7 @@ class Capabilities:
     uses_placer: bool = False
     uses_builtin_placer: bool = False
     needs_model: bool = False
+    warm_cells: bool = False
 
 
 def capabilities(method: object) -> Capabilities:

@@ -131,14 +131,16 @@ def legalize_best(design: Design, placement: Placement, cells: np.ndarray, param
 
 def place(design: Design, placement: Placement | None = None, *, mixed: bool = False, seed: int = 0,
           device: str | None = None, params: PlacerParams | None = None, log_path: Path | None = None,
-          progress: bool = False) -> PlaceResult:
+          progress: bool = False, warm_weight: float | None = None) -> PlaceResult:
     """Place the std cells (and with `mixed` the movable macros) of `design`.
 
     Without `mixed`, every macro and fixed node stays exactly where `placement` (default: the
     design's own) has it. With `mixed`, one run places both: cells and movable macros in one global
     placement, the macros legalized by `flow.macrolegal.legalize_macros`, then a second global
     placement leg of the cells alone from their spread positions around the legal macros, and their
-    legalization and detailed placement.
+    legalization and detailed placement. With `warm_weight` (macros fixed) the cells' global placement
+    starts from their positions in `placement` at that density weight, as mixed-size mode's second leg
+    (:func:`mixed_cells_leg`): a method that spread the cells around its macros hands them on.
     Raises PlacementError when the cells cannot be legalized.
     """
     from flow.metrics.legality import check_legality
@@ -164,6 +166,10 @@ def place(design: Design, placement: Placement | None = None, *, mixed: bool = F
             out, it2, gp_overflow = mixed_cells_leg(d, p1, params, lam, seed=seed, device=dev, logf=logf,
                                                     progress=progress, times=times)
             iterations = it1 + it2
+        elif warm_weight is not None:
+            logf.write(f"# cells start where the placement has them, density weight {warm_weight:.4g}\n")
+            out, iterations, gp_overflow = mixed_cells_leg(d, p0, params, float(warm_weight), seed=seed, device=dev,
+                                                           logf=logf, progress=progress, times=times)
         else:
             out, iterations, gp_overflow = place_cells(d, p0, params, seed=seed, device=dev, logf=logf,
                                                        progress=progress, times=times)

@@ -24,14 +24,14 @@ def dreamplace_root() -> Path | None:
 
 
 def _builtin(design: Design, placement: Placement, *, mixed: bool, seed: int, device: str, work_dir: Path,
-             placer_params: dict, timeout: float) -> tuple[Placement, dict, dict]:
+             placer_params: dict, timeout: float, warm_weight: float | None = None) -> tuple[Placement, dict, dict]:
     from flow.placer import PlacerParams, place
     from flow.placer.threads import current_threads
 
     params = PlacerParams.from_dict(dict(placer_params)) if placer_params else PlacerParams()
     work_dir.mkdir(parents=True, exist_ok=True)
     res = place(design, placement, mixed=mixed, seed=seed, device=device, params=params,
-                log_path=work_dir / ("placer-mixed.log" if mixed else "placer.log"))
+                log_path=work_dir / ("placer-mixed.log" if mixed else "placer.log"), warm_weight=warm_weight)
     info = {"placer_hpwl": float(res.hpwl), "placer_legal": bool(res.legal), "placer_times": dict(res.times),
             "iterations": int(res.iterations), "gp_overflow": float(res.gp_overflow),
             "gp_overflow_limit": gp_limit(params.stop_overflow, params.gp_fail_overflow),
@@ -41,6 +41,9 @@ def _builtin(design: Design, placement: Placement, *, mixed: bool, seed: int, de
 
 def _dreamplace(design: Design, placement: Placement, *, mixed: bool, seed: int, device: str, work_dir: Path,
                 placer_params: dict, timeout: float) -> tuple[Placement, dict, dict]:
+    # no warm start (`takes_warm_start`): from a sample's spread cells (`random_center_init_flag` 0, its own
+    # density-weight rule) DREAMPlace ended 3.2 % above its own start on ibm01 (2.267e6 against 2.197e6,
+    # runs/s36/dp_warm.py, 2026-12-24)
     from flow.dreamplace import run_dreamplace
 
     fixed = design.fixed if mixed else (design.fixed | design.macro_mask)
@@ -142,12 +145,17 @@ def retry_params(placer: str, placer_params: dict) -> dict:
     return params
 
 
-def place_cells(design: Design, placement: Placement, *, placer: str, **kw) -> tuple[Placement, dict, dict]:
-    """Std cells placed around the macros and pads of `placement` (those stay put). A global placement
-    that ends far above its stop overflow (the placer gave up: cells never spread) is retried once from
-    another start (seed + RETRY_SEED; DREAMPlace at its own default stop overflow, `retry_params`), with a
-    warning; a second such run fails the seed with the reason."""
-    pl, params, info = _call(placer, design, placement, False, **kw)
+def place_cells(design: Design, placement: Placement, *, placer: str, warm_weight: float | None = None,
+                **kw) -> tuple[Placement, dict, dict]:
+    """Std cells placed around the macros and pads of `placement` (those stay put). With `warm_weight`
+    their global placement starts where `placement` has them at that density weight, for a placer that
+    takes a warm start (the built-in one; DREAMPlace does not: `_dreamplace`). A global placement that
+    ends far above its stop overflow (the placer gave up: cells never spread) is retried once from another
+    start (seed + RETRY_SEED, the cells from the core centre; DREAMPlace at its own default stop overflow,
+    `retry_params`), with a warning; a second such run fails the seed with the reason."""
+    warm = {} if warm_weight is None or not takes_warm_start(placer) else {"warm_weight": float(warm_weight)}
+    pl, params, info = _call(placer, design, placement, False, **kw, **warm)
+    info = {**info, "cells_start": "sample" if warm else "placer's own"}
     first = unconverged(placer, info)
     if first is None:
         return pl, params, {**info, "gp_converged": "gp_overflow" in info or None}
@@ -168,8 +176,16 @@ def place_cells(design: Design, placement: Placement, *, placer: str, **kw) -> t
 
         raise PlacementError(f"{first}; the retry {how} too: {second}")
     warn = f"{first}; retried {how}, which converged (overflow {info['gp_overflow']:.3g})"
-    return pl, params, {**info, "gp_converged": True, "gp_retried": first,
+    return pl, params, {**info, "gp_converged": True, "gp_retried": first, "cells_start": "placer's own",
                         "warnings": [*info.get("warnings", []), warn]}
+
+
+def takes_warm_start(placer: str) -> bool:
+    """Whether placer callable `placer` takes a ``warm_weight`` (a registered one may not: its own start)."""
+    import inspect
+
+    fn = PLACERS.get(placer)
+    return fn is not None and "warm_weight" in inspect.signature(fn).parameters
 
 
 def unconverged(placer: str, info: dict) -> str | None:

@@ -38,6 +38,10 @@ def sample_request(ctx: SeedContext) -> dict:
         opts.update(placer=ctx.placer, placer_params=ctx.cfg.placer_params, timeout=ctx.cfg.timeout)
     elif caps.uses_builtin_placer and ctx.cfg.placer_params:
         opts.update(placer_params=ctx.cfg.placer_params)
+    if caps.warm_cells:  # whether the place stage can go on from the sample's own spread cells
+        from flow.stages.placers import takes_warm_start
+
+        opts.update(cell_placer_warm=takes_warm_start(ctx.placer))
     return {"method": ctx.cfg.method, "seed": ctx.seed, "device": ctx.device, "options": opts}
 
 
@@ -49,7 +53,8 @@ def run_sample(ctx: SeedContext, placement: Placement | None) -> StageOut:
     d = ctx.design
     if len(p.x) != d.num_nodes:
         raise PlacementError(f"method {ctx.cfg.method!r} returned {len(p.x)} positions for {d.num_nodes} nodes")
-    placed = d.movable & (d.macro_mask | (d.cell_mask if places_cells(ctx.method) else False))
+    cells = places_cells(ctx.method) or "warm_cells" in res.info
+    placed = d.movable & (d.macro_mask | (d.cell_mask if cells else False))
     if not (np.isfinite(p.x[placed]).all() and np.isfinite(p.y[placed]).all()):
         raise PlacementError(f"method {ctx.cfg.method!r} returned non-finite positions")
     # a method moves macros only; pads keep the design's position unless it says otherwise (pl: as-given)
@@ -110,18 +115,29 @@ def run_legalize(ctx: SeedContext, placement: Placement) -> StageOut:
 
 
 # ----- place -------------------------------------------------------------------------------------
+def warm_cells(ctx: SeedContext) -> dict | None:
+    """The sample's own cell start, when its method spread the cells around its macros and hands them on
+    (its info's ``warm_cells``: the density weight the cells' global placement goes on from), else None."""
+    warm = ctx.stage_info.get("sample", {}).get("warm_cells")
+    return warm if isinstance(warm, dict) and "density_weight" in warm else None
+
+
 def place_request(ctx: SeedContext) -> dict:
-    return {"placer": ctx.placer, "seed": ctx.seed, "device": ctx.device, "placer_params": ctx.cfg.placer_params,
-            "timeout": ctx.cfg.timeout}
+    req = {"placer": ctx.placer, "seed": ctx.seed, "device": ctx.device, "placer_params": ctx.cfg.placer_params,
+           "timeout": ctx.cfg.timeout}
+    warm = warm_cells(ctx)
+    return req if warm is None else {**req, "cells_start": "sample", "density_weight": warm["density_weight"]}
 
 
 def run_place(ctx: SeedContext, placement: Placement) -> StageOut:
     from flow.stages.placers import place_cells
 
     d = ctx.design
+    warm = warm_cells(ctx)
     out, params, info = place_cells(d, placement, placer=ctx.placer, seed=ctx.seed, device=ctx.device,
                                     work_dir=ctx.folder / "place", placer_params=dict(ctx.cfg.placer_params),
-                                    timeout=ctx.cfg.timeout)
+                                    timeout=ctx.cfg.timeout,
+                                    warm_weight=None if warm is None else float(warm["density_weight"]))
     moved = _moved(out, placement, d.macro_mask | d.fixed)
     if moved.any():
         raise PlacementError(f"placer {ctx.placer!r} moved {int(moved.sum())} fixed macros/pads, e.g. "

@@ -50,6 +50,22 @@ def test_mixed_size_moves_macros_legally():
     assert "global_mixed" in res.times and "global_cells" in res.times and "legalize" in res.times
 
 
+def test_warm_start_goes_on_from_the_given_cells():
+    """`warm_weight`: the cells' GP starts where the placement has them (spread, from a first placement's
+    global placement) at that density weight, so it needs fewer iterations than a start from the centre,
+    and the result is legal; the fixed macros stay."""
+    from dataclasses import replace
+
+    d = tiny_design(cells=500, macros=2, pads=16, util=0.6, seed=4)
+    cold = place(d, seed=1, device="cpu", params=FAST)
+    spread = place(d, seed=1, device="cpu", params=replace(FAST, detailed=False)).placement
+    warm = place(d, spread, seed=1, device="cpu", params=FAST, warm_weight=1e-2)
+    assert warm.legal and "global_cells" in warm.times and "global" not in warm.times
+    assert warm.iterations < cold.iterations
+    fixed = ~(d.cell_mask & d.movable)
+    assert np.array_equal(warm.placement.x[fixed], d.placement.x[fixed])
+
+
 def test_params_round_trip_and_reject_unknown():
     p = PlacerParams(max_iterations=7)
     assert PlacerParams.from_dict(p.to_dict()) == p
