@@ -4,6 +4,9 @@ ratio to one mixed-size run, the model's share (guidance-only mean / macrodiff m
 the best of as many mixed-size seeds as fit in macrodiff's CPU (mean over every subset of that size).
 
     python benchmarks/macrodiff_summary.py --runs runs/bench22 --out benchmarks/results/macrodiff_issue21.md
+
+``--variant macrodiff@model2`` adds that method folder's mean, worst seed over mean and share over
+guidance-only (e.g. ``centre_candidates=0``: every candidate from the model, guidance-only's CPU).
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ def best_of(values: list[float], m: int) -> float:
     return st.mean(min(c) for c in itertools.combinations(values, m))
 
 
-def row(runs: Path, design: str) -> dict | None:
+def row(runs: Path, design: str, variant: str | None = None) -> dict | None:
     got = {meth: seeds(runs, design, meth) for meth in METHODS}
     if not (got["macrodiff"] and got["dreamplace-mixed"]):
         return None
@@ -58,7 +61,18 @@ def row(runs: Path, design: str) -> dict | None:
             "model_share_pct": 100.0 * (mean["guidance-only"] / mean["macrodiff"] - 1.0),
             "cpu_md": cpu["macrodiff"], "cpu_go": cpu["guidance-only"], "cpu_mixed": cpu["dreamplace-mixed"],
             "cpu_ratio": cpu["macrodiff"] / cpu["dreamplace-mixed"], "mixed_fit": fit,
-            "best_of_mixed": best_of([h for h, _ in got["dreamplace-mixed"]], fit)}
+            "best_of_mixed": best_of([h for h, _ in got["dreamplace-mixed"]], fit),
+            **variant_columns(seeds(runs, design, variant) if variant else [], mean["guidance-only"])}
+
+
+def variant_columns(got: list[tuple[float, float]], guidance_only: float) -> dict:
+    """A variant's mean, worst seed over mean, CPU and share over guidance-only (empty when not run)."""
+    if not got:
+        return {}
+    h = [v for v, _ in got]
+    mean = st.mean(h)
+    return {"variant_n": len(h), "variant": mean, "variant_worst_over_mean": max(h) / mean,
+            "variant_cpu": st.mean(c for _, c in got), "variant_share_pct": 100.0 * (guidance_only / mean - 1.0)}
 
 
 def _fmt(v: float, spec: str, unit: str = "") -> str:
@@ -75,7 +89,15 @@ def markdown(rows: list[dict]) -> str:
              f"{r['mixed'] / 1e6:.4f} | {r['md_vs_mixed']:.4f} | {r['cpu_md']:.1f} / {_fmt(r['cpu_go'], '.1f')} / "
              f"{r['cpu_mixed']:.1f} ({r['cpu_ratio']:.2f}) | {r['best_of_mixed'] / 1e6:.4f} ({r['mixed_fit']}) |"
              for r in rows]
-    return head + "\n".join(lines) + "\n"
+    text = head + "\n".join(lines) + "\n"
+    with_variant = [r for r in rows if "variant" in r]
+    if with_variant:
+        text += ("\n| design | n | variant | worst / mean | share over guidance-only | CPU s variant / go |\n"
+                 "|---|---|---|---|---|---|\n" + "\n".join(
+                     f"| {r['design']} | {r['variant_n']} | {r['variant'] / 1e6:.4f} | "
+                     f"{r['variant_worst_over_mean']:.3f} | {r['variant_share_pct']:+.2f} % | "
+                     f"{r['variant_cpu']:.1f} / {_fmt(r['cpu_go'], '.1f')} |" for r in with_variant) + "\n")
+    return text
 
 
 def main() -> None:
@@ -83,9 +105,10 @@ def main() -> None:
     ap.add_argument("--runs", required=True, type=Path)
     ap.add_argument("--designs", default=None, help="Default: every design folder of the runs folder.")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--variant", default=None, help="Another method folder (e.g. macrodiff@model2) beside them.")
     a = ap.parse_args()
     names = a.designs.split(",") if a.designs else sorted(p.name for p in a.runs.iterdir() if p.is_dir())
-    rows = [r for d in names if (r := row(a.runs, d))]
+    rows = [r for d in names if (r := row(a.runs, d, a.variant))]
     text = markdown(rows)
     print(text)
     if a.out:
