@@ -308,8 +308,8 @@ class CellGuidance:
         """The flat placement's std cells in ``placement`` (:meth:`placed_cells`) and the density weight
         the flow's cells' global placement goes on from, by the flow's mixed-size rule
         (:func:`flow.placer.mixed.place_mixed`): the weight at its plateau's start, else its last."""
-        plateau = self.plateau
-        weight = plateau.weight if plateau is not None and plateau.weight is not None else self.placer.density_weight
+        last = self.placer.density_weight
+        weight = last if self.plateau is None else self.plateau.weight_or(last)
         return self.placed_cells(placement), float(weight)
 
     def least_overflow_centres(self) -> np.ndarray:

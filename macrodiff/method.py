@@ -68,7 +68,7 @@ class MacroDiffMethod:
             settings.update({k: v for k, v in opts.items() if k in cell_guidance_keys()})
         pp = opts.get("placer_params")
         k = whole_option(opts, "candidates", self.candidates)
-        warm = bool_option(opts, "warm_cells", self.warm_cells) and bool(opts.get("cell_placer_warm", True)) \
+        warm = bool_option(opts, "warm_cells", self.warm_cells) and bool_option(opts, "cell_placer_warm", True) \
             and mode == "cells" and int(settings.get("clusters", -1)) < 0
         centre = whole_option(opts, "centre_candidates", min(self.centre_candidates, k - 1))  # one: the model's
         res = pipe.sample(design, seed=int(seed), guidance=mode, guidance_options=settings,
@@ -77,10 +77,10 @@ class MacroDiffMethod:
                           screen_iterations=whole_option(opts, "screen_iterations", self.screen_iterations),
                           placer_params=PlacerParams.from_dict(dict(pp)) if pp else None,
                           record_path=bool(opts.get("gif")), warm_cells=warm)
-        placed = macros_only(design, res.placement)
-        if res.cells is not None:  # the std cells where the chosen candidate spread them
-            cells = design.cell_mask & design.movable
-            placed.x[cells], placed.y[cells] = res.cells.x[cells], res.cells.y[cells]
+        if res.cells is None:
+            placed = macros_only(design, res.placement)
+        else:  # the macros as sampled and the std cells where the chosen candidate spread them
+            placed = macros_only(design, res.cells, (design.macro_mask | design.cell_mask) & design.movable)
         info = {"macros": int(res.graph["cell"].movable.sum()), **res.info,
                 "ignored_options": sorted(set(opts) - KNOWN - cell_guidance_keys())}
         if opts.get("gif"):

@@ -42,7 +42,7 @@ def place_mixed(design: Design, placement: Placement, params: PlacerParams, *, s
             logf.write(f"# macro legalization: moved {ml.moved}, displacement total {ml.displacement_total:.6g} "
                        f"max {ml.displacement_max:.6g}\n")
     times["legalize_macros"] = time.perf_counter() - t
-    weight = gp.density_weight if plateau.weight is None else plateau.weight
+    weight = plateau.weight_or(gp.density_weight)
     if logf:
         logf.write(f"# mixed first leg: plateau from iteration {plateau.start}, stopped at {gp.iterations}; "
                    f"the cells' leg from the weight {weight:.4g}\n")
@@ -58,6 +58,11 @@ class PlateauStop:
         self.overflow, self.length = overflow, length
         self.start: int | None = None
         self.weight: float | None = None
+
+    def weight_or(self, last: float) -> float:
+        """The density weight the cells' leg starts from: the one at the plateau's start, else ``last``
+        (the leg's final weight, when it never reached the plateau)."""
+        return last if self.weight is None else self.weight
 
     def __call__(self, ctrl) -> None:
         if self.start is None and ctrl.overflow < self.overflow:
