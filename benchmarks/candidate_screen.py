@@ -1,9 +1,9 @@
 """How well each cheap score picks MacroDiff+'s best candidate (issue 21: best-of-K within 4x CPU).
 
-For every seed, ``--candidates`` candidates of the ``macrodiff`` pipeline (the last ``--centre`` from the
-core centre without the model), each scored by: the legalized macros' HPWL, the macro legalizer's
-displacement, the ``place`` proxy (cells placed again from the centre; ``place_fast``: the same with
-``--fast-params`` on top), the ``warm`` proxy (the
+For every seed, ``--candidates`` candidates of the ``macrodiff`` pipeline (the first ``--centre`` from the
+core centre without the model, as the method draws them; files before 2026-12-25 had them last), each
+scored by: the legalized macros' HPWL, the macro legalizer's displacement, the ``place`` proxy (cells placed
+again from the centre; ``place_fast``: the same with ``--fast-params`` on top), the ``warm`` proxy (the
 candidate's own cells placed on around the legal macros), and, as the truth, the flow's whole cell
 placement around its legalized macros (what the place stage does; ``final_warm``: the same going on from the
 candidate's own spread cells, the method's ``warm_cells``). CPU seconds of each. One JSON line per
@@ -96,6 +96,9 @@ def main() -> None:
     ap.add_argument("--guide-options", default="{}", help="cell guidance keys (JSON) of every candidate")
     ap.add_argument("--guide-placer-params", default="{}", help="placer parameters (JSON) of every guidance leg")
     ap.add_argument("--ckpt", default=None)
+    ap.add_argument("--no-model", action="store_true",
+                    help="the candidates that are not from the centre start at uniform random macros instead of "
+                         "the model's sample (the control of the model's arrangement)")
     ap.add_argument("--out")
     a = ap.parse_args()
     if a.report:
@@ -134,14 +137,15 @@ def main() -> None:
         for k in range(a.candidates):
             if (seed, k, a.max_iterations) in done:
                 continue
-            from_centre = k >= a.candidates - a.centre
+            from_centre = k < a.centre
             opts = {"max_iterations": a.max_iterations, **guide_options,
                     **({"anchor": 0.0, "start": "centre"} if from_centre else {})}
             sk = candidate_seed(seed, k)
             c0 = time.process_time()
             placed, _, graph, guide = pipe.candidate(design, seed=sk, guidance="cells", options=opts,
-                                                 use_model=not from_centre, steps=20, placer_params=guide_pp)
-            row = {"design": design.name, "seed": seed, "candidate": k, "model": not from_centre,
+                                                 use_model=not (from_centre or a.no_model), steps=20,
+                                                 placer_params=guide_pp)
+            row = {"design": design.name, "seed": seed, "candidate": k, "model": not (from_centre or a.no_model),
                    "max_iterations": a.max_iterations, "iterations": guide.placer.iterations,
                    "overflow": round(guide.placer.overflow, 4), "guide_cpu": time.process_time() - c0}
             c0 = time.process_time()

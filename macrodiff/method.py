@@ -1,7 +1,7 @@
 """The flow's MacroDiff+ methods: sample macros with a checkpoint (default: the shipped one).
 
 ``macrodiff`` is the product's configuration: the cell-aware guidance (``cells``: one mixed-size placement
-of the flat netlist warm-started at the model's sample), best of ``candidates`` (2), the last candidate a
+of the flat netlist warm-started at the model's sample), best of ``candidates`` (2), the first candidate a
 hedge from the core centre without the model (``centre_candidates`` 1), checkpoint
 ``checkpoints/default.pt``; with a cell placer that takes a warm start (the built-in one) the chosen
 candidate's spread std cells go to the flow's place stage too (``warm_cells``, on by default), which goes on

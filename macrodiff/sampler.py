@@ -163,9 +163,11 @@ class MacroDiffPipeline:
         each ranked by ``proxy`` (``legal_macro_hpwl``: the macro-level HPWL of its macros once legalized;
         ``place``: the exact HPWL once the built-in placer has placed and legalized the cells around them
         (:func:`placed_proxy`); ``cells``: the HPWL of the clustered netlist placed around them;
-        ``none``: the first), the best returned as sampled. Every candidate's CPU counts. The last
-        ``centre_candidates`` of them start at the core centre without the model (cell guidance's
-        ``start`` centre, no pull): a hedge for the designs where the model's start is the worse one.
+        ``none``: the first), the best returned as sampled (the first of equal scores). Every candidate's
+        CPU counts. The first ``centre_candidates`` of them start at the core centre without the model (cell
+        guidance's ``start`` centre, no pull): a hedge for the designs where the model's start is the worse
+        one. Candidate 0 keeps the seed itself, so with warm cells and the built-in placer that hedge is the
+        flow's mixed-size run of the same seed, step for step.
         ``screen_iterations`` > 0 (cell guidance only): successive halving. Every candidate's placement stops
         there and is scored there (``guide_hpwl``: the placer's own wirelength then, free); only the best goes
         on to the guidance's ``max_iterations`` (:meth:`CellGuidance.continue_to`). ``warm_cells`` (the flat
@@ -191,7 +193,7 @@ class MacroDiffPipeline:
         for k in range(candidates):
             ck0 = time.process_time()
             sk = candidate_seed(seed, k)
-            from_centre = guidance == "cells" and k >= candidates - centre_candidates
+            from_centre = guidance == "cells" and k < centre_candidates
             use_model = self.model is not None and not from_centre
             placed, out, graph, guide = self.candidate(design, seed=sk, guidance=guidance,
                                                        options=centre if from_centre else options,

@@ -55,9 +55,12 @@ def test_method_moves_only_macros(small_design, tiny_config, tmp_path):
     _check_moves_only_macros(small_design, res, cells=True)
     assert (tmp_path / "macrodiff_path.gif").exists()
     assert res.params["guidance_mode"] == "cells" and res.params["guidance"]["iterations_per_step"] == 10
-    rows = res.info["candidates"]  # the model's warm start, then the hedge from the core centre
-    assert [r["model"] for r in rows] == [True, False] and res.info["chosen"] in (0, 1)
-    assert res.params["guidance"]["start"] == ("x0" if res.info["chosen"] == 0 else "centre")
+    rows = res.info["candidates"]  # the hedge from the core centre (the seed itself), then the model's start
+    assert [r["model"] for r in rows] == [False, True] and res.info["chosen"] in (0, 1)
+    assert res.params["guidance"]["start"] == ("centre" if res.info["chosen"] == 0 else "x0")
+    alone = get_method("guidance-only").sample(small_design, seed=0, device="cpu", work_dir=tmp_path,
+                                               options={"guidance_steps": 10, "steps": 4, "candidates": 1})
+    assert alone.info["candidates"][0]["score"] == rows[0]["score"]  # the hedge is guidance-only's first
     assert "coords" in res.info["ignored_options"] and res.info["cpu_seconds"] > 0
     again = method.sample(small_design, seed=0, device="cpu", work_dir=tmp_path,
                           options={"ckpt": str(ckpt), "guidance_steps": 10, "steps": 4})
