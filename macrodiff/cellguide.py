@@ -5,12 +5,15 @@ form one mixed-size global-placement problem solved by the flow's own placer thr
 (:class:`flow.placer.global_place.GlobalPlacer`: WA wirelength, electrostatic density with fillers,
 Nesterov).
 
-Default (``clusters`` -1, ``start`` x0, ``anchor`` 1, ``anchor_iterations`` 150): a real warm start. The
-DDIM steps before the last leave the model's x0-hat as it is; at the last step one mixed-size global
-placement of the flat netlist (every std cell and movable macro, the flow's own mixed-size first leg) runs
-once, uninterrupted: the cells start at the core centre, the macros where the model put them, pinned there
-at first and released linearly over 150 iterations (after iteration i they move the fraction
-``1 - i / 150`` of the way back to the sample), so the model's arrangement survives while the cells spread.
+Default (``clusters`` -1, ``start`` x0, ``start_scale`` 0.03, ``anchor`` 0): the model's arrangement as the
+start of a mixed-size placement. The DDIM steps before the last leave the model's x0-hat as it is; at the
+last step one mixed-size global placement of the flat netlist (every std cell and movable macro, the flow's
+own mixed-size first leg) runs once, uninterrupted: the cells start at the core centre, as a mixed-size
+placement's do, and the macros there too, but each offset from it by 3 % of where the model put it, so the
+density's spreading expands the model's arrangement instead of one that the start's noise picks. The former
+default (``start_scale`` 1, ``anchor`` 1, ``anchor_iterations`` 150: the macros pinned where the model put them,
+released linearly over 150 iterations) lost what a good start held: from the best-known ibm06 macros it
+ended at 5.79e6, the collapsed start (0.01) at 5.50e6 (benchmarks/results/README.md, the oracle starts).
 The macros come back in orientation N, the orientation the flat placement optimised their pins in (keeping
 the design's own orientation there cost ibm01 7 %: 2.38 / 2.43e6 against 2.23 / 2.23e6 in N), at the
 least-overflow iterate when the stop rule never held (as the flow's mixed-size first leg). Without a model
@@ -65,10 +68,18 @@ class CellGuidanceConfig(StrictConfig):
     # x0 (the default): the macros start where the model put them (the warm start); centre: the placer starts
     # collapsed at the core centre, as a mixed-size placer does (guidance-only's start)
     start: str = "x0"
-    # pull toward the model's sample after iteration i < anchor_iterations: anchor * (1 - i / anchor_iterations)
-    # of the way (1.0: pinned at the start, released linearly over 150 iterations; 0: none)
-    anchor: float = 1.0
+    # pull toward the (scaled) sample after iteration i < anchor_iterations: anchor * (1 - i / anchor_iterations)
+    # of the way (1.0: pinned at the start, released linearly over 150 iterations, the former default with
+    # start_scale 1; 0: none, the default)
+    anchor: float = 0.0
     anchor_iterations: int = 150
+    # start x0: the macros start at the core centre plus this fraction of their offsets from it (1: where the
+    # model put them; small: the collapsed start of a mixed-size placement, its cells within 0.1 % of the core
+    # of the centre, with the model's arrangement for the density's spreading to expand). Screened on the
+    # model's own candidates (warm proxy, ibm02 / ibm06, seeds 0-4, benchmarks/results/README.md): 0.003 /
+    # 0.01 / 0.03 / 0.1 gave 4.50 / 4.59 / 4.48 / 4.55 and 5.59 / 5.56 / 5.57 / 5.60e6, the former pinned
+    # start (1, anchor 1) 4.76 / 5.62e6, the centre start 4.49 / 5.63e6
+    start_scale: float = 0.03
     # big macros (area >= edge_macro_area x the core's) pulled this fraction of the way to their nearest
     # core edge after every iteration of the clustered leg (0: no pull). Why: every outlier seed of the
     # trials (final HPWL 20 % above the others) had a giant macro left inside the cell region, an empty
@@ -120,10 +131,11 @@ class CellGuidanceConfig(StrictConfig):
     def __post_init__(self) -> None:
         self.check_types()
         if self.congestion_rounds < 0 or not 0.0 < self.congestion_overflow < 1.0 or self.congestion_budget < 0 \
-                or self.congestion_max_rate < 1.0 or self.congestion_tracks <= 0 or self.plateau_iterations < 0:
+                or self.congestion_max_rate < 1.0 or self.congestion_tracks <= 0 or self.plateau_iterations < 0 \
+                or not 0.0 < self.start_scale <= 1.0:
             raise MacroDiffError("cell guidance: congestion_rounds >= 0, 0 < congestion_overflow < 1, "
-                                 "congestion_budget >= 0, congestion_max_rate >= 1, congestion_tracks > 0 "
-                                 "and plateau_iterations >= 0")
+                                 "congestion_budget >= 0, congestion_max_rate >= 1, congestion_tracks > 0, "
+                                 "plateau_iterations >= 0 and 0 < start_scale <= 1")
 
 
 class CellGuidance:
@@ -383,6 +395,10 @@ class CellGuidance:
         """Core centres the placer's macros are set to before a leg: x0-hat, blended with their current
         centres by ``model_weight_power`` (weight 1 on x0-hat at the last step)."""
         cx, cy = self.to_core(x0)
+        if self.config.start_scale != 1.0:
+            xl, yl, w, h = self.scale
+            cx = xl + 0.5 * w + self.config.start_scale * (cx - xl - 0.5 * w)
+            cy = yl + 0.5 * h + self.config.start_scale * (cy - yl - 0.5 * h)
         p = self.config.model_weight_power
         if p <= 0:
             return cx, cy

@@ -96,7 +96,7 @@ def test_cells_guidance_flat_netlist_places_every_cell_with_the_macros(small_des
 def test_model_weight_power_blends_x0_hat_with_the_placers_macros(small_design):
     d = small_design
     g = build_graph(d)
-    guide = make_guidance(d, g, "cells", seed=0, model_weight_power=2.0)
+    guide = make_guidance(d, g, "cells", seed=0, model_weight_power=2.0, start_scale=1.0)
     x0 = torch.full((int(g["cell"].movable.sum()), 2), 0.5)
     tx, _ = guide.target(x0, step=0, num_steps=4)  # weight (1/4)^2 on x0-hat, the rest where the placer
     # has the macros: collapsed at the core centre before the first leg
@@ -109,8 +109,8 @@ def test_model_weight_power_blends_x0_hat_with_the_placers_macros(small_design):
 
 
 def test_default_cells_guidance_runs_once_and_pulls_toward_the_sample(small_design):
-    """Default: the steps before the last hand x0-hat on untouched; the last runs the placer once from
-    the core centre, its macros pulled toward the sample early on: a stronger pull ends nearer it."""
+    """Default: the steps before the last hand x0-hat on untouched; the last runs the placer once; with
+    the macros started at the sample and pulled toward it early on, a stronger pull ends nearer it."""
     d = small_design
     g = build_graph(d)
     x0 = torch.rand((int(g["cell"].movable.sum()), 2), generator=torch.Generator().manual_seed(3)) * 1.6 - 0.8
@@ -119,7 +119,7 @@ def test_default_cells_guidance_runs_once_and_pulls_toward_the_sample(small_desi
     assert torch.equal(same, x0) and info["steps"] == 0 and free.placer.iterations == 0
     dist = {}
     for anchor in (0.0, 0.5):
-        guide = make_guidance(d, g, "cells", seed=0, anchor=anchor, anchor_iterations=10_000)
+        guide = make_guidance(d, g, "cells", seed=0, anchor=anchor, anchor_iterations=10_000, start_scale=1.0)
         out, info = guide(g, x0, step=2, num_steps=3)
         assert info["steps"] > 0 and out.abs().max() <= 1.0
         dist[anchor] = float((out - x0).norm(dim=1).mean())
@@ -193,8 +193,8 @@ def test_cells_guidance_without_congestion_places_as_without_the_option(small_de
     on undisturbed: the same macros as without the option, bit for bit."""
     d = small_design
     outs = []
-    # the check at overflow 0.3: before the leg's plateau stop (it stops near 0.23 on this design)
-    for extra in ({}, {"congestion_rounds": 3, "congestion_tracks": 1e6, "congestion_overflow": 0.3}):
+    # the check at overflow 0.4: before the leg's plateau stop (it stops near 0.33 on this design)
+    for extra in ({}, {"congestion_rounds": 3, "congestion_tracks": 1e6, "congestion_overflow": 0.4}):
         g, _ = _random_start(d)
         guide = make_guidance(d, g, "cells", seed=0, **extra)
         outs.append((guide_from_random(g, guide, num_steps=2, generator=torch.Generator().manual_seed(0)), guide))
@@ -208,6 +208,7 @@ def test_cells_guidance_without_congestion_places_as_without_the_option(small_de
     ("anchor", "abc", "anchor: expected float, got 'abc'"),
     ("congestion_overflow", 1.5, "0 < congestion_overflow < 1"),
     ("plateau_iterations", -1, "plateau_iterations >= 0"),
+    ("start_scale", 0.0, "0 < start_scale <= 1"),
 ])
 def test_a_bad_cell_guidance_option_is_named(small_design, key, value, match):
     """A method option of the wrong type or range (`--method-option KEY=VALUE`) is a clear error naming
@@ -215,3 +216,16 @@ def test_a_bad_cell_guidance_option_is_named(small_design, key, value, match):
     g, _ = _random_start(small_design)
     with pytest.raises(MacroDiffError, match=match):
         make_guidance(small_design, g, "cells", seed=0, **{key: value})
+
+
+def test_start_scale_starts_the_macros_nearer_the_core_centre(small_design):
+    """start_scale: the macros start (and stay pinned) at the core centre plus that fraction of the model's
+    offsets from it; 1 is where the model put them."""
+    g, _ = _random_start(small_design)
+    m = int(g["cell"].movable.sum())
+    x0 = (torch.rand((m, 2), generator=torch.Generator().manual_seed(3)) * 1.6 - 0.8)
+    for scale in (1.0, 0.25):
+        guide = make_guidance(small_design, g, "cells", seed=0, max_iterations=1, plateau_iterations=0,
+                              anchor=1.0, anchor_iterations=1000, start_scale=scale)
+        out, _ = guide(g, x0, step=0, num_steps=1)
+        assert torch.allclose(out, scale * x0, atol=0.02), scale

@@ -46,13 +46,17 @@ def test_best_of_k_keeps_the_lowest_score_and_counts_every_candidate(small_desig
 
 
 def test_the_model_changes_the_result(small_design):
-    """macrodiff and guidance-only differ only by the model: their macros must differ."""
+    """macrodiff and guidance-only differ only by the model: their macros must differ. By default the model's
+    arrangement is the collapsed start's (3 % of its offsets), which on this 12-macro design the spreading
+    nearly forgets (as it forgets the model's own positions unpinned); with the macros pinned at the model's
+    positions first (the former default: start_scale 1, anchor 1) they end far from the centre start's."""
     opts = {"guidance_steps": None, "candidates": 1}
-    a = MacroDiffMethod().sample(small_design, seed=0, device="cpu", work_dir=".", options=opts)
     b = GuidanceOnlyMethod().sample(small_design, seed=0, device="cpu", work_dir=".", options=opts)
     m = small_design.macro_mask & small_design.movable
-    assert a.info["model"] and not b.info["model"]
-    assert np.abs(a.placement.x[m] - b.placement.x[m]).max() > 1.0
+    for more, apart in (({}, 1e-3), ({"start_scale": 1.0, "anchor": 1.0}, 1.0)):
+        a = MacroDiffMethod().sample(small_design, seed=0, device="cpu", work_dir=".", options={**opts, **more})
+        assert a.info["model"] and not b.info["model"]
+        assert np.abs(a.placement.x[m] - b.placement.x[m]).max() > apart
 
 
 def test_bad_requests_are_refused(small_design):
