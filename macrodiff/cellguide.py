@@ -130,12 +130,16 @@ class CellGuidanceConfig(StrictConfig):
 
     def __post_init__(self) -> None:
         self.check_types()
-        if self.congestion_rounds < 0 or not 0.0 < self.congestion_overflow < 1.0 or self.congestion_budget < 0 \
-                or self.congestion_max_rate < 1.0 or self.congestion_tracks <= 0 or self.plateau_iterations < 0 \
-                or not 0.0 < self.start_scale <= 1.0:
-            raise MacroDiffError("cell guidance: congestion_rounds >= 0, 0 < congestion_overflow < 1, "
-                                 "congestion_budget >= 0, congestion_max_rate >= 1, congestion_tracks > 0, "
-                                 "plateau_iterations >= 0 and 0 < start_scale <= 1")
+        rules = ((self.congestion_rounds >= 0, "congestion_rounds >= 0", self.congestion_rounds),
+                 (0.0 < self.congestion_overflow < 1.0, "0 < congestion_overflow < 1", self.congestion_overflow),
+                 (self.congestion_budget >= 0, "congestion_budget >= 0", self.congestion_budget),
+                 (self.congestion_max_rate >= 1.0, "congestion_max_rate >= 1", self.congestion_max_rate),
+                 (self.congestion_tracks > 0, "congestion_tracks > 0", self.congestion_tracks),
+                 (self.plateau_iterations >= 0, "plateau_iterations >= 0", self.plateau_iterations),
+                 (0.0 < self.start_scale <= 1.0, "0 < start_scale <= 1", self.start_scale))
+        broken = [f"{rule} (got {value!r})" for ok, rule, value in rules if not ok]
+        if broken:
+            raise MacroDiffError("cell guidance: " + "; ".join(broken))
 
 
 class CellGuidance:
