@@ -65,8 +65,8 @@ class CellGuidanceConfig(StrictConfig):
     clusters: int = -1
     iterations_per_step: int = 0  # placer iterations at each DDIM step before the last (0: none)
     max_iterations: int = 1000
-    # x0 (the default): the macros start where the model put them (the warm start); centre: the placer starts
-    # collapsed at the core centre, as a mixed-size placer does (guidance-only's start)
+    # x0 (the default): the macros start from the model's sample (scaled toward the centre by start_scale);
+    # centre: the placer starts collapsed at the core centre, as a mixed-size placer does (guidance-only's)
     start: str = "x0"
     # pull toward the (scaled) sample after iteration i < anchor_iterations: anchor * (1 - i / anchor_iterations)
     # of the way (1.0: pinned at the start, released linearly over 150 iterations, the former default with
