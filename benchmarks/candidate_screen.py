@@ -140,12 +140,12 @@ def main() -> None:
             from_centre = k < a.centre
             opts = {"max_iterations": a.max_iterations, **guide_options,
                     **({"anchor": 0.0, "start": "centre"} if from_centre else {})}
+            use_model = not (from_centre or a.no_model)
             sk = candidate_seed(seed, k)
             c0 = time.process_time()
             placed, _, graph, guide = pipe.candidate(design, seed=sk, guidance="cells", options=opts,
-                                                 use_model=not (from_centre or a.no_model), steps=20,
-                                                 placer_params=guide_pp)
-            row = {"design": design.name, "seed": seed, "candidate": k, "model": not (from_centre or a.no_model),
+                                                 use_model=use_model, steps=20, placer_params=guide_pp)
+            row = {"design": design.name, "seed": seed, "candidate": k, "model": use_model,
                    "max_iterations": a.max_iterations, "iterations": guide.placer.iterations,
                    "overflow": round(guide.placer.overflow, 4), "guide_cpu": time.process_time() - c0}
             c0 = time.process_time()

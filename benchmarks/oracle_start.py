@@ -1,15 +1,16 @@
 """The ceiling of the model's share (issue 21): MacroDiff+'s pipeline from an oracle's macros.
 
-The ``macrodiff`` candidate's placement (the flat cell guidance, the macros pinned where the "model" put them and
-released over ``anchor_iterations``, then the macro legalizer and the flow's warm cells placement) is run with
-the model's x0 replaced by the macros of a given placement (``--oracle``, a ``.pl``: the best placement any
+The ``macrodiff`` candidate's placement (the flat cell guidance from the "model's" macros, started as
+``--guide-options`` say, then the macro legalizer and the flow's warm cells placement with detailed placement)
+is run with the model's x0 replaced by the macros of a given placement (``--oracle``, a ``.pl``: the best placement any
 method found, a generated design's hidden reference). What it ends at, against ``guidance-only``'s mean, is the
 most a model that predicted those macros exactly could give through this pipeline. One JSON line per run,
-appended (a rerun skips what is done).
+appended (a rerun skips what is done; rows of options ``{}`` in the committed
+``benchmarks/results/start_screen/oracle.jsonl`` ran before 21a4fce, so with the former pinned start).
 
     python benchmarks/oracle_start.py --design ibm06 --oracle runs/bench36/ibm06/guidance-only/seed3/04-final.pl \
         --tag best --seeds 0,1,2 --out runs/s37/oracle.jsonl
-    python benchmarks/oracle_start.py --design ibm06 --oracle ... --guide-options '{"anchor_iterations": 400}'
+    python benchmarks/oracle_start.py --design ibm06 --oracle ... --guide-options '{"start_scale": 1, "anchor": 1}'
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ import torch
 
 
 def run_one(design, oracle_pl: str, seed: int, guide_options: dict) -> dict:
-    """One candidate from the oracle's macros: its legal macros' HPWL, the warm proxy and the final HPWL."""
+    """One candidate from the oracle's macros: the oracle's and the legalized macros' HPWL, the legalizer's
+    displacement and the final HPWL (the flow's place stage from the candidate's cells)."""
     from flow.bookshelf.reader import read_placement
     from flow.metrics import macro_hpwl
     from flow.placer.api import place
