@@ -17,6 +17,7 @@ from flow.placer.nesterov import Nesterov
 from flow.placer.netlist import build_netlist
 from flow.placer.ops.backend import pick_backend
 from flow.placer.ops.density import ElectroDensity, auto_bins
+from flow.placer.ops.vector import nesterov_points, precondition
 from flow.placer.ops.wirelength import FlatNets, wirelength_grad
 from flow.placer.params import PlacerParams
 
@@ -134,6 +135,7 @@ class GlobalPlacer:
         if p.mu_rule not in ("replace", "dreamplace"):
             raise FlowError(f"placer mu_rule {p.mu_rule!r}: expected 'replace' or 'dreamplace'")
         self.fnets = FlatNets(nl, backend)
+        self.backend = backend
         self.iterations, self.history, self.best, self.prev_hpwl = 0, [], None, None
         self.least = (math.inf, 0)  # the least overflow so far and its iteration (the stall stop)
         self.restarts = 0  # momentum restarts (stall_restart)
@@ -225,6 +227,10 @@ class GlobalPlacer:
     def project(self, v: torch.Tensor) -> torch.Tensor:
         return torch.minimum(torch.maximum(v, self.lo), self.hi)
 
+    def _points(self, v: torch.Tensor, g: torch.Tensor, u: torch.Tensor, alpha: float, coef: float):
+        """Nesterov's two projected points of a step (on the placer's threads on the CPU)."""
+        return nesterov_points(v, g, u, alpha, coef, self.lo, self.hi, self.backend)
+
     def _grads(self, v: torch.Tensor):
         wl, gwx, gwy, hp = wirelength_grad(self.fnets, v[0], v[1], self.state["gamma"])
         e, gd, mreal = self.dens.energy_grad_v(v)
@@ -235,13 +241,9 @@ class GlobalPlacer:
         lam = self.state["lam"]
         if self.ramping:  # the density's pull on the wirelength's (L1 norms)
             self.pull = lam * float(gd.abs().sum()) / max(float(gwx.abs().sum() + gwy.abs().sum()), 1e-30)
-        g = gd.mul_(lam)
-        g[0, : self.n_mov] += gwx
-        g[1, : self.n_mov] += gwy
-        pre = torch.add(self.pins_all, self.pre_area, alpha=lam).clamp_(min=1.0)
         self.state["hpwl"] = hp
         self.state["overflow"] = self.dens.overflow(mreal, self.mov_area)
-        return g.div_(pre)
+        return precondition(gd, gwx, gwy, self.pins_all, self.pre_area, lam, self.backend)
 
     def _update_gamma(self, overflow: float) -> None:
         p = self.params
@@ -336,7 +338,8 @@ class GlobalPlacer:
         if self.n_mov == 0 or iterations <= 0:
             return 0
         opt = Nesterov(self.v, self._grad_fn, self.project,
-                       init_step=0.1 * self.bin_size * math.sqrt(2 * self.n_all), max_backtracks=p.max_backtracks)
+                       init_step=0.1 * self.bin_size * math.sqrt(2 * self.n_all), max_backtracks=p.max_backtracks,
+                       points=self._points)
         done, restarted = 0, 0
         for _ in range(iterations):
             self.iterations = it = self.iterations + 1

@@ -16,8 +16,13 @@ class Nesterov:
     """
 
     def __init__(self, v0: torch.Tensor, grad_fn: Callable[[torch.Tensor], torch.Tensor],
-                 project: Callable[[torch.Tensor], torch.Tensor], init_step: float, max_backtracks: int = 10):
+                 project: Callable[[torch.Tensor], torch.Tensor], init_step: float, max_backtracks: int = 10,
+                 points: Callable | None = None):
+        """`points(v, g, u, alpha, coef) -> (u_new, v_new)`: the step's two projected points in one call
+        (flow.placer.ops.vector.nesterov_points, the threaded kernel on the CPU); by default `project` of
+        v - alpha g and of u_new + coef (u_new - u), which is what it must compute."""
         self.grad_fn, self.project, self.max_bt = grad_fn, project, max_backtracks
+        self.points = points or self._points
         self.u = project(v0.clone())
         self.v = self.u.clone()
         self.a = 1.0
@@ -48,13 +53,16 @@ class Nesterov:
             self.v = self.u.clone()
             self.refresh()
 
+    def _points(self, v, g, u, alpha: float, coef: float):
+        u_new = self.project(v - alpha * g)
+        return u_new, self.project(u_new + coef * (u_new - u))
+
     def step(self) -> None:
         alpha = self.alpha
         a_new = 0.5 * (1.0 + math.sqrt(4.0 * self.a * self.a + 1.0))
         coef = (self.a - 1.0) / a_new
         for _ in range(max(1, self.max_bt)):
-            u_new = self.project(self.v - alpha * self.g)
-            v_new = self.project(u_new + coef * (u_new - self.u))
+            u_new, v_new = self.points(self.v, self.g, self.u, alpha, coef)
             g_new = self.grad_fn(v_new)
             self.evaluations += 1
             alpha_new = self._lip(v_new, self.v, g_new, self.g, alpha)

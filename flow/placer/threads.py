@@ -3,8 +3,10 @@
 The built-in placer's numba kernels (flow.placer.ops) run their `prange` loops on numba's threads; each
 such loop writes only its own items, and every sum keeps the one-thread order, so a placement is the same bit
 for bit at every thread count. torch stays on one thread inside a seed (its reductions change with the thread
-count); the density's FFT passes (scipy.fft on the CPU, torch elsewhere) run on fixed blocks of lines, on a
-pool of that many Python threads, one thread each (flow.placer.ops.dct), the same bits at every count.
+count); global placement's per-node vector arithmetic runs in numba kernels instead, torch's bits
+(flow.placer.ops.vector). The density's FFT passes (scipy.fft on the CPU, torch elsewhere) run on fixed
+blocks of lines, on a pool of that many Python threads, one thread each (flow.placer.ops.dct), the same bits
+at every count.
 DREAMPlace gets the same count as its `num_threads` (flow.dreamplace.params.default_threads).
 """
 

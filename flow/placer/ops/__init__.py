@@ -3,7 +3,8 @@ place a stage's backend is chosen (from PlacerParams.kernels and the problem's s
 down. Each module holds its numba kernel and, where tests/placer compares against it, its reference path.
 
 Global placement: `wirelength` (weighted-average wirelength: torch, the GPU path, and numba) and `density`
-(electrostatic density: the scatter and gather on torch or numba, the Poisson solve on torch by `dct`).
+(electrostatic density: the scatter and gather on torch or numba, the Poisson solve by `dct`) and `vector`
+(Nesterov's points and the preconditioned gradient: torch, the reference and GPU path, and numba).
 Legalization: `abacus` (the row search: the Python loop, the reference, and numba) on `segments`.
 Detailed placement, on `cellnets` (the cells' nets and (cell, net) pairs), numpy reference and numba each:
 `net_bbox` (the others' bbox, HPWL), `independent` (Luby's sets), `rows` (the row order), `shift` (the

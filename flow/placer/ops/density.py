@@ -265,6 +265,8 @@ class ElectroDensity:
         """From the scattered charges `buf` (both maps, padded): (energy or None, the non-filler map, and
         the fields x and y in padded buffers laid out like `buf`, for the gather)."""
         m_real = self._interior(buf, 0)
+        if self.backend == "numba" and self.cpu and not self.dense and not energy:
+            return None, m_real, *self._fields_numba(buf)
         q = m_real + self._interior(buf, 1) + self.fixed_t
         res = self._solve(q, self._k_q, self._kx_q, self._ky_q, energy)
         e = 0.5 * float((q * res[2]).sum()) if energy else None
@@ -274,6 +276,16 @@ class ElectroDensity:
             self._interior(fxb, r).copy_(res[0])
             self._interior(fyb, r).copy_(res[1])
         return e, m_real, fxb, fyb
+
+    def _fields_numba(self, buf: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """`_fields`' padded field buffers by the threaded kernels around the solve (the same bits)."""
+        b = buf.numpy()
+        q = np.empty((self.nbx, self.nby), dtype=b.dtype)
+        charge_sum(b, self.fixed_t.numpy(), self.region, self.pny, q)
+        ex, ey = poisson_cpu(q, self._k_q.numpy(), self._kx_q.numpy(), self._ky_q.numpy(), False, thread_count())
+        fxb, fyb = np.zeros(2 * self.region, dtype=b.dtype), np.zeros(2 * self.region, dtype=b.dtype)
+        field_pad(ex, ey, self.region, self.pny, fxb, fyb)
+        return torch.from_numpy(fxb), torch.from_numpy(fyb)
 
     def energy_grad_v(self, v: torch.Tensor, energy: bool = False):
         """(energy or None, dD/dc (2 x N), map of the non-filler nodes) at centres v (2 x N)."""
@@ -447,6 +459,34 @@ def _density_gather(sa, kx, ky, pny, fxb, fyb, gx, gy, ofx, ofy, oex, oey, obase
         sx, sy = _gather_node(ofx[j], ofy[j], oex[j], oey[j], obase[j], sa[j], kx[j], ky[j], pny, fxb, fyb)
         gx[j] = -sx
         gy[j] = -sy
+
+
+def _charge_sum(buf, fixed, region, pny, q):
+    """q = (movable map + filler map) + fixed map over the interior bins of the padded `buf` (torch's
+    order of the two sums), row by row on the threads."""
+    nbx, nby = q.shape
+    for i in prange(nbx):
+        r = (i + 1) * pny + 1
+        for j in range(nby):
+            q[i, j] = (buf[r + j] + buf[region + r + j]) + fixed[i, j]
+
+
+charge_sum = kernel(_charge_sum, parallel=True)
+
+
+def _field_pad(ex, ey, region, pny, fxb, fyb):
+    """The fields ex, ey into the interiors of both regions of the padded (zeroed) fxb, fyb, row by row."""
+    nbx, nby = ex.shape
+    for i in prange(nbx):
+        r = (i + 1) * pny + 1
+        for j in range(nby):
+            fxb[r + j] = ex[i, j]
+            fxb[region + r + j] = ex[i, j]
+            fyb[r + j] = ey[i, j]
+            fyb[region + r + j] = ey[i, j]
+
+
+field_pad = kernel(_field_pad, parallel=True)
 
 
 def origin_scratch(n: int) -> tuple[np.ndarray, ...]:
