@@ -7,10 +7,11 @@ iterations so the cells are spread as in a real run, then times each part of one
 wirelength kernel, the density scatter + solve + gather, the whole preconditioned gradient, and one
 Nesterov step (its vector arithmetic included), the last two again with torch's vector arithmetic
 (`*_torch_vector`: the preconditioned gradient and Nesterov's points as before flow.placer.ops.vector; the
-density's field buffers stay on the kernels), and `ceiling`, thread_ceiling.py's trivially parallel
-loop. The thread counts alternate round by round and each part keeps its least time, so a machine whose
-speed drifts moves both columns alike. `wall_ratio` per part is N threads over 1; read it against the
-ceiling's of the same run (what a second core gives at all on this machine).
+density's field buffers stay on the kernels), those two operations alone on either backend (`points_*`,
+`precondition_*`, the second with its copy of the density gradient), and `ceiling`, thread_ceiling.py's
+trivially parallel loop. The thread counts alternate round by round and each part keeps its least time,
+so a machine whose speed drifts moves both columns alike. `wall_ratio` per part is N threads over 1; read
+it against the ceiling's of the same run (what a second core gives at all on this machine).
 """
 
 from __future__ import annotations
@@ -39,9 +40,13 @@ def profile(design_ref: str, threads: int, rounds: int, warm_iterations: int = 6
     from flow.bookshelf.locate import load_design
     from flow.placer.global_place import GlobalPlacer
     from flow.placer.nesterov import Nesterov
+    from flow.placer.ops.vector import nesterov_points, precondition
     from flow.placer.ops.wirelength import wirelength_grad
     from flow.placer.params import PlacerParams
     from flow.placer.threads import placer_threads
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from thread_ceiling import _exp_sum
 
     d = load_design(design_ref)
     movable = d.cell_mask & d.movable
@@ -50,9 +55,6 @@ def profile(design_ref: str, threads: int, rounds: int, warm_iterations: int = 6
         gp.run(warm_iterations)
     v, backend = gp.v.clone(), gp.backend
     opt = Nesterov(v, gp._grad_fn, gp.project, init_step=0.1 * gp.bin_size, max_backtracks=1, points=gp._points)
-    sys.path.insert(0, str(Path(__file__).parent))
-    from thread_ceiling import _exp_sum
-
     a, out = np.random.default_rng(0).random(4_000_000), np.zeros(64)
     _exp_sum(a, out)
     parts = {
@@ -62,6 +64,12 @@ def profile(design_ref: str, threads: int, rounds: int, warm_iterations: int = 6
         "gradient": lambda: gp._grad_fn(v),
         "nesterov_step": opt.step,
     }
+    gwx, gwy, gd, _, _ = gp._grads(v)
+    u = gp.project(v + 0.5 * gd)
+    for be in ("numba", "torch"):  # the vector kernels alone, on the real arrays
+        parts[f"points_{be}"] = lambda be=be: nesterov_points(v, gd, u, 0.7, 0.3, gp.lo, gp.hi, be)
+        parts[f"precondition_{be}"] = lambda be=be: precondition(gd.clone(), gwx, gwy, gp.pins_all, gp.pre_area,
+                                                                 1e-3, be)
     opt_ref = Nesterov(v, gp._grad_fn, gp.project, init_step=0.1 * gp.bin_size, max_backtracks=1)
     parts["gradient_torch_vector"] = lambda: gp._grad_fn(v)
     parts["nesterov_step_torch_vector"] = opt_ref.step  # the same step with torch's vector arithmetic
