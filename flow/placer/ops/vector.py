@@ -50,10 +50,11 @@ def nesterov_points_torch(v: torch.Tensor, g: torch.Tensor, u: torch.Tensor, alp
 
 def nesterov_points(v: torch.Tensor, g: torch.Tensor, u: torch.Tensor, alpha: float, coef: float,
                     lo: torch.Tensor, hi: torch.Tensor, backend: str) -> tuple[torch.Tensor, torch.Tensor]:
-    """:func:`nesterov_points_torch` on `backend` ("numba": CPU float32/float64 tensors, contiguous)."""
+    """:func:`nesterov_points_torch` on `backend` ("numba": CPU float32 or float64 tensors)."""
     if backend != "numba":
         return nesterov_points_torch(v, g, u, alpha, coef, lo, hi)
-    u_new, v_new = torch.empty_like(v), torch.empty_like(v)
+    u_new = torch.empty(v.shape, dtype=v.dtype)  # contiguous: the kernel writes through flat views
+    v_new = torch.empty(v.shape, dtype=v.dtype)
     s = np.dtype(str(v.dtype).removeprefix("torch.")).type
     nesterov_points_numba(_flat(v), _flat(g), _flat(u), s(alpha), s(coef), _flat(lo), _flat(hi), _flat(u_new),
                           _flat(v_new))
@@ -97,11 +98,14 @@ def precondition(gd: torch.Tensor, gwx: torch.Tensor, gwy: torch.Tensor, pins: t
     """:func:`precondition_torch` on `backend` (both overwrite gd and return it)."""
     if backend != "numba" or gd.dtype != torch.float32:
         return precondition_torch(gd, gwx, gwy, pins, pre_area, lam)
+    if not gd.is_contiguous():
+        return precondition_torch(gd, gwx, gwy, pins, pre_area, lam)
     g = gd.numpy()
     precondition_numba(g, gwx.numpy(), gwy.numpy(), pins.numpy(), pre_area.numpy(), np.float32(lam), len(gwx), g)
     return gd
 
 
 def _flat(t: torch.Tensor) -> np.ndarray:
-    """A contiguous CPU tensor as a flat numpy view (no copy)."""
-    return t.numpy().reshape(-1)
+    """A CPU tensor as a flat numpy array: a view of a contiguous one (the kernels' outputs are), else a
+    contiguous copy (an input only)."""
+    return t.contiguous().numpy().reshape(-1)
