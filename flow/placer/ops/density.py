@@ -265,7 +265,7 @@ class ElectroDensity:
         """From the scattered charges `buf` (both maps, padded): (energy or None, the non-filler map, and
         the fields x and y in padded buffers laid out like `buf`, for the gather)."""
         m_real = self._interior(buf, 0)
-        if self.backend == "numba" and self.cpu and not self.dense and not energy:
+        if self.backend == "numba" and not energy:
             return None, m_real, *self._fields_numba(buf)
         q = m_real + self._interior(buf, 1) + self.fixed_t
         res = self._solve(q, self._k_q, self._kx_q, self._ky_q, energy)
@@ -282,7 +282,7 @@ class ElectroDensity:
         b = buf.numpy()
         q = np.empty((self.nbx, self.nby), dtype=b.dtype)
         charge_sum(b, self.fixed_t.numpy(), self.region, self.pny, q)
-        ex, ey = poisson_cpu(q, self._k_q.numpy(), self._kx_q.numpy(), self._ky_q.numpy(), False, thread_count())
+        ex, ey = (r.numpy() for r in self._solve(torch.from_numpy(q), self._k_q, self._kx_q, self._ky_q, False))
         fxb, fyb = np.zeros(2 * self.region, dtype=b.dtype), np.zeros(2 * self.region, dtype=b.dtype)
         field_pad(ex, ey, self.region, self.pny, fxb, fyb)
         return torch.from_numpy(fxb), torch.from_numpy(fyb)
