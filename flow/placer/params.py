@@ -24,6 +24,8 @@ class PlacerParams(StrictConfig):
     # +6.3 % HPWL on ibm01 / 02 / 06; at 0.25 +3.7 / +2.4 / +4.7 %, the final HPWL of ibm01-04, 06 lower by
     # 2.9 / 1.2 / 1.6 / 0.1 / 1.0 %)
     macro_halo: float = 0.25
+    # 0.1 gains 0.13-0.29 % on ICCAD04 fixed macros (seeds 0-1) but loses 0.52 % on the adaptec1-like design
+    # (benchmarks/results/fixed_screen/); DREAMPlace gets 0.07 too, its ISPD2005 test settings
     stop_overflow: float = 0.07
     # a cell placement whose global placement ends above this overflow (and above twice stop_overflow) has
     # not spread its cells: the flow retries it once from another start, then fails the seed (DREAMPlace's
