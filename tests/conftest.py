@@ -23,16 +23,15 @@ REFERENCE = BENCH.parent / "reference"
 
 @pytest.fixture(autouse=True, scope="session")
 def _one_kernel_thread_per_worker():
-    """On an xdist worker, numba's kernels default to one thread (see XDIST_WORKER)."""
+    """On an xdist worker, the placer's threads default to one (see XDIST_WORKER): the flow's own
+    `placer_threads` block around the whole session, the thread tests' blocks nested inside it."""
     if not XDIST_WORKER:
         yield
         return
-    import numba
+    from flow.placer.threads import placer_threads
 
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(n)
+    with placer_threads(1):
+        yield
 
 
 def bench_aux(rel: str) -> Path:

@@ -96,9 +96,7 @@ def precondition_torch(gd: torch.Tensor, gwx: torch.Tensor, gwy: torch.Tensor, p
 def precondition(gd: torch.Tensor, gwx: torch.Tensor, gwy: torch.Tensor, pins: torch.Tensor,
                  pre_area: torch.Tensor, lam: float, backend: str) -> torch.Tensor:
     """:func:`precondition_torch` on `backend` (both overwrite gd and return it)."""
-    if backend != "numba" or gd.dtype != torch.float32:
-        return precondition_torch(gd, gwx, gwy, pins, pre_area, lam)
-    if not gd.is_contiguous():
+    if backend != "numba" or gd.dtype != torch.float32 or not gd.is_contiguous():
         return precondition_torch(gd, gwx, gwy, pins, pre_area, lam)
     g = gd.numpy()
     precondition_numba(g, gwx.numpy(), gwy.numpy(), pins.numpy(), pre_area.numpy(), np.float32(lam), len(gwx), g)
