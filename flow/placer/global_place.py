@@ -14,7 +14,7 @@ import torch
 from flow.design import Design, Placement
 from flow.errors import FlowError, PlacementError
 from flow.placer.nesterov import Nesterov
-from flow.placer.netlist import build_netlist
+from flow.placer.netlist import build_netlist, resolve_order
 from flow.placer.ops.backend import pick_backend
 from flow.placer.ops.density import ElectroDensity, auto_bins
 from flow.placer.ops.vector import nesterov_points, precondition
@@ -26,7 +26,7 @@ log = logging.getLogger("flow.placer")
 
 @dataclass
 class GPResult:
-    x: np.ndarray  # lower-left of the movable nodes (order of `mov_idx`)
+    x: np.ndarray  # lower-left of the movable nodes (order of `mov_idx`: design order)
     y: np.ndarray
     mov_idx: np.ndarray
     iterations: int
@@ -128,8 +128,9 @@ class GlobalPlacer:
         dtype = torch.float64 if p.dtype == "float64" else torch.float32
         gen = np.random.default_rng(seed)
         torch.manual_seed(seed)
+        order = resolve_order(p.node_order, int(movable.sum()))
         nl = self.netlist = build_netlist(design, placement, movable, ignore_degree=p.ignore_net_degree,
-                                          device=device, dtype=dtype)
+                                          device=device, dtype=dtype, order=order)
         self.n_mov = n_mov = nl.n_mov
         backend = pick_backend(p.kernels, nl.n_mov, stage="global", device=device)
         if p.mu_rule not in ("replace", "dreamplace"):
@@ -172,9 +173,13 @@ class GlobalPlacer:
             cx0 = 0.5 * (xl + xh) + gen.normal(0, p.init_noise * (xh - xl), n_mov)
             cy0 = 0.5 * (yl + yh) + gen.normal(0, p.init_noise * (yh - yl), n_mov)
         else:
-            cx0, cy0 = init[0] + 0.5 * w_np, init[1] + 0.5 * h_np
+            in_slots = np.argsort(nl.rank_slot)  # `init` is in design order
+            cx0, cy0 = init[0][in_slots] + 0.5 * w_np, init[1][in_slots] + 0.5 * h_np
         fx0 = gen.uniform(xl, xh, n_fill)
         fy0 = gen.uniform(yl, yh, n_fill)
+        if order == "netlist":  # the fillers row by row of bins too, so the density reads nearby bins
+            by_bin = np.lexsort((fx0, np.floor((fy0 - yl) / dens.bh)))
+            fx0, fy0 = fx0[by_bin], fy0[by_bin]
         v0 = torch.as_tensor(np.stack([np.concatenate([cx0, fx0]), np.concatenate([cy0, fy0])]), dtype=dtype,
                              device=device)
         self.bin_size = 0.5 * (dens.bw + dens.bh)
@@ -193,7 +198,7 @@ class GlobalPlacer:
         self._update_gamma(self.state["overflow"])
         if logf:
             logf.write(f"# GP: {n_mov} movable, {n_fill} fillers ({fw:.3g}x{fh:.3g}), bins {dens.nbx}x{dens.nby}, "
-                       f"lambda0 {self.state['lam']:.4g}, gamma0 {self.state['gamma']:.4g}\n")
+                       f"lambda0 {self.state['lam']:.4g}, gamma0 {self.state['gamma']:.4g}, numbered by the {order}\n")
             logf.write("iter hpwl overflow lambda gamma alpha evals\n")
 
     def _density(self, design: Design, boxes: np.ndarray, device, dtype, backend: str) -> ElectroDensity:
@@ -253,11 +258,12 @@ class GlobalPlacer:
         """A handle on the movable design ``nodes`` (node indices), for the hook API; an error names a
         node that is not movable here."""
         nodes = np.asarray(nodes, dtype=np.int64).reshape(-1)
-        mov = self.netlist.mov_idx
-        slots = np.searchsorted(mov, nodes)
-        bad = (slots >= len(mov)) | (mov[np.minimum(slots, len(mov) - 1)] != nodes) if len(mov) else nodes >= 0
+        mov = self.netlist.mov_sorted
+        rank = np.minimum(np.searchsorted(mov, nodes), max(len(mov) - 1, 0))
+        bad = (mov[rank] != nodes) if len(mov) else nodes >= 0
         if np.any(bad):
             raise FlowError(f"node {int(nodes[np.argmax(bad)])} is not movable in this global placement")
+        slots = self.netlist.rank_slot[rank]
         return Selection(nodes, torch.as_tensor(slots, dtype=torch.long, device=self.device), slots)
 
     def positions(self, sel: Selection) -> np.ndarray:
@@ -299,7 +305,7 @@ class GlobalPlacer:
     @property
     def movable_nodes(self) -> np.ndarray:
         """The design nodes this placer moves (sorted)."""
-        return self.netlist.mov_idx
+        return self.netlist.mov_sorted
 
     @property
     def spare_area(self) -> float:
@@ -390,15 +396,15 @@ class GlobalPlacer:
         when the stop rule never held."""
         nl, state = self.netlist, self.state
         if self.n_mov == 0:
-            return GPResult(np.zeros(0), np.zeros(0), nl.mov_idx, 0, 0.0, 0.0, 0.0, [])
+            return GPResult(np.zeros(0), np.zeros(0), nl.mov_sorted, 0, 0.0, 0.0, 0.0, [])
         final = self.v if state["overflow"] <= self.params.stop_overflow or self.best is None else self.best[1]
         c = final.detach().cpu().numpy().astype(float)
-        x = c[0, : self.n_mov] - 0.5 * self.w_np
-        y = c[1, : self.n_mov] - 0.5 * self.h_np
+        x = (c[0, : self.n_mov] - 0.5 * self.w_np)[nl.rank_slot]  # in design order
+        y = (c[1, : self.n_mov] - 0.5 * self.h_np)[nl.rank_slot]
         secs = time.perf_counter() - self.t0
         log.info("GP: %d iterations, overflow %.4f, HPWL %.6g, %.2f s", self.iterations, state["overflow"],
                  state["hpwl"], secs)
-        return GPResult(x, y, nl.mov_idx, self.iterations, float(state["overflow"]), float(state["hpwl"]), secs,
+        return GPResult(x, y, nl.mov_sorted, self.iterations, float(state["overflow"]), float(state["hpwl"]), secs,
                         self.history, float(state["lam"]))
 
 

@@ -87,6 +87,13 @@ class PlacerParams(StrictConfig):
     # placement from 5,000 cells (the same moves as numpy: the ISM and reorder costs are whole millionths
     # on both, so ties break alike), the other backend below
     kernels: str = "auto"
+    # global placement's numbering of the movable nodes and nets (flow.placer.netlist.build_netlist):
+    # "design": the design's; "netlist": reverse Cuthill-McKee, so a net's pins sit near each other in
+    # memory; "auto": netlist from flow.placer.netlist.AUTO_NETLIST_ORDER movable nodes. The same problem,
+    # its float32 sums in another order. One gradient evaluation, netlist over design order, 1 / 2 threads
+    # (benchmarks/node_order_profile.py): adaptec1-like 0.866 / 0.729 (the WA kernel 0.756 / 0.647),
+    # the generated 1M-cell design 0.489 / 0.426 (WA 0.366 / 0.293)
+    node_order: str = "auto"
     # legalization
     lg_row_search: int = 40  # rows tried on each side of a cell's row at most
     # Abacus row choice (flow.placer.legalize.legalize_cells): "quadratic": the rise of the row's
@@ -187,5 +194,5 @@ RANGES: dict[str, tuple[float, float, bool]] = {
 CHOICES: dict[str, tuple[str, ...]] = {
     "mu_rule": ("replace", "dreamplace"), "precond_density": ("area", "charge"), "kernels": ("auto", "numba", "torch"),
     "lg_cost": ("quadratic", "displacement"), "lg_order": ("best", "center", "left"),
-    "dtype": ("float32", "float64"),
+    "dtype": ("float32", "float64"), "node_order": ("auto", "design", "netlist"),
 }

@@ -38,13 +38,16 @@ def _flow_place(aux: Path, out: Path, threads: int, *extra: str) -> dict:
     return json.loads(proc.stdout)
 
 
-@pytest.mark.parametrize("mixed", [False, True], ids=["fixed-macros", "mixed-size"])
-def test_flow_place_is_the_same_at_every_thread_count(tmp_path, mixed):
+@pytest.mark.parametrize(("mixed", "order"), [(False, "design"), (True, "design"), (False, "netlist")],
+                         ids=["fixed-macros", "mixed-size", "fixed-macros-netlist-order"])
+def test_flow_place_is_the_same_at_every_thread_count(tmp_path, mixed, order):
     """`flow place --threads 1`, `--threads 2` and `--threads 3` (numba's pool at 3 whatever the cores) write the
     same .pl, byte for byte: global placement's wirelength (at 2 threads its x|y halves kernel) and density
-    kernels and detailed placement's cost kernels all run on the threads here (kernels=numba)."""
+    kernels and detailed placement's cost kernels all run on the threads here (kernels=numba), in the
+    design's numbering and in the netlist's (node_order, the large designs' default)."""
     aux = _generated(tmp_path)
     extra = ("--mixed",) if mixed else ("--fixed-macros", str(aux.with_name("thr.ref.pl")))
+    extra += ("--param", f"node_order={order}")
     texts, infos = [], []
     for n in (1, 2, POOL):
         out = tmp_path / f"t{n}.pl"
