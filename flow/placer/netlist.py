@@ -107,8 +107,10 @@ def build_netlist(design: Design, placement: Placement, movable: np.ndarray, *, 
     slot = np.empty(d.num_nodes, np.int64)
     slot[mov_sorted] = rank_slot
     slot[fix_idx] = n_mov + np.arange(len(fix_idx))
-    if order == "netlist" and n_mov:  # each net's least movable slot (a net's pins are one range)
-        first = np.minimum.reduceat(np.where(mov_pin, slot[d.pin_node], n_mov), d.net_start[nets])
+    if order == "netlist" and n_mov:  # each kept net's least movable slot, over its own pins only
+        kept = _net_ranges(d.net_start, nets)
+        lens = d.net_start[nets + 1] - d.net_start[nets]
+        first = np.minimum.reduceat(np.where(mov_pin[kept], slot[d.pin_node[kept]], n_mov), np.cumsum(lens) - lens)
         nets = nets[np.argsort(first, kind="stable")]
     new_id = np.full(d.num_nets, -1, np.int64)
     new_id[nets] = np.arange(len(nets))

@@ -57,6 +57,10 @@ def test_netlist_order_is_the_same_problem_with_nearby_pins():
     assert torch.allclose(ga[1][in_b], gb[1], rtol=1e-9, atol=1e-9)
     assert torch.allclose(ga[2][in_b], gb[2], rtol=1e-9, atol=1e-9)
     assert _pin_spread(b) < 0.25 * _pin_spread(a)
+    slot, net = b.pin_slot.numpy(), b.pin_net.numpy()
+    first = np.full(b.num_nets, b.n_mov)
+    np.minimum.at(first, net[slot < b.n_mov], slot[slot < b.n_mov])
+    assert (np.diff(net) >= 0).all() and (np.diff(first) >= 0).all()  # pins by net, nets by their first slot
 
 
 def test_the_hook_api_and_the_result_stay_in_design_order():
