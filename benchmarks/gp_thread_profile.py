@@ -25,13 +25,33 @@ from pathlib import Path
 import numpy as np
 
 
-def _least(fn, rounds: int) -> float:
-    best = float("inf")
+def alternate(parts: dict, threads: int, rounds: int, before=None) -> tuple[dict, dict]:
+    """Each part's least time at 1 and `threads` threads over `rounds` rounds that alternate the counts
+    (``before(name)`` runs ahead of each part's call, untimed); returns (seconds by part and count, rows of
+    ms_1 / ms_n / wall_ratio)."""
+    from flow.placer.threads import placer_threads
+
+    times = {n: {1: float("inf"), threads: float("inf")} for n in parts}
     for _ in range(rounds):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+        for t in (1, threads):
+            with placer_threads(t):
+                for name, fn in parts.items():
+                    if before is not None:
+                        before(name)
+                    s = time.perf_counter()
+                    fn()
+                    times[name][t] = min(times[name][t], time.perf_counter() - s)
+    rows = {n: {"ms_1": round(1e3 * t[1], 2), "ms_n": round(1e3 * t[threads], 2),
+                "wall_ratio": round(t[threads] / t[1], 3)} for n, t in times.items()}
+    return times, rows
+
+
+def emit(out: dict, path: Path | None) -> None:
+    """Print the result as JSON, and write it to `path` when given."""
+    text = json.dumps(out, indent=2)
+    print(text)
+    if path:
+        path.write_text(text + "\n")
 
 
 def profile(design_ref: str, threads: int, rounds: int, warm_iterations: int = 60) -> dict:
@@ -73,16 +93,12 @@ def profile(design_ref: str, threads: int, rounds: int, warm_iterations: int = 6
     opt_ref = Nesterov(v, gp._grad_fn, gp.project, init_step=0.1 * gp.bin_size, max_backtracks=1)
     parts["gradient_torch_vector"] = lambda: gp._grad_fn(v)
     parts["nesterov_step_torch_vector"] = opt_ref.step  # the same step with torch's vector arithmetic
-    times = {n: {1: float("inf"), threads: float("inf")} for n in parts}
-    for _ in range(rounds):
-        for t in (1, threads):
-            with placer_threads(t):
-                for name, fn in parts.items():
-                    gp.backend = "torch" if name.endswith("_torch_vector") else backend
-                    times[name][t] = min(times[name][t], _least(fn, 1))
+
+    def pick_backend(name: str) -> None:
+        gp.backend = "torch" if name.endswith("_torch_vector") else backend
+
+    _, rows = alternate(parts, threads, rounds, before=pick_backend)
     gp.backend = backend
-    rows = {n: {"ms_1": round(1e3 * t[1], 2), "ms_n": round(1e3 * t[threads], 2),
-                "wall_ratio": round(t[threads] / t[1], 3)} for n, t in times.items()}
     return {"design": d.name, "movable": int(gp.n_mov), "fillers": int(gp.n_all - gp.n_mov),
             "bins": [gp.dens.nbx, gp.dens.nby], "threads": threads, "rounds": rounds, "parts": rows,
             "numpy": np.__version__}
@@ -95,11 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
-    out = profile(a.design, a.threads, a.rounds)
-    text = json.dumps(out, indent=2)
-    print(text)
-    if a.json:
-        a.json.write_text(text + "\n")
+    emit(profile(a.design, a.threads, a.rounds), a.json)
     return 0
 
 

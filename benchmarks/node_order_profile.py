@@ -14,12 +14,14 @@ loop in the same run.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from gp_thread_profile import alternate, emit  # noqa: E402 - the sibling script's timing loop and output
 
 
 def _placer(design, order: str, threads: int, warm: int):
@@ -40,12 +42,10 @@ def _placer(design, order: str, threads: int, warm: int):
 
 
 def profile(design_ref: str, threads: int, rounds: int, warm: int = 60) -> dict:
+    from thread_ceiling import _exp_sum
+
     from flow.bookshelf.locate import load_design
     from flow.placer.ops.wirelength import wirelength_grad
-    from flow.placer.threads import placer_threads
-
-    sys.path.insert(0, str(Path(__file__).parent))
-    from thread_ceiling import _exp_sum
 
     d = load_design(design_ref)
     a, out = np.random.default_rng(0).random(4_000_000), np.zeros(64)
@@ -58,16 +58,7 @@ def profile(design_ref: str, threads: int, rounds: int, warm: int = 60) -> dict:
         parts[f"wirelength_{order}"] = lambda gp=gp, v=v: wirelength_grad(gp.fnets, v[0], v[1], gp.state["gamma"])
         parts[f"density_{order}"] = lambda gp=gp, v=v: gp.dens.energy_grad_v(v)
         parts[f"gradient_{order}"] = lambda gp=gp, v=v: gp._grad_fn(v)
-    times = {n: {1: float("inf"), threads: float("inf")} for n in parts}
-    for _ in range(rounds):
-        for t in (1, threads):
-            with placer_threads(t):
-                for name, fn in parts.items():
-                    s = time.perf_counter()
-                    fn()
-                    times[name][t] = min(times[name][t], time.perf_counter() - s)
-    rows = {n: {"ms_1": round(1e3 * t[1], 2), "ms_n": round(1e3 * t[threads], 2),
-                "wall_ratio": round(t[threads] / t[1], 3)} for n, t in times.items()}
+    times, rows = alternate(parts, threads, rounds)
     for kind in ("wirelength", "density", "gradient"):
         for t in (1, threads):
             rows[f"{kind}_netlist_over_design_{t}"] = round(times[f"{kind}_netlist"][t] / times[f"{kind}_design"][t], 3)
@@ -84,10 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warm", type=int, default=60)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
-    text = json.dumps(profile(a.design, a.threads, a.rounds, a.warm), indent=2)
-    print(text)
-    if a.json:
-        a.json.write_text(text + "\n")
+    emit(profile(a.design, a.threads, a.rounds, a.warm), a.json)
     return 0
 
 
