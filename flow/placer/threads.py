@@ -4,9 +4,9 @@ The built-in placer's numba kernels (flow.placer.ops) run their `prange` loops o
 such loop writes only its own items, and every sum keeps the one-thread order, so a placement is the same bit
 for bit at every thread count. torch stays on one thread inside a seed (its reductions change with the thread
 count); global placement's per-node vector arithmetic runs in numba kernels instead, torch's bits
-(flow.placer.ops.vector). The density's FFT passes (scipy.fft on the CPU, torch elsewhere) run on fixed
-blocks of lines, on a pool of that many Python threads, one thread each (flow.placer.ops.dct), the same bits
-at every count.
+(flow.placer.ops.vector). The density's FFT passes run on scipy.fft's own threads on the CPU (that many
+workers share the lines of a pass, each line transformed alone) and on fixed blocks of lines elsewhere
+(flow.placer.ops.dct), the same bits at every count.
 DREAMPlace gets the same count as its `num_threads` (flow.dreamplace.params.default_threads).
 """
 

@@ -121,8 +121,8 @@ def test_in_process_kernels_agree_across_threads(tmp_path):
 
 
 def test_density_solve_gives_the_same_bits_at_every_thread_count():
-    """The density's FFT passes run on fixed blocks of lines on the placer's threads (one scipy thread
-    each): at 512 x 512 bins the fields and the potential are the same bits on 1, 2 and 3 threads."""
+    """The density's FFT passes share their lines among the placer's count of pocketfft threads (scipy.fft's
+    workers): at 512 x 512 bins the fields and the potential are the same bits on 1, 2 and 3 threads."""
     import torch
 
     from flow.placer.ops.density import ElectroDensity

@@ -2,7 +2,7 @@
 syntheses, on the CPU by scipy.fft's DCT-II / DCT-III / DST-III (pocketfft, :func:`poisson_cpu`),
 elsewhere by one torch real FFT of length n each along the last dim (Makhoul, :class:`Spectral1D`); their
 reference versions by complex FFTs of length 2n (tests/placer/test_operators.py holds them to the dense
-matrices); `row_blocks` and `_blocks` run a pass on fixed blocks of lines on the placer's threads."""
+matrices); `row_blocks` runs a torch pass on fixed blocks of lines on the placer's threads."""
 
 from __future__ import annotations
 
@@ -103,54 +103,40 @@ class Spectral1D:
         return self._from_w(re, im) * self.alt
 
 
-def _blocks(fn: Callable[[np.ndarray], np.ndarray], x: np.ndarray, axis: int, workers: int) -> np.ndarray:
-    """fn (a transform along ``axis``) of the 2-D array x on ROW_BLOCKS fixed blocks of its lines, by
-    ``workers`` threads (scipy releases the GIL), the blocks put back in order; inline, whole. pocketfft
-    transforms every line alone (in SIMD groups of lines, the same arithmetic per lane), so the whole and
-    the blocks give the same bits (tests/placer/test_threads.py, 512 x 512 on 1, 2 and 3 threads)."""
-    if workers <= 1 or x.size < ROW_BLOCKS * POOL_MIN_BLOCK:
-        return fn(x)
-    other = 1 - axis
-    blocks = np.array_split(x, ROW_BLOCKS, axis=other)
-    return np.concatenate(list(_pool(workers).map(fn, blocks)), axis=other)
-
-
 def poisson_cpu(rho: np.ndarray, k: np.ndarray, kx: np.ndarray, ky: np.ndarray, potential: bool,
                 workers: int) -> tuple[np.ndarray, ...]:
     """The density solve on the CPU by scipy.fft (pocketfft): a = DCT_x DCT_y rho, then ex = S_x C_y (a kx),
     ey = C_x S_y (a ky) (and C_x C_y (a k)), with C the cosine synthesis (DCT-III + a_0) / 2 and S the
     sine synthesis DST-III(a_1 .. a_{n-1}, 0) / 2; scipy's DCT-II is twice :meth:`Spectral1D.dct`, so the
-    six halvings are one 1/16 on the weights. Every pass on fixed blocks of lines (:func:`_blocks`), one
-    scipy thread each: the same bits at every thread count. One thread, 2-core machine, float32: 0.20 / 0.26 /
-    0.32x :class:`Spectral1D`'s time at 128 / 256 / 512 bins square (benchmarks/solve_bench.py)."""
+    six halvings are one 1/16 on the weights (``k``, ``kx``, ``ky`` come with it: the callers' tables are
+    stored so). Every pass on ``workers`` of pocketfft's own threads, which share the lines of the pass; each
+    line is transformed alone (in SIMD groups of lines, the same arithmetic per lane), so the bits are the
+    same at every count (tests/placer/test_threads.py, 512 x 512 on 1, 2 and 3 threads). One thread, 2-core
+    machine, float32: 0.20 / 0.26 / 0.32x :class:`Spectral1D`'s time at 128 / 256 / 512 bins square
+    (benchmarks/solve_bench.py)."""
     from scipy import fft
 
-    def dct2(axis):
-        return lambda b: fft.dct(b, type=2, axis=axis, workers=1)
+    w = max(1, int(workers))
 
-    def cos3(axis):
-        def f(b):
-            y = fft.dct(b, type=3, axis=axis, workers=1)
-            y += b[:, :1] if axis == 1 else b[:1, :]
-            return y
-        return f
+    def dct2(b, axis):
+        return fft.dct(b, type=2, axis=axis, workers=w)
 
-    def sin3(axis):
-        def f(b):
-            s = np.zeros_like(b)
-            if axis == 1:
-                s[:, :-1] = b[:, 1:]
-            else:
-                s[:-1, :] = b[1:, :]
-            return fft.dst(s, type=3, axis=axis, workers=1, overwrite_x=True)
-        return f
+    def cos3(b, axis):
+        y = fft.dct(b, type=3, axis=axis, workers=w)
+        y += b[:, :1] if axis == 1 else b[:1, :]
+        return y
 
-    def run(f, x, axis):
-        return _blocks(f(axis), x, axis, workers)
+    def sin3(b, axis):
+        s = np.zeros_like(b)
+        if axis == 1:
+            s[:, :-1] = b[:, 1:]
+        else:
+            s[:-1, :] = b[1:, :]
+        return fft.dst(s, type=3, axis=axis, workers=w, overwrite_x=True)
 
-    a = run(dct2, run(dct2, rho, 1), 0)
-    ex = run(sin3, run(cos3, a * (kx / 16.0), 1), 0)
-    ey = run(cos3, run(sin3, a * (ky / 16.0), 1), 0)
+    a = dct2(dct2(rho, 1), 0)
+    ex = sin3(cos3(a * kx, 1), 0)
+    ey = cos3(sin3(a * ky, 1), 0)
     if potential:
-        return ex, ey, run(cos3, run(cos3, a * (k / 16.0), 1), 0)
+        return ex, ey, cos3(cos3(a * k, 1), 0)
     return ex, ey

@@ -91,6 +91,7 @@ class ElectroDensity:
         self.cx, self.sx = mats(nbx)
         self.cy, self.sy = mats(nby)
         self.cpu = torch.device(device).type == "cpu"  # the solve by scipy.fft (`poisson_cpu`)
+        self._w16 = None  # its weights (`_sixteenths`)
         if nbx % 2 == 0 and nby % 2 == 0:
             self.fx = Spectral1D(nbx, device, dtype)
             self.fy = Spectral1D(nby, device, dtype)
@@ -232,6 +233,12 @@ class ElectroDensity:
         b = a / (wu^2 + wv^2); ex = S_x[wu C_y b], ey = S_y[wv C_x b]: four 1-D passes."""
         return self._solve(rho, self.k_psi, self.k_psi * self.wu, self.k_psi * self.wv, potential)
 
+    def _sixteenths(self, *tables: torch.Tensor) -> tuple[np.ndarray, ...]:
+        """`poisson_cpu`'s weights (the tables over 16, exactly), made once for the tables last given."""
+        if self._w16 is None or any(a is not b for a, b in zip(self._w16[0], tables, strict=True)):
+            self._w16 = (tables, tuple((t / 16.0).numpy() for t in tables))
+        return self._w16[1]
+
     def _solve(self, rho, k, kx, ky, potential: bool):
         if self.dense:
             a = self.cx @ rho @ self.cy.T
@@ -241,7 +248,7 @@ class ElectroDensity:
                 return ex, ey, self.cx.T @ (a * k) @ self.cy
             return ex, ey
         if self.cpu:
-            out = poisson_cpu(rho.numpy(), k.numpy(), kx.numpy(), ky.numpy(), potential, thread_count())
+            out = poisson_cpu(rho.numpy(), *self._sixteenths(k, kx, ky), potential, thread_count())
             return tuple(torch.from_numpy(r) for r in out)
         fx, fy = self.fx, self.fy
         n = thread_count()  # every pass on fixed blocks of rows (flow.placer.ops.dct.row_blocks)
